@@ -1,0 +1,52 @@
+//! Benchmark: one 120 s unbounded-field evaluation at dt = 1 ms, per shape.
+//! Run: `cargo bench --bench simulation` (prints ns per RK4 step and ms per evaluation,
+//! median of the repeats).
+
+use speed_advisor::model::{simulate, simulate_baseline, BumpShape, OperatingPoint, Road, SimulationConfig, Vehicle};
+use std::time::Instant;
+
+type Sim = fn(
+    &Vehicle,
+    &Road,
+    &OperatingPoint,
+    &SimulationConfig,
+) -> Result<speed_advisor::model::Metrics, speed_advisor::model::SimulationError>;
+
+fn median(mut v: Vec<f64>) -> f64 {
+    v.sort_by(f64::total_cmp);
+    v[v.len() / 2]
+}
+
+fn main() {
+    let repeats: usize = std::env::var("BENCH_REPEATS").ok().and_then(|s| s.parse().ok()).unwrap_or(9);
+    let vehicle = Vehicle::default();
+    let config = SimulationConfig::default();
+    let point = OperatingPoint::paper_reference();
+    println!("| shape | path | steps | ns per RK4 step | ms per evaluation | speed-up |");
+    println!("|---|---|---|---|---|---|");
+    for shape in BumpShape::ALL {
+        let road = Road::new(shape);
+        let mut baseline_s = 0.0;
+        for (name, path) in [("baseline (scalar, powf, libm)", simulate_baseline as Sim), ("core", simulate as Sim)] {
+            let mut times = Vec::new();
+            let mut steps = 0;
+            for _ in 0..repeats {
+                let start = Instant::now();
+                let m = path(&vehicle, &road, &point, &config).expect("valid run");
+                times.push(start.elapsed().as_secs_f64());
+                steps = m.samples;
+                std::hint::black_box(m);
+            }
+            let t = median(times);
+            if baseline_s == 0.0 {
+                baseline_s = t;
+            }
+            println!(
+                "| {shape} | {name} | {steps} | {:.1} | {:.2} | {:.2}x |",
+                t * 1e9 / steps as f64,
+                t * 1e3,
+                baseline_s / t
+            );
+        }
+    }
+}

@@ -1,0 +1,30 @@
+speed_advisor:
+  ros__parameters:
+    vehicle:
+      cg_to_front_axle_m: 1.123
+      cg_to_rear_axle_m: 1.377
+      body_mass_kg: 1180.0
+      body_pitch_inertia_kg_m2: 633.615
+      front_unsprung_mass_kg: 50.0
+      rear_unsprung_mass_kg: 45.0
+      front_tyre_stiffness_n_per_m: 140000.0
+      rear_tyre_stiffness_n_per_m: 140000.0
+      front_tyre_exponent: 1.25
+      rear_tyre_exponent: 1.25
+      front_spring_stiffness_n_per_m: 36952.0
+      rear_spring_stiffness_n_per_m: 30130.0
+      front_spring_exponent: 1.5
+      rear_spring_exponent: 1.5
+      front_tyre_damping_ns_per_m: 10.0
+      rear_tyre_damping_ns_per_m: 10.0
+      compression_ratio: 0.7193999999999999
+      gravity_mps2: 9.81
+    simulation:
+      dt_s: 0.001
+      horizon_s: 120.0
+      settle_s: 2.0
+    objective:
+      weights: [0.2, 0.15, 0.15, 0.25, 0.25]
+      reference_speed_mps: 11.11111111111111
+      reference_damping_front_ns_per_m: 500.0
+      reference_damping_rear_ns_per_m: 500.0

@@ -1,0 +1,52 @@
+#!/usr/bin/env bash
+# The whole test suite, from a fresh machine: installs what the tests need (system packages
+# with apt-get where missing, Python packages in a virtual environment it creates), builds,
+# runs the Rust tests and the Python interop checks.
+#   usage: scripts/test.sh
+set -euo pipefail
+cd "$(dirname "$0")/.."
+root=$(pwd)
+
+say() { printf '\n== %s\n' "$*"; }
+
+say "system packages"
+need=()
+command -v pkg-config >/dev/null || need+=(pkg-config)
+pkg-config --exists fontconfig 2>/dev/null || need+=(libfontconfig1-dev)
+pkg-config --exists freetype2 2>/dev/null || need+=(libfreetype-dev)
+command -v ip >/dev/null || need+=(iproute2)
+command -v unshare >/dev/null || need+=(util-linux)
+python3 -c 'import venv, ensurepip' 2>/dev/null || need+=(python3-venv)
+if [ ${#need[@]} -gt 0 ]; then
+  echo "installing: ${need[*]}"
+  export DEBIAN_FRONTEND=noninteractive
+  apt-get update -qq && apt-get install -y -qq "${need[@]}" >/dev/null
+else
+  echo "all present"
+fi
+
+say "python environment (.venv)"
+venv="$root/.venv"
+if [ ! -x "$venv/bin/python" ]; then
+  python3 -m venv "$venv"
+fi
+"$venv/bin/python" -m pip install -q --disable-pip-version-check -r tests/requirements.txt
+
+say "build"
+cargo build --release --locked --all-targets
+
+say "rust tests"
+cargo test --release --locked
+
+say "python checks"
+export SPEED_ADVISOR_BIN="$root/target/release/speed-advisor"
+set +e
+"$venv/bin/python" -m pytest -q tests/peer "$@"
+rc=$?
+set -e
+# pytest exits 5 when it collects no test: that is a failure of the suite here.
+if [ $rc -ne 0 ]; then
+  echo "python checks failed (pytest exit $rc)"
+  exit $rc
+fi
+echo "all tests passed"

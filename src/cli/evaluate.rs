@@ -1,0 +1,61 @@
+//! `speed-advisor evaluate`: one operating point over one road.
+
+use super::report::EvaluationReport;
+use super::{flag_of, point_from, RoadArgs, SimArgs};
+use anyhow::{anyhow, Result};
+use clap::Args;
+use speed_advisor::model::{SimulationError, Vehicle};
+use speed_advisor::objective::{Objective, ObjectiveError};
+use std::process::ExitCode;
+
+/// Arguments of `evaluate`.
+#[derive(Debug, Args)]
+pub struct EvaluateArgs {
+    #[command(flatten)]
+    road: RoadArgs,
+    /// Vehicle speed v (m/s).
+    #[arg(long, allow_negative_numbers = true)]
+    speed: f64,
+    /// Front damper coefficient C_f2 in rebound (N s/m).
+    #[arg(long, allow_negative_numbers = true)]
+    damping_front: f64,
+    /// Rear damper coefficient C_r2 in rebound (N s/m).
+    #[arg(long, allow_negative_numbers = true)]
+    damping_rear: f64,
+    #[command(flatten)]
+    sim: SimArgs,
+    /// Print one JSON object instead of a table.
+    #[arg(long)]
+    json: bool,
+}
+
+/// Turns a validation error into one line that names the command-line argument.
+pub fn explain(e: ObjectiveError) -> anyhow::Error {
+    match &e {
+        ObjectiveError::Simulation(SimulationError::Road(r)) => anyhow!("{}: {r}", flag_of(r.field)),
+        ObjectiveError::Simulation(SimulationError::OutOfRange { field, .. }) => {
+            anyhow!("{}: {e}", flag_of(field))
+        }
+        _ => anyhow!(e),
+    }
+}
+
+pub fn run(args: EvaluateArgs) -> Result<ExitCode> {
+    let config = args.sim.config()?;
+    let road = args.road.road();
+    let point = point_from(args.speed, args.damping_front, args.damping_rear);
+    let vehicle = Vehicle::new(config.vehicle.clone())?;
+    // Check the point before the (longer) reference run, so bad input fails at once.
+    speed_advisor::model::simulation::check_run(&vehicle, &road, &point, &config.simulation)
+        .map_err(|e| explain(e.into()))?;
+    let objective = Objective::new(vehicle, road.clone(), config.simulation, config.objective)
+        .map_err(explain)?;
+    let evaluation = objective.evaluate(&point).map_err(explain)?;
+    let report = EvaluationReport::new(&road, &evaluation);
+    if args.json {
+        println!("{}", serde_json::to_string(&report)?);
+    } else {
+        print!("{}", report.table());
+    }
+    Ok(ExitCode::SUCCESS)
+}

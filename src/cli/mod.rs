@@ -1,0 +1,126 @@
+//! Command-line interface: argument definitions and the dispatch to each subcommand.
+
+mod evaluate;
+pub mod report;
+
+use anyhow::Result;
+use clap::{Args, Parser, Subcommand};
+use speed_advisor::model::road::{defaults, BumpShape};
+use speed_advisor::model::{OperatingPoint, Road};
+use speed_advisor::params::Config;
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+/// speed-advisor: optimal speed and damper settings over speed bumps.
+#[derive(Debug, Parser)]
+#[command(name = "speed-advisor", version, about)]
+pub struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Debug, Subcommand)]
+enum Command {
+    /// Simulate one operating point over a bump field and print its metrics and objective.
+    Evaluate(evaluate::EvaluateArgs),
+    /// Print the default parameter file (ROS 2 layout) with every parameter.
+    Params,
+}
+
+/// The bump field and road unevenness (MODEL.md "Road"); defaults are MODEL.md's.
+#[derive(Debug, Args, Clone)]
+pub struct RoadArgs {
+    /// Bump shape: trapezoid, half-sine (half_sine) or rectangular.
+    #[arg(long, default_value = "trapezoid")]
+    pub shape: BumpShape,
+    /// Bump height h (m).
+    #[arg(long, default_value_t = defaults::HEIGHT_M, allow_negative_numbers = true)]
+    pub height: f64,
+    /// Bump width w along the road (m).
+    #[arg(long, default_value_t = defaults::WIDTH_M, allow_negative_numbers = true)]
+    pub width: f64,
+    /// Flat gap d between bumps (m).
+    #[arg(long, default_value_t = defaults::SPACING_M, allow_negative_numbers = true)]
+    pub spacing: f64,
+    /// Trapezoid ramp length r (m); 0 = w/3.
+    #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
+    pub ramp: f64,
+    /// Number of bumps; 0 = unbounded field.
+    #[arg(long, default_value_t = 0)]
+    pub count: u32,
+    /// Unevenness amplitude A (m).
+    #[arg(long, default_value_t = defaults::UNEVENNESS_AMPLITUDE_M, allow_negative_numbers = true)]
+    pub unevenness_amplitude: f64,
+    /// Unevenness wavelength λ (m).
+    #[arg(long, default_value_t = defaults::UNEVENNESS_WAVELENGTH_M, allow_negative_numbers = true)]
+    pub unevenness_wavelength: f64,
+}
+
+impl RoadArgs {
+    /// The road these flags describe (not yet validated).
+    pub fn road(&self) -> Road {
+        Road {
+            shape: self.shape,
+            height_m: self.height,
+            width_m: self.width,
+            spacing_m: self.spacing,
+            ramp_m: self.ramp,
+            count: self.count,
+            unevenness_amplitude_m: self.unevenness_amplitude,
+            unevenness_wavelength_m: self.unevenness_wavelength,
+        }
+    }
+}
+
+/// Parameter file and integration overrides shared by the simulating subcommands.
+#[derive(Debug, Args, Clone)]
+pub struct SimArgs {
+    /// Evaluation window for an unbounded field (s); default from the parameters (120).
+    #[arg(long, allow_negative_numbers = true)]
+    pub horizon: Option<f64>,
+    /// RK4 step (s); default from the parameters (0.001).
+    #[arg(long, allow_negative_numbers = true)]
+    pub dt: Option<f64>,
+    /// ROS 2 parameter file (`speed_advisor: ros__parameters: ...`); default: built-in
+    /// defaults, the same as params/default.yaml.
+    #[arg(long)]
+    pub params_file: Option<PathBuf>,
+}
+
+impl SimArgs {
+    /// The configuration: parameter file (or defaults) with the command-line overrides.
+    pub fn config(&self) -> Result<Config> {
+        let mut config = match &self.params_file {
+            Some(path) => Config::from_file(path)?,
+            None => Config::default(),
+        };
+        if let Some(h) = self.horizon {
+            config.simulation.horizon_s = h;
+        }
+        if let Some(dt) = self.dt {
+            config.simulation.dt_s = dt;
+        }
+        Ok(config)
+    }
+}
+
+/// The flag that sets a validated field, for error messages that name the argument.
+pub fn flag_of(field: &str) -> String {
+    format!("--{}", field.replace('_', "-"))
+}
+
+/// The operating point of the `--speed`, `--damping-front`, `--damping-rear` flags.
+pub fn point_from(speed: f64, front: f64, rear: f64) -> OperatingPoint {
+    OperatingPoint { speed_mps: speed, damping_front_ns_per_m: front, damping_rear_ns_per_m: rear }
+}
+
+/// Runs the parsed command.
+pub fn run(cli: Cli) -> Result<ExitCode> {
+    match cli.command {
+        Command::Evaluate(args) => evaluate::run(args),
+        Command::Params => {
+            print!("{}", Config::default().to_yaml());
+            Ok(ExitCode::SUCCESS)
+        }
+    }
+}

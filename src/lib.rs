@@ -1,0 +1,10 @@
+//! speed-advisor: how fast to cross the speed bumps ahead, and how to set the semi-active
+//! dampers, from a 4-DOF nonlinear half-car simulation and an immune-algorithm optimiser.
+//!
+//! The core (`model`, `objective`, `optimiser`) is pure: it knows nothing of ROS, files or
+//! clocks. `params` reads ROS 2 parameter files into typed configuration.
+
+pub mod model;
+pub mod objective;
+pub mod msgs;
+pub mod params;

@@ -1,0 +1,185 @@
+//! Ride-comfort and safety metrics over the evaluation window (MODEL.md "Evaluation window
+//! and metrics"): root mean squares of samples taken after every integration step.
+
+use serde::{Deserialize, Serialize};
+
+/// What the simulation shows an observer after each step.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Sample {
+    /// Time (s).
+    pub t_s: f64,
+    /// Body displacement x_b (m).
+    pub body_displacement_m: f64,
+    /// Body pitch θ (rad, nose-down positive).
+    pub pitch_rad: f64,
+    /// Front suspension deflection x_b − l_f sin θ − x_f (m).
+    pub deflection_front_m: f64,
+    /// Rear suspension deflection x_b + l_r sin θ − x_r (m).
+    pub deflection_rear_m: f64,
+    /// Front dynamic tyre load F_f1 − (m_bf + m_f)g (N).
+    pub tyre_load_front_n: f64,
+    /// Rear dynamic tyre load F_r1 − (m_br + m_r)g (N).
+    pub tyre_load_rear_n: f64,
+    /// Body acceleration ẍ_b (m/s²).
+    pub body_acceleration_mps2: f64,
+    /// Whether a tyre force is 0 (the wheel has left the road).
+    pub wheel_lift: bool,
+}
+
+/// Receives every sample of a simulation. Generic, so the metrics-only path costs nothing.
+pub trait Observer {
+    /// Called once per step, in time order.
+    fn observe(&mut self, sample: &Sample);
+}
+
+impl<A: Observer, B: Observer> Observer for (A, B) {
+    #[inline(always)]
+    fn observe(&mut self, sample: &Sample) {
+        self.0.observe(sample);
+        self.1.observe(sample);
+    }
+}
+
+/// The six rms metrics of MODEL.md, in SI units.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct RmsMetrics {
+    /// rms of body displacement x_b (m).
+    pub body_displacement_m: f64,
+    /// rms of front suspension deflection (m).
+    pub deflection_front_m: f64,
+    /// rms of rear suspension deflection (m).
+    pub deflection_rear_m: f64,
+    /// rms of front dynamic tyre load (N).
+    pub tyre_load_front_n: f64,
+    /// rms of rear dynamic tyre load (N).
+    pub tyre_load_rear_n: f64,
+    /// rms of body acceleration (m/s²); reported, not part of the objective.
+    pub body_acceleration_mps2: f64,
+}
+
+impl RmsMetrics {
+    /// Metrics 1–5 of MODEL.md, the ones the objective weighs, in that order.
+    pub fn objective_terms(&self) -> [f64; 5] {
+        [
+            self.body_displacement_m,
+            self.deflection_front_m,
+            self.deflection_rear_m,
+            self.tyre_load_front_n,
+            self.tyre_load_rear_n,
+        ]
+    }
+}
+
+/// The outcome of one simulated run over its evaluation window.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct Metrics {
+    /// The rms values.
+    pub rms: RmsMetrics,
+    /// Whether any tyre force hit 0 at a sample.
+    pub wheel_lift: bool,
+    /// The window's length T (s).
+    pub window_s: f64,
+    /// Number of samples (integration steps) taken.
+    pub samples: u64,
+}
+
+/// Accumulates sums of squares; [`MetricsAccumulator::finish`] turns them into [`Metrics`].
+#[derive(Clone, Copy, Debug, Default)]
+pub struct MetricsAccumulator {
+    sum_sq: [f64; 6],
+    count: u64,
+    wheel_lift: bool,
+}
+
+impl Observer for MetricsAccumulator {
+    #[inline(always)]
+    fn observe(&mut self, s: &Sample) {
+        let values = [
+            s.body_displacement_m,
+            s.deflection_front_m,
+            s.deflection_rear_m,
+            s.tyre_load_front_n,
+            s.tyre_load_rear_n,
+            s.body_acceleration_mps2,
+        ];
+        for (acc, v) in self.sum_sq.iter_mut().zip(values) {
+            *acc += v * v;
+        }
+        self.count += 1;
+        self.wheel_lift |= s.wheel_lift;
+    }
+}
+
+impl MetricsAccumulator {
+    /// The rms metrics over all samples seen, for a window of `window_s` seconds.
+    pub fn finish(&self, window_s: f64) -> Metrics {
+        let n = self.count.max(1) as f64;
+        let rms = self.sum_sq.map(|s| (s / n).sqrt());
+        Metrics {
+            rms: RmsMetrics {
+                body_displacement_m: rms[0],
+                deflection_front_m: rms[1],
+                deflection_rear_m: rms[2],
+                tyre_load_front_n: rms[3],
+                tyre_load_rear_n: rms[4],
+                body_acceleration_mps2: rms[5],
+            },
+            wheel_lift: self.wheel_lift,
+            window_s,
+            samples: self.count,
+        }
+    }
+}
+
+/// Records every `stride`-th sample, for plots.
+#[derive(Clone, Debug)]
+pub struct TimeSeries {
+    /// Keep one sample in `stride` (≥ 1).
+    pub stride: u64,
+    seen: u64,
+    /// The kept samples, in time order.
+    pub samples: Vec<Sample>,
+}
+
+impl TimeSeries {
+    /// A recorder keeping one sample in `stride` (0 is taken as 1).
+    pub fn new(stride: u64) -> Self {
+        Self { stride: stride.max(1), seen: 0, samples: Vec::new() }
+    }
+}
+
+impl Observer for TimeSeries {
+    fn observe(&mut self, sample: &Sample) {
+        if self.seen % self.stride == 0 {
+            self.samples.push(*sample);
+        }
+        self.seen += 1;
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn rms_of_known_samples() {
+        let mut acc = MetricsAccumulator::default();
+        for v in [3.0, -4.0] {
+            acc.observe(&Sample { body_displacement_m: v, ..Sample::default() });
+        }
+        let m = acc.finish(1.0);
+        assert!((m.rms.body_displacement_m - (12.5f64).sqrt()).abs() < 1e-15);
+        assert_eq!(m.samples, 2);
+        assert!(!m.wheel_lift);
+    }
+
+    #[test]
+    fn time_series_strides() {
+        let mut ts = TimeSeries::new(3);
+        for i in 0..10 {
+            ts.observe(&Sample { t_s: i as f64, ..Sample::default() });
+        }
+        let times: Vec<f64> = ts.samples.iter().map(|s| s.t_s).collect();
+        assert_eq!(times, vec![0.0, 3.0, 6.0, 9.0]);
+    }
+}

@@ -1,0 +1,529 @@
+//! The road under the wheels (MODEL.md "Road"): a field of speed bumps plus sinusoidal
+//! unevenness, written in space (position s along the road, m).
+
+use serde::{Deserialize, Serialize};
+use std::f64::consts::PI;
+use std::fmt;
+use std::str::FromStr;
+use thiserror::Error;
+
+/// The cross-section of one speed bump.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum BumpShape {
+    /// Linear ramps up and down with a flat top (ramp length `ramp_m`).
+    Trapezoid,
+    /// h·sin(π p / w).
+    HalfSine,
+    /// A block of height h (the step's impulse is neglected).
+    Rectangular,
+}
+
+impl BumpShape {
+    /// All shapes, in the order of the ROS message constants.
+    pub const ALL: [BumpShape; 3] =
+        [BumpShape::Trapezoid, BumpShape::HalfSine, BumpShape::Rectangular];
+
+    /// The snake_case name used in JSON, parameters and logs.
+    pub fn name(self) -> &'static str {
+        match self {
+            BumpShape::Trapezoid => "trapezoid",
+            BumpShape::HalfSine => "half_sine",
+            BumpShape::Rectangular => "rectangular",
+        }
+    }
+}
+
+impl fmt::Display for BumpShape {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+/// A shape name that is none of the known ones.
+#[derive(Debug, Clone, PartialEq, Error)]
+#[error("unknown bump shape '{0}' (expected trapezoid, half_sine or rectangular)")]
+pub struct UnknownShape(pub String);
+
+impl FromStr for BumpShape {
+    type Err = UnknownShape;
+    /// Accepts `trapezoid`, `half_sine` (or `half-sine`), `rectangular`, case-insensitively.
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        match s.to_ascii_lowercase().replace('-', "_").as_str() {
+            "trapezoid" | "trapezoidal" => Ok(BumpShape::Trapezoid),
+            "half_sine" | "halfsine" => Ok(BumpShape::HalfSine),
+            "rectangular" | "rectangle" => Ok(BumpShape::Rectangular),
+            _ => Err(UnknownShape(s.to_string())),
+        }
+    }
+}
+
+/// Defaults of MODEL.md for what a detection does not give.
+pub mod defaults {
+    /// Bump height h (m).
+    pub const HEIGHT_M: f64 = 0.015;
+    /// Bump width w (m).
+    pub const WIDTH_M: f64 = 0.5;
+    /// Gap between bumps d (m).
+    pub const SPACING_M: f64 = 0.5;
+    /// Unevenness amplitude A (m).
+    pub const UNEVENNESS_AMPLITUDE_M: f64 = 0.001;
+    /// Unevenness wavelength λ (m).
+    pub const UNEVENNESS_WAVELENGTH_M: f64 = 2.0;
+}
+
+/// A speed-bump field and the road's unevenness, as given (before validation).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Road {
+    /// Bump cross-section.
+    pub shape: BumpShape,
+    /// Bump height h (m).
+    pub height_m: f64,
+    /// Bump width w along the road (m).
+    pub width_m: f64,
+    /// Flat gap d between two bumps (m); the field's period is P = w + d.
+    pub spacing_m: f64,
+    /// Ramp length r of a trapezoid (m); 0 means the default w/3. Ignored by other shapes.
+    pub ramp_m: f64,
+    /// Number of bumps; 0 means an unbounded field.
+    pub count: u32,
+    /// Unevenness amplitude A (m).
+    pub unevenness_amplitude_m: f64,
+    /// Unevenness wavelength λ (m).
+    pub unevenness_wavelength_m: f64,
+}
+
+impl Road {
+    /// A field of `shape` with every other value at its MODEL.md default, unbounded.
+    pub fn new(shape: BumpShape) -> Self {
+        Self {
+            shape,
+            height_m: defaults::HEIGHT_M,
+            width_m: defaults::WIDTH_M,
+            spacing_m: defaults::SPACING_M,
+            ramp_m: 0.0,
+            count: 0,
+            unevenness_amplitude_m: defaults::UNEVENNESS_AMPLITUDE_M,
+            unevenness_wavelength_m: defaults::UNEVENNESS_WAVELENGTH_M,
+        }
+    }
+
+    /// A flat road: no bumps (height 0) and no unevenness.
+    pub fn flat() -> Self {
+        Self { height_m: 0.0, unevenness_amplitude_m: 0.0, ..Road::new(BumpShape::Rectangular) }
+    }
+
+    /// The ramp length actually used (m): `ramp_m`, or w/3 when it is 0.
+    pub fn effective_ramp_m(&self) -> f64 {
+        if self.ramp_m == 0.0 {
+            self.width_m / 3.0
+        } else {
+            self.ramp_m
+        }
+    }
+
+    /// The field's period P = w + d (m).
+    pub fn period_m(&self) -> f64 {
+        self.width_m + self.spacing_m
+    }
+
+    /// Checks every field; the error names the field (as in the ROS message) and the rule.
+    ///
+    /// Height 0 (no bumps, unevenness only) is allowed; negative sizes, NaN and infinities
+    /// are not.
+    pub fn validate(&self) -> Result<(), RoadError> {
+        let check = |field: &'static str, value: f64, ok: bool, rule: &'static str| {
+            if value.is_finite() && ok {
+                Ok(())
+            } else {
+                Err(RoadError { field, rule, value })
+            }
+        };
+        check("height", self.height_m, self.height_m >= 0.0, "a finite number >= 0 m")?;
+        check("width", self.width_m, self.width_m > 0.0, "a finite number > 0 m")?;
+        check("spacing", self.spacing_m, self.spacing_m >= 0.0, "a finite number >= 0 m")?;
+        check(
+            "ramp",
+            self.ramp_m,
+            self.ramp_m >= 0.0 && self.ramp_m <= self.width_m / 2.0,
+            "0 (default w/3) or in (0, width/2] m",
+        )?;
+        check(
+            "unevenness_amplitude",
+            self.unevenness_amplitude_m,
+            self.unevenness_amplitude_m >= 0.0,
+            "a finite number >= 0 m",
+        )?;
+        check(
+            "unevenness_wavelength",
+            self.unevenness_wavelength_m,
+            self.unevenness_wavelength_m > 0.0,
+            "a finite number > 0 m",
+        )?;
+        Ok(())
+    }
+}
+
+/// A road field outside its valid range.
+#[derive(Debug, Clone, PartialEq, Error)]
+#[error("{field} must be {rule}, got {value}")]
+pub struct RoadError {
+    /// Field name as in the `SpeedBump` message (`height`, `width`, ...).
+    pub field: &'static str,
+    /// What it must be.
+    pub rule: &'static str,
+    /// The value given.
+    pub value: f64,
+}
+
+/// Height (m) and slope dy/ds (dimensionless) of one bump at phase p ∈ [0, w) (m).
+///
+/// Implemented once per shape so that the simulation loop is monomorphised over the shape
+/// and never branches on it per step.
+pub trait BumpProfile: Copy + Send + Sync {
+    /// (height m, slope) at phase `p_m` inside the bump.
+    fn at(&self, p_m: f64) -> (f64, f64);
+}
+
+/// Trapezoid: ramps of length r, flat top of height h.
+#[derive(Clone, Copy, Debug)]
+pub struct TrapezoidProfile {
+    height_m: f64,
+    width_m: f64,
+    ramp_m: f64,
+}
+
+/// Half-sine: h·sin(πp/w).
+#[derive(Clone, Copy, Debug)]
+pub struct HalfSineProfile {
+    height_m: f64,
+    wavenumber_per_m: f64,
+}
+
+/// Rectangular block of height h.
+#[derive(Clone, Copy, Debug)]
+pub struct RectangularProfile {
+    height_m: f64,
+}
+
+impl BumpProfile for TrapezoidProfile {
+    #[inline(always)]
+    fn at(&self, p: f64) -> (f64, f64) {
+        let slope = self.height_m / self.ramp_m;
+        if p < self.ramp_m {
+            (slope * p, slope)
+        } else if p < self.width_m - self.ramp_m {
+            (self.height_m, 0.0)
+        } else {
+            (slope * (self.width_m - p), -slope)
+        }
+    }
+}
+
+impl BumpProfile for HalfSineProfile {
+    #[inline(always)]
+    fn at(&self, p: f64) -> (f64, f64) {
+        let (sin, cos) = (self.wavenumber_per_m * p).sin_cos();
+        (self.height_m * sin, self.height_m * self.wavenumber_per_m * cos)
+    }
+}
+
+impl BumpProfile for RectangularProfile {
+    #[inline(always)]
+    fn at(&self, _p: f64) -> (f64, f64) {
+        (self.height_m, 0.0)
+    }
+}
+
+/// Road height y (m) and its rate ẏ (m/s) under the front and rear wheels at one instant.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct WheelInputs {
+    /// Road height under the front wheel (m).
+    pub y_front_m: f64,
+    /// Its rate of change (m/s).
+    pub ydot_front_mps: f64,
+    /// Road height under the rear wheel (m).
+    pub y_rear_m: f64,
+    /// Its rate of change (m/s).
+    pub ydot_rear_mps: f64,
+}
+
+/// A validated road, ready to be sampled at speed v with wheelbase L.
+#[derive(Clone, Copy, Debug)]
+pub struct RoadSampler<B: BumpProfile> {
+    bump: B,
+    width_m: f64,
+    period_m: f64,
+    /// Number of bumps as f64; +∞ for an unbounded field (no branch on the field kind).
+    count_limit: f64,
+    amplitude_m: f64,
+    wavenumber_per_m: f64,
+    speed_mps: f64,
+    wheelbase_m: f64,
+    /// sin and cos of the unevenness phase lag 2πL/λ of the rear wheel.
+    lag_sin: f64,
+    lag_cos: f64,
+}
+
+impl<B: BumpProfile> RoadSampler<B> {
+    /// Bump height and slope at road position s (m).
+    #[inline(always)]
+    fn bump_at(&self, s_m: f64) -> (f64, f64) {
+        // Truncation is floor for s ≥ 0, and s < 0 has no bump: no libm call needed.
+        let index = (s_m / self.period_m) as u64 as f64;
+        let phase = s_m - index * self.period_m;
+        if s_m >= 0.0 && index < self.count_limit && phase < self.width_m {
+            self.bump.at(phase)
+        } else {
+            (0.0, 0.0)
+        }
+    }
+
+    /// Road inputs at time t (s): front wheel at s = v·t, rear at v·t − L.
+    #[inline(always)]
+    pub fn inputs(&self, t_s: f64) -> WheelInputs {
+        let (sin_f, cos_f) = (self.wavenumber_per_m * self.speed_mps * t_s).sin_cos();
+        self.inputs_with_phase(t_s, sin_f, cos_f)
+    }
+
+    /// The unevenness phase of the front wheel, 2π·v·t/λ, advanced in steps of `dt_s`.
+    pub fn phase(&self, dt_s: f64) -> PhaseRotor {
+        PhaseRotor::new(self.wavenumber_per_m * self.speed_mps, dt_s)
+    }
+
+    /// [`RoadSampler::inputs`] with sin and cos of the front wheel's unevenness phase
+    /// 2π·v·t/λ given (from a [`PhaseRotor`]).
+    #[inline(always)]
+    pub fn inputs_with_phase(&self, t_s: f64, sin_f: f64, cos_f: f64) -> WheelInputs {
+        let s_front = self.speed_mps * t_s;
+        let s_rear = s_front - self.wheelbase_m;
+        // One sin_cos serves both wheels: the rear phase is the front phase minus a fixed lag.
+        let sin_r = sin_f * self.lag_cos - cos_f * self.lag_sin;
+        let cos_r = cos_f * self.lag_cos + sin_f * self.lag_sin;
+        let a = self.amplitude_m;
+        let ak = a * self.wavenumber_per_m;
+        let (bump_f, slope_f) = self.bump_at(s_front);
+        let (bump_r, slope_r) = self.bump_at(s_rear);
+        WheelInputs {
+            y_front_m: bump_f + a * sin_f,
+            ydot_front_mps: self.speed_mps * (slope_f + ak * cos_f),
+            y_rear_m: bump_r + a * sin_r,
+            ydot_rear_mps: self.speed_mps * (slope_r + ak * cos_r),
+        }
+    }
+}
+
+/// sin and cos of a phase ω·k·dt at k = 0, 1, 2, ..., by rotation through ω·dt, with an
+/// exact `sin_cos` every [`PhaseRotor::RESYNC`] steps so rounding cannot accumulate
+/// (it stays within a few ulp of `sin_cos(ω·k·dt)`, at a fraction of the cost).
+#[derive(Clone, Copy, Debug)]
+pub struct PhaseRotor {
+    omega_dt: f64,
+    step_sin: f64,
+    step_cos: f64,
+    k: u64,
+    sin: f64,
+    cos: f64,
+}
+
+impl PhaseRotor {
+    /// Steps between exact re-evaluations.
+    pub const RESYNC: u64 = 64;
+
+    /// A rotor at phase 0, advancing ω·dt (rad) per step.
+    pub fn new(omega_per_s: f64, dt_s: f64) -> Self {
+        let omega_dt = omega_per_s * dt_s;
+        let (step_sin, step_cos) = omega_dt.sin_cos();
+        Self { omega_dt, step_sin, step_cos, k: 0, sin: 0.0, cos: 1.0 }
+    }
+
+    /// Advances one step and returns (sin, cos) of the new phase.
+    #[inline(always)]
+    pub fn advance(&mut self) -> (f64, f64) {
+        self.k += 1;
+        if self.k % Self::RESYNC == 0 {
+            (self.sin, self.cos) = (self.omega_dt * self.k as f64).sin_cos();
+        } else {
+            let (s, c) = (self.sin, self.cos);
+            self.sin = s * self.step_cos + c * self.step_sin;
+            self.cos = c * self.step_cos - s * self.step_sin;
+        }
+        (self.sin, self.cos)
+    }
+}
+
+/// A road sampler with its bump shape resolved to a concrete [`BumpProfile`] type.
+#[derive(Clone, Copy, Debug)]
+pub enum AnyRoadSampler {
+    /// Trapezoidal bumps.
+    Trapezoid(RoadSampler<TrapezoidProfile>),
+    /// Half-sine bumps.
+    HalfSine(RoadSampler<HalfSineProfile>),
+    /// Rectangular bumps.
+    Rectangular(RoadSampler<RectangularProfile>),
+}
+
+impl Road {
+    /// The sampler of this road for a vehicle at `speed_mps` with wheelbase `wheelbase_m`.
+    /// The road should have passed [`Road::validate`].
+    pub fn sampler(&self, speed_mps: f64, wheelbase_m: f64) -> AnyRoadSampler {
+        let wavenumber = 2.0 * PI / self.unevenness_wavelength_m;
+        let (lag_sin, lag_cos) = (wavenumber * wheelbase_m).sin_cos();
+        let count_limit = if self.count == 0 { f64::INFINITY } else { f64::from(self.count) };
+        macro_rules! sampler {
+            ($bump:expr) => {
+                RoadSampler {
+                    bump: $bump,
+                    width_m: self.width_m,
+                    period_m: self.period_m(),
+                    count_limit,
+                    amplitude_m: self.unevenness_amplitude_m,
+                    wavenumber_per_m: wavenumber,
+                    speed_mps,
+                    wheelbase_m,
+                    lag_sin,
+                    lag_cos,
+                }
+            };
+        }
+        match self.shape {
+            BumpShape::Trapezoid => AnyRoadSampler::Trapezoid(sampler!(TrapezoidProfile {
+                height_m: self.height_m,
+                width_m: self.width_m,
+                ramp_m: self.effective_ramp_m(),
+            })),
+            BumpShape::HalfSine => AnyRoadSampler::HalfSine(sampler!(HalfSineProfile {
+                height_m: self.height_m,
+                wavenumber_per_m: PI / self.width_m,
+            })),
+            BumpShape::Rectangular => {
+                AnyRoadSampler::Rectangular(sampler!(RectangularProfile { height_m: self.height_m }))
+            }
+        }
+    }
+
+    /// Road height (m) at position s (m), by the plain formula of MODEL.md; for plots and
+    /// tests (the simulation uses [`Road::sampler`]).
+    pub fn height_at_m(&self, s_m: f64) -> f64 {
+        let p_len = self.period_m();
+        let index = (s_m / p_len).floor();
+        let p = s_m - index * p_len;
+        let in_field = s_m >= 0.0 && (self.count == 0 || index < f64::from(self.count));
+        let (h, w) = (self.height_m, self.width_m);
+        let bump = if in_field && p < w {
+            match self.shape {
+                BumpShape::Trapezoid => {
+                    let r = self.effective_ramp_m();
+                    if p < r {
+                        h * p / r
+                    } else if p < w - r {
+                        h
+                    } else {
+                        h * (w - p) / r
+                    }
+                }
+                BumpShape::HalfSine => h * (PI * p / w).sin(),
+                BumpShape::Rectangular => h,
+            }
+        } else {
+            0.0
+        };
+        bump + self.unevenness_amplitude_m * (2.0 * PI * s_m / self.unevenness_wavelength_m).sin()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn front_height(road: &Road, s: f64) -> f64 {
+        // speed 1 m/s: t = s
+        match road.sampler(1.0, 2.5) {
+            AnyRoadSampler::Trapezoid(r) => r.inputs(s).y_front_m,
+            AnyRoadSampler::HalfSine(r) => r.inputs(s).y_front_m,
+            AnyRoadSampler::Rectangular(r) => r.inputs(s).y_front_m,
+        }
+    }
+
+    #[test]
+    fn sampler_matches_plain_formula() {
+        for shape in BumpShape::ALL {
+            let road = Road { count: 3, ..Road::new(shape) };
+            for i in -300..4000 {
+                let s = i as f64 * 0.001 + 0.0003;
+                let a = front_height(&road, s);
+                let b = road.height_at_m(s);
+                assert!((a - b).abs() < 1e-12, "{shape} at {s}: {a} vs {b}");
+            }
+        }
+    }
+
+    #[test]
+    fn rear_wheel_lags_by_wheelbase() {
+        let road = Road::new(BumpShape::HalfSine);
+        let AnyRoadSampler::HalfSine(sampler) = road.sampler(10.0, 2.5) else { panic!() };
+        for i in 0..100 {
+            let t = i as f64 * 0.0137;
+            let inp = sampler.inputs(t);
+            let want = road.height_at_m(10.0 * t - 2.5);
+            assert!((inp.y_rear_m - want).abs() < 1e-12);
+        }
+    }
+
+    #[test]
+    fn slope_is_derivative_of_height() {
+        for shape in [BumpShape::Trapezoid, BumpShape::HalfSine] {
+            let road = Road { count: 2, ..Road::new(shape) };
+            let speed = 7.0;
+            let ydot = |t: f64| match road.sampler(speed, 2.5) {
+                AnyRoadSampler::Trapezoid(r) => r.inputs(t).ydot_front_mps,
+                AnyRoadSampler::HalfSine(r) => r.inputs(t).ydot_front_mps,
+                AnyRoadSampler::Rectangular(r) => r.inputs(t).ydot_front_mps,
+            };
+            for t in [0.01, 0.031, 0.07, 0.1] {
+                let h = 1e-7;
+                let fd = (road.height_at_m(speed * (t + h)) - road.height_at_m(speed * (t - h)))
+                    / (2.0 * h);
+                assert!((ydot(t) - fd).abs() < 1e-5, "{shape} t={t}: {} vs {fd}", ydot(t));
+            }
+        }
+    }
+
+    #[test]
+    fn phase_rotor_tracks_sin_cos() {
+        let mut rotor = PhaseRotor::new(2.0 * PI * 11.1 / 2.0, 0.0005);
+        for k in 1..=10_000u64 {
+            let (s, c) = rotor.advance();
+            let (es, ec) = (2.0 * PI * 11.1 / 2.0 * 0.0005 * k as f64).sin_cos();
+            assert!((s - es).abs() < 1e-13 && (c - ec).abs() < 1e-13, "k={k}: {s} vs {es}");
+        }
+    }
+
+    #[test]
+    fn counted_field_ends() {
+        let road = Road { count: 2, unevenness_amplitude_m: 0.0, ..Road::new(BumpShape::Rectangular) };
+        assert_eq!(road.height_at_m(0.25), 0.015);
+        assert_eq!(road.height_at_m(1.25), 0.015);
+        assert_eq!(road.height_at_m(2.25), 0.0);
+        assert_eq!(road.height_at_m(-0.75), 0.0);
+    }
+
+    #[test]
+    fn shape_names_parse() {
+        assert_eq!("half-sine".parse::<BumpShape>().unwrap(), BumpShape::HalfSine);
+        assert_eq!("half_sine".parse::<BumpShape>().unwrap(), BumpShape::HalfSine);
+        assert_eq!("Trapezoid".parse::<BumpShape>().unwrap(), BumpShape::Trapezoid);
+        assert!("triangle".parse::<BumpShape>().is_err());
+    }
+
+    #[test]
+    fn validation_names_the_field() {
+        let bad = Road { height_m: f64::NAN, ..Road::new(BumpShape::Trapezoid) };
+        assert_eq!(bad.validate().unwrap_err().field, "height");
+        let bad = Road { width_m: -1.0, ..Road::new(BumpShape::Trapezoid) };
+        assert_eq!(bad.validate().unwrap_err().field, "width");
+        let bad = Road { ramp_m: 0.4, ..Road::new(BumpShape::Trapezoid) };
+        assert_eq!(bad.validate().unwrap_err().field, "ramp");
+        assert!(Road::new(BumpShape::HalfSine).validate().is_ok());
+    }
+}

@@ -1,0 +1,178 @@
+//! The ROS 2 interface types of `msg/` (package `speed_advisor_msgs`) as Rust structs.
+//!
+//! Field order and types match the `.msg` files exactly, so that serde's CDR encoding is the
+//! ROS 2 wire format; `tests/msgs.rs` parses `msg/*.msg` and fails if they drift apart.
+
+use serde::{Deserialize, Serialize};
+
+/// `builtin_interfaces/Time`.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+pub struct Time {
+    /// Seconds.
+    pub sec: i32,
+    /// Nanoseconds within the second.
+    pub nanosec: u32,
+}
+
+impl Time {
+    /// The time `seconds` (s) after the epoch.
+    pub fn from_secs_f64(seconds: f64) -> Self {
+        let sec = seconds.floor();
+        let nanosec = ((seconds - sec) * 1e9).round().min(999_999_999.0) as u32;
+        Self { sec: sec as i32, nanosec }
+    }
+
+    /// Seconds since the epoch.
+    pub fn as_secs_f64(&self) -> f64 {
+        f64::from(self.sec) + f64::from(self.nanosec) * 1e-9
+    }
+}
+
+/// `std_msgs/Header`.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct Header {
+    /// Time stamp.
+    pub stamp: Time,
+    /// Coordinate frame.
+    pub frame_id: String,
+}
+
+/// Declares a message struct and the list of its fields as (ROS type, name), in order.
+macro_rules! message {
+    ($(#[$meta:meta])* $name:ident, $ros_name:literal { $( $(#[$fmeta:meta])* $field:ident : $ty:ty = $ros_ty:literal, )* }) => {
+        $(#[$meta])*
+        #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+        pub struct $name {
+            $( $(#[$fmeta])* pub $field: $ty, )*
+        }
+
+        impl $name {
+            /// The ROS 2 type name, `package/msg/Type`.
+            pub const TYPE_NAME: &'static str = $ros_name;
+            /// The fields as (ROS type, name), in wire order.
+            pub const FIELDS: &'static [(&'static str, &'static str)] = &[ $( ($ros_ty, stringify!($field)), )* ];
+        }
+    };
+}
+
+message! {
+    /// A detected speed-bump field (`speed_advisor_msgs/msg/SpeedBump`); sizes in m.
+    SpeedBump, "speed_advisor_msgs/msg/SpeedBump" {
+        /// Stamp of the detection.
+        header: Header = "std_msgs/Header",
+        /// Perception's track id, kept across detections of the same field.
+        id: u32 = "uint32",
+        /// One of the `SHAPE_*` constants.
+        shape: u8 = "uint8",
+        /// Bump height h (m).
+        height: f64 = "float64",
+        /// Bump width w (m).
+        width: f64 = "float64",
+        /// Gap d between bumps (m).
+        spacing: f64 = "float64",
+        /// Trapezoid ramp r (m); 0 = width/3.
+        ramp: f64 = "float64",
+        /// Number of bumps; 0 = unbounded.
+        count: u32 = "uint32",
+        /// Front axle to first bump (m).
+        distance: f64 = "float64",
+        /// Current vehicle speed (m/s).
+        ego_speed: f64 = "float64",
+        /// Detection confidence in [0, 1].
+        confidence: f32 = "float32",
+    }
+}
+
+impl SpeedBump {
+    /// `SHAPE_TRAPEZOID`.
+    pub const SHAPE_TRAPEZOID: u8 = 0;
+    /// `SHAPE_HALF_SINE`.
+    pub const SHAPE_HALF_SINE: u8 = 1;
+    /// `SHAPE_RECTANGULAR`.
+    pub const SHAPE_RECTANGULAR: u8 = 2;
+}
+
+message! {
+    /// Advice for one bump field (`speed_advisor_msgs/msg/SpeedAdvisory`), SI units.
+    SpeedAdvisory, "speed_advisor_msgs/msg/SpeedAdvisory" {
+        /// Stamp of the advice.
+        header: Header = "std_msgs/Header",
+        /// The SpeedBump id it answers.
+        bump_id: u32 = "uint32",
+        /// One of the `STATUS_*` constants.
+        status: u8 = "uint8",
+        /// Advised speed (m/s).
+        speed: f64 = "float64",
+        /// Advised front rebound damping (N s/m).
+        damping_front: f64 = "float64",
+        /// Advised rear rebound damping (N s/m).
+        damping_rear: f64 = "float64",
+        /// Objective F (1 at the reference point).
+        objective: f64 = "float64",
+        /// 1 − F.
+        improvement: f64 = "float64",
+        /// rms body displacement (m).
+        rms_body_displacement_m: f64 = "float64",
+        /// rms front suspension deflection (m).
+        rms_deflection_front_m: f64 = "float64",
+        /// rms rear suspension deflection (m).
+        rms_deflection_rear_m: f64 = "float64",
+        /// rms front dynamic tyre load (N).
+        rms_tyre_load_front_n: f64 = "float64",
+        /// rms rear dynamic tyre load (N).
+        rms_tyre_load_rear_n: f64 = "float64",
+        /// rms body acceleration (m/s²).
+        rms_body_acceleration_mps2: f64 = "float64",
+        /// Whether a tyre leaves the road.
+        wheel_lift: bool = "bool",
+        /// Front axle to first bump when advised (m).
+        distance_to_bump: f64 = "float64",
+        /// Deceleration needed to reach `speed` before the bump (m/s²).
+        required_deceleration: f64 = "float64",
+        /// Optimiser generations behind the advice.
+        generations: u32 = "uint32",
+        /// Objective evaluations behind the advice.
+        evaluations: u32 = "uint32",
+        /// Wall time spent (s).
+        compute_time: f64 = "float64",
+        /// Whether the optimisation was warm-started.
+        warm_started: bool = "bool",
+        /// Why rejected or fallback; empty otherwise.
+        reason: String = "string",
+    }
+}
+
+impl SpeedAdvisory {
+    /// `STATUS_OPTIMAL`: converged.
+    pub const STATUS_OPTIMAL: u8 = 0;
+    /// `STATUS_PROVISIONAL`: best so far, refinement continues.
+    pub const STATUS_PROVISIONAL: u8 = 1;
+    /// `STATUS_FALLBACK`: conservative advice, no optimisation result in time.
+    pub const STATUS_FALLBACK: u8 = 2;
+    /// `STATUS_REJECTED`: invalid input, no advice.
+    pub const STATUS_REJECTED: u8 = 3;
+}
+
+message! {
+    /// One optimiser generation (`speed_advisor_msgs/msg/OptimiserTrace`).
+    OptimiserTrace, "speed_advisor_msgs/msg/OptimiserTrace" {
+        /// Stamp.
+        header: Header = "std_msgs/Header",
+        /// Bump field being optimised.
+        bump_id: u32 = "uint32",
+        /// Generation number (1-based).
+        generation: u32 = "uint32",
+        /// Best affinity 1/F so far.
+        best_affinity: f64 = "float64",
+        /// Its speed (m/s).
+        best_speed: f64 = "float64",
+        /// Its front damping (N s/m).
+        best_damping_front: f64 = "float64",
+        /// Its rear damping (N s/m).
+        best_damping_rear: f64 = "float64",
+        /// Mean affinity of this generation's population.
+        mean_affinity: f64 = "float64",
+        /// Objective evaluations so far.
+        evaluations: u32 = "uint32",
+    }
+}

@@ -1,0 +1,565 @@
+//! ROS 2 parameters: the typed [`Config`] of the whole product, its parameter names (with
+//! units), and the reading of ROS 2 parameter files (`node: ros__parameters: ...`).
+//!
+//! Every parameter is one row of the `parameters!` table below: name, field, type, rule and
+//! description. The same table serves the params file, `--ros-args -p`, the ROS parameter
+//! services and the README's parameter table.
+
+use crate::model::{SimulationConfig, Vehicle, VehicleParams};
+use crate::objective::ObjectiveConfig;
+use std::collections::BTreeMap;
+use std::fmt;
+use thiserror::Error;
+use yaml_rust2::{Yaml, YamlLoader};
+
+/// The node name under which the parameter files keep this product's parameters.
+pub const NODE_NAME: &str = "speed_advisor";
+
+/// A parameter value, with the types of ROS 2 parameters.
+#[derive(Clone, Debug, PartialEq)]
+pub enum ParamValue {
+    /// `bool`.
+    Bool(bool),
+    /// `integer` (i64).
+    Integer(i64),
+    /// `double`.
+    Double(f64),
+    /// `string`.
+    String(String),
+    /// `double_array`.
+    DoubleArray(Vec<f64>),
+}
+
+impl fmt::Display for ParamValue {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            ParamValue::Bool(v) => write!(f, "{v}"),
+            ParamValue::Integer(v) => write!(f, "{v}"),
+            ParamValue::Double(v) => write!(f, "{v:?}"),
+            ParamValue::String(v) => write!(f, "{v:?}"),
+            ParamValue::DoubleArray(v) => write!(f, "{v:?}"),
+        }
+    }
+}
+
+impl ParamValue {
+    /// The ROS 2 type name of the value.
+    pub fn type_name(&self) -> &'static str {
+        match self {
+            ParamValue::Bool(_) => "bool",
+            ParamValue::Integer(_) => "integer",
+            ParamValue::Double(_) => "double",
+            ParamValue::String(_) => "string",
+            ParamValue::DoubleArray(_) => "double_array",
+        }
+    }
+
+    /// Parses a value written on the command line (`-p name:=value`), by YAML rules as ROS 2
+    /// does: `1` is an integer, `1.0` a double, `true` a bool, `[1.0, 2.0]` an array.
+    pub fn parse(text: &str) -> Result<ParamValue, ParamError> {
+        let docs = YamlLoader::load_from_str(text)
+            .map_err(|e| ParamError::Syntax { what: format!("value {text:?}: {e}") })?;
+        match docs.first() {
+            Some(y) => from_yaml(y).map_err(|what| ParamError::Syntax { what: format!("value {text:?}: {what}") }),
+            None => Ok(ParamValue::String(String::new())),
+        }
+    }
+}
+
+/// What can go wrong with a parameter.
+#[derive(Debug, Clone, PartialEq, Error)]
+pub enum ParamError {
+    /// No parameter of that name.
+    #[error("unknown parameter '{name}'")]
+    Unknown {
+        /// The name given.
+        name: String,
+    },
+    /// A value of the wrong type.
+    #[error("parameter '{name}' must be {expected}, got {got} {value}")]
+    WrongType {
+        /// Parameter name.
+        name: String,
+        /// Expected ROS 2 type.
+        expected: &'static str,
+        /// Type given.
+        got: &'static str,
+        /// The value given.
+        value: String,
+    },
+    /// A value outside its range, or inconsistent with other parameters.
+    #[error("parameter '{name}' {reason}")]
+    OutOfRange {
+        /// Parameter name.
+        name: String,
+        /// Why.
+        reason: String,
+    },
+    /// The parameter file or value is not valid YAML of the ROS 2 layout.
+    #[error("invalid parameters: {what}")]
+    Syntax {
+        /// What is wrong.
+        what: String,
+    },
+    /// The file could not be read.
+    #[error("cannot read parameter file {path}: {reason}")]
+    Io {
+        /// File path.
+        path: String,
+        /// OS error.
+        reason: String,
+    },
+}
+
+fn from_yaml(y: &Yaml) -> Result<ParamValue, String> {
+    Ok(match y {
+        Yaml::Boolean(b) => ParamValue::Bool(*b),
+        Yaml::Integer(i) => ParamValue::Integer(*i),
+        Yaml::Real(_) => ParamValue::Double(y.as_f64().ok_or("unreadable number")?),
+        Yaml::String(s) => ParamValue::String(s.clone()),
+        Yaml::Array(items) => {
+            let mut out = Vec::with_capacity(items.len());
+            for item in items {
+                match item {
+                    Yaml::Integer(i) => out.push(*i as f64),
+                    Yaml::Real(_) => out.push(item.as_f64().ok_or("unreadable number")?),
+                    _ => return Err("only arrays of numbers are supported".into()),
+                }
+            }
+            ParamValue::DoubleArray(out)
+        }
+        Yaml::Null => return Err("empty value".into()),
+        _ => return Err("unsupported value".into()),
+    })
+}
+
+/// A Rust type that a parameter can have.
+pub trait ParamType: Sized {
+    /// The ROS 2 type name.
+    const TYPE_NAME: &'static str;
+    /// Converts from a parameter value (integers are accepted for doubles).
+    fn from_value(name: &str, value: &ParamValue) -> Result<Self, ParamError>;
+    /// Converts to a parameter value.
+    fn to_value(&self) -> ParamValue;
+    /// The numbers a range rule applies to.
+    fn numbers(&self) -> Vec<f64>;
+}
+
+fn wrong_type(name: &str, expected: &'static str, value: &ParamValue) -> ParamError {
+    ParamError::WrongType {
+        name: name.to_string(),
+        expected,
+        got: value.type_name(),
+        value: value.to_string(),
+    }
+}
+
+impl ParamType for f64 {
+    const TYPE_NAME: &'static str = "double";
+    fn from_value(name: &str, value: &ParamValue) -> Result<Self, ParamError> {
+        match value {
+            ParamValue::Double(v) => Ok(*v),
+            ParamValue::Integer(v) => Ok(*v as f64),
+            _ => Err(wrong_type(name, Self::TYPE_NAME, value)),
+        }
+    }
+    fn to_value(&self) -> ParamValue {
+        ParamValue::Double(*self)
+    }
+    fn numbers(&self) -> Vec<f64> {
+        vec![*self]
+    }
+}
+
+macro_rules! integer_param {
+    ($($t:ty),*) => {$(
+        impl ParamType for $t {
+            const TYPE_NAME: &'static str = "integer";
+            fn from_value(name: &str, value: &ParamValue) -> Result<Self, ParamError> {
+                match value {
+                    ParamValue::Integer(v) => <$t>::try_from(*v).map_err(|_| ParamError::OutOfRange {
+                        name: name.to_string(),
+                        reason: format!("must fit in {}, got {v}", stringify!($t)),
+                    }),
+                    _ => Err(wrong_type(name, Self::TYPE_NAME, value)),
+                }
+            }
+            fn to_value(&self) -> ParamValue {
+                ParamValue::Integer(*self as i64)
+            }
+            fn numbers(&self) -> Vec<f64> {
+                vec![*self as f64]
+            }
+        }
+    )*};
+}
+integer_param!(u32, u64, usize);
+
+impl ParamType for bool {
+    const TYPE_NAME: &'static str = "bool";
+    fn from_value(name: &str, value: &ParamValue) -> Result<Self, ParamError> {
+        match value {
+            ParamValue::Bool(v) => Ok(*v),
+            _ => Err(wrong_type(name, Self::TYPE_NAME, value)),
+        }
+    }
+    fn to_value(&self) -> ParamValue {
+        ParamValue::Bool(*self)
+    }
+    fn numbers(&self) -> Vec<f64> {
+        Vec::new()
+    }
+}
+
+impl ParamType for String {
+    const TYPE_NAME: &'static str = "string";
+    fn from_value(name: &str, value: &ParamValue) -> Result<Self, ParamError> {
+        match value {
+            ParamValue::String(v) => Ok(v.clone()),
+            _ => Err(wrong_type(name, Self::TYPE_NAME, value)),
+        }
+    }
+    fn to_value(&self) -> ParamValue {
+        ParamValue::String(self.clone())
+    }
+    fn numbers(&self) -> Vec<f64> {
+        Vec::new()
+    }
+}
+
+impl<const N: usize> ParamType for [f64; N] {
+    const TYPE_NAME: &'static str = "double_array";
+    fn from_value(name: &str, value: &ParamValue) -> Result<Self, ParamError> {
+        match value {
+            ParamValue::DoubleArray(v) => v.as_slice().try_into().map_err(|_| ParamError::OutOfRange {
+                name: name.to_string(),
+                reason: format!("must have {N} elements, got {}", v.len()),
+            }),
+            _ => Err(wrong_type(name, Self::TYPE_NAME, value)),
+        }
+    }
+    fn to_value(&self) -> ParamValue {
+        ParamValue::DoubleArray(self.to_vec())
+    }
+    fn numbers(&self) -> Vec<f64> {
+        self.to_vec()
+    }
+}
+
+/// The range rule of a parameter, applied to each of its numbers.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Rule {
+    /// Finite and > 0.
+    Positive,
+    /// Finite and ≥ 0.
+    NonNegative,
+    /// Finite and in [min, max].
+    Between(f64, f64),
+    /// No numeric rule (bools, strings).
+    Any,
+}
+
+impl Rule {
+    fn check(self, name: &str, numbers: &[f64]) -> Result<(), ParamError> {
+        for &v in numbers {
+            let ok = v.is_finite()
+                && match self {
+                    Rule::Positive => v > 0.0,
+                    Rule::NonNegative => v >= 0.0,
+                    Rule::Between(lo, hi) => (lo..=hi).contains(&v),
+                    Rule::Any => true,
+                };
+            if !ok {
+                return Err(ParamError::OutOfRange {
+                    name: name.to_string(),
+                    reason: format!("must be {self}, got {v}"),
+                });
+            }
+        }
+        Ok(())
+    }
+}
+
+impl fmt::Display for Rule {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            Rule::Positive => f.write_str("> 0"),
+            Rule::NonNegative => f.write_str(">= 0"),
+            Rule::Between(lo, hi) => write!(f, "in [{lo}, {hi}]"),
+            Rule::Any => f.write_str("any"),
+        }
+    }
+}
+
+/// The description of one parameter.
+#[derive(Clone, Copy, Debug)]
+pub struct ParamSpec {
+    /// Full dotted name, e.g. `vehicle.body_mass_kg`.
+    pub name: &'static str,
+    /// ROS 2 type name.
+    pub type_name: &'static str,
+    /// Range rule.
+    pub rule: Rule,
+    /// What it is, with its unit.
+    pub description: &'static str,
+}
+
+/// The typed configuration of the whole product: what the parameters set.
+#[derive(Clone, Debug, PartialEq, Default)]
+pub struct Config {
+    /// Vehicle physics.
+    pub vehicle: VehicleParams,
+    /// Integration and evaluation window.
+    pub simulation: SimulationConfig,
+    /// Objective weights and reference point.
+    pub objective: ObjectiveConfig,
+}
+
+macro_rules! parameters {
+    ($( $name:literal => $($field:ident).+ : $ty:ty, $rule:expr, $doc:literal; )*) => {
+        /// Every parameter, in the order of the default parameter file.
+        pub const PARAMETERS: &[ParamSpec] = &[
+            $( ParamSpec { name: $name, type_name: <$ty as ParamType>::TYPE_NAME, rule: $rule, description: $doc }, )*
+        ];
+
+        impl Config {
+            /// The value of parameter `name`, or None if there is no such parameter.
+            pub fn get(&self, name: &str) -> Option<ParamValue> {
+                match name {
+                    $( $name => Some(ParamType::to_value(&self.$($field).+)), )*
+                    _ => None,
+                }
+            }
+
+            /// Sets one field without the cross-parameter check of [`Config::set`].
+            fn set_field(&mut self, name: &str, value: &ParamValue) -> Result<(), ParamError> {
+                match name {
+                    $( $name => {
+                        let v: $ty = ParamType::from_value(name, value)?;
+                        $rule.check(name, &ParamType::numbers(&v))?;
+                        self.$($field).+ = v;
+                    } )*
+                    _ => return Err(ParamError::Unknown { name: name.to_string() }),
+                }
+                Ok(())
+            }
+        }
+    };
+}
+
+parameters! {
+    "vehicle.cg_to_front_axle_m" => vehicle.cg_to_front_axle_m: f64, Rule::Positive, "CG to front axle l_f (m)";
+    "vehicle.cg_to_rear_axle_m" => vehicle.cg_to_rear_axle_m: f64, Rule::Positive, "CG to rear axle l_r (m)";
+    "vehicle.body_mass_kg" => vehicle.body_mass_kg: f64, Rule::Positive, "sprung mass m_b (kg)";
+    "vehicle.body_pitch_inertia_kg_m2" => vehicle.body_pitch_inertia_kg_m2: f64, Rule::Positive, "body pitch inertia J (kg m^2)";
+    "vehicle.front_unsprung_mass_kg" => vehicle.front_unsprung_mass_kg: f64, Rule::Positive, "front unsprung mass m_f (kg)";
+    "vehicle.rear_unsprung_mass_kg" => vehicle.rear_unsprung_mass_kg: f64, Rule::Positive, "rear unsprung mass m_r (kg)";
+    "vehicle.front_tyre_stiffness_n_per_m" => vehicle.front_tyre_stiffness_n_per_m: f64, Rule::Positive, "front tyre spring constant k_f1 (N/m)";
+    "vehicle.rear_tyre_stiffness_n_per_m" => vehicle.rear_tyre_stiffness_n_per_m: f64, Rule::Positive, "rear tyre spring constant k_r1 (N/m)";
+    "vehicle.front_tyre_exponent" => vehicle.front_tyre_exponent: f64, Rule::Between(0.5, 3.0), "front tyre spring exponent n_f1 (-)";
+    "vehicle.rear_tyre_exponent" => vehicle.rear_tyre_exponent: f64, Rule::Between(0.5, 3.0), "rear tyre spring exponent n_r1 (-)";
+    "vehicle.front_spring_stiffness_n_per_m" => vehicle.front_spring_stiffness_n_per_m: f64, Rule::Positive, "front suspension spring constant k_f2 (N/m)";
+    "vehicle.rear_spring_stiffness_n_per_m" => vehicle.rear_spring_stiffness_n_per_m: f64, Rule::Positive, "rear suspension spring constant k_r2 (N/m)";
+    "vehicle.front_spring_exponent" => vehicle.front_spring_exponent: f64, Rule::Between(0.5, 3.0), "front suspension spring exponent n_f2 (-)";
+    "vehicle.rear_spring_exponent" => vehicle.rear_spring_exponent: f64, Rule::Between(0.5, 3.0), "rear suspension spring exponent n_r2 (-)";
+    "vehicle.front_tyre_damping_ns_per_m" => vehicle.front_tyre_damping_ns_per_m: f64, Rule::NonNegative, "front tyre damping c_f1 (N s/m)";
+    "vehicle.rear_tyre_damping_ns_per_m" => vehicle.rear_tyre_damping_ns_per_m: f64, Rule::NonNegative, "rear tyre damping c_r1 (N s/m)";
+    "vehicle.compression_ratio" => vehicle.compression_ratio: f64, Rule::Between(0.01, 10.0), "damper compression/rebound ratio rho (-)";
+    "vehicle.gravity_mps2" => vehicle.gravity_mps2: f64, Rule::Positive, "gravitational acceleration g (m/s^2)";
+    "simulation.dt_s" => simulation.dt_s: f64, Rule::Between(1e-5, 0.01), "RK4 step (s)";
+    "simulation.horizon_s" => simulation.horizon_s: f64, Rule::Between(0.01, 3600.0), "evaluation window for an unbounded bump field (s)";
+    "simulation.settle_s" => simulation.settle_s: f64, Rule::Between(0.0, 60.0), "time after the rear wheel leaves a counted field's last bump (s)";
+    "objective.weights" => objective.weights: [f64; 5], Rule::NonNegative, "weights of rms x_b, front/rear deflection, front/rear tyre load (-)";
+    "objective.reference_speed_mps" => objective.reference.speed_mps: f64, Rule::Positive, "reference speed at which F = 1 (m/s)";
+    "objective.reference_damping_front_ns_per_m" => objective.reference.damping_front_ns_per_m: f64, Rule::Positive, "reference front damping (N s/m)";
+    "objective.reference_damping_rear_ns_per_m" => objective.reference.damping_rear_ns_per_m: f64, Rule::Positive, "reference rear damping (N s/m)";
+}
+
+impl Config {
+    /// Sets parameter `name` to `value` if the result is valid as a whole; otherwise leaves
+    /// the configuration unchanged and says why.
+    pub fn set(&mut self, name: &str, value: &ParamValue) -> Result<(), ParamError> {
+        let mut next = self.clone();
+        next.set_field(name, value)?;
+        next.validate().map_err(|reason| ParamError::OutOfRange { name: name.to_string(), reason })?;
+        *self = next;
+        Ok(())
+    }
+
+    /// Applies a set of values in order; stops at the first error (nothing is applied then).
+    pub fn apply(&mut self, values: &ParamSet) -> Result<(), ParamError> {
+        let mut next = self.clone();
+        for (name, value) in &values.values {
+            next.set_field(name, value)?;
+        }
+        next.validate().map_err(|reason| ParamError::OutOfRange {
+            name: values.values.keys().next().cloned().unwrap_or_default(),
+            reason,
+        })?;
+        *self = next;
+        Ok(())
+    }
+
+    /// Cross-parameter checks: what a single range rule cannot see.
+    fn validate(&self) -> Result<(), String> {
+        Vehicle::new(self.vehicle.clone()).map_err(|e| format!("makes the vehicle invalid: {e}"))?;
+        Ok(())
+    }
+
+    /// All parameters with their current values, in table order.
+    pub fn to_params(&self) -> Vec<(&'static str, ParamValue)> {
+        PARAMETERS
+            .iter()
+            .filter_map(|spec| self.get(spec.name).map(|v| (spec.name, v)))
+            .collect()
+    }
+
+    /// The configuration of a parameter file: defaults overridden by the file's values.
+    pub fn from_file(path: &std::path::Path) -> Result<Config, ParamError> {
+        let mut config = Config::default();
+        config.apply(&ParamSet::from_file(path, NODE_NAME)?)?;
+        Ok(config)
+    }
+
+    /// The configuration as a ROS 2 parameter file for [`NODE_NAME`].
+    pub fn to_yaml(&self) -> String {
+        let mut out = format!("{NODE_NAME}:\n  ros__parameters:\n");
+        let mut section = "";
+        for (name, value) in self.to_params() {
+            let (head, leaf) = name.split_once('.').unwrap_or(("", name));
+            if head != section {
+                out.push_str(&format!("    {head}:\n"));
+                section = head;
+            }
+            out.push_str(&format!("      {leaf}: {value}\n"));
+        }
+        out
+    }
+}
+
+/// Parameter values by dotted name, as read from a file or the command line.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct ParamSet {
+    /// The values, by full dotted name.
+    pub values: BTreeMap<String, ParamValue>,
+}
+
+impl ParamSet {
+    /// Reads the parameters of `node` from a ROS 2 parameter file's text: the sections
+    /// `node:`, `/node:` and the wildcard `/**:`, each with `ros__parameters:` holding nested
+    /// maps that flatten to dotted names.
+    pub fn from_yaml_str(text: &str, node: &str) -> Result<ParamSet, ParamError> {
+        let docs = YamlLoader::load_from_str(text)
+            .map_err(|e| ParamError::Syntax { what: e.to_string() })?;
+        let mut set = ParamSet::default();
+        let Some(doc) = docs.first() else { return Ok(set) };
+        let Yaml::Hash(top) = doc else {
+            return Err(ParamError::Syntax { what: "top level must be a map of node names".into() });
+        };
+        let slash = format!("/{node}");
+        for (key, section) in top {
+            let Some(key) = key.as_str() else {
+                return Err(ParamError::Syntax { what: "node names must be strings".into() });
+            };
+            if key != node && key != slash && key != "/**" {
+                continue;
+            }
+            let params = section.as_hash().and_then(|h| h.get(&Yaml::String("ros__parameters".into())));
+            let Some(params) = params else {
+                return Err(ParamError::Syntax { what: format!("section '{key}' has no ros__parameters map") });
+            };
+            flatten("", params, &mut set.values)?;
+        }
+        Ok(set)
+    }
+
+    /// Reads the parameters of `node` from a ROS 2 parameter file.
+    pub fn from_file(path: &std::path::Path, node: &str) -> Result<ParamSet, ParamError> {
+        let text = std::fs::read_to_string(path).map_err(|e| ParamError::Io {
+            path: path.display().to_string(),
+            reason: e.to_string(),
+        })?;
+        Self::from_yaml_str(&text, node)
+    }
+}
+
+fn flatten(prefix: &str, y: &Yaml, out: &mut BTreeMap<String, ParamValue>) -> Result<(), ParamError> {
+    match y {
+        Yaml::Hash(map) => {
+            for (k, v) in map {
+                let key = match k {
+                    Yaml::String(s) => s.clone(),
+                    Yaml::Integer(i) => i.to_string(),
+                    _ => return Err(ParamError::Syntax { what: format!("bad key under '{prefix}'") }),
+                };
+                let name = if prefix.is_empty() { key } else { format!("{prefix}.{key}") };
+                flatten(&name, v, out)?;
+            }
+            Ok(())
+        }
+        _ if prefix.is_empty() => Err(ParamError::Syntax { what: "ros__parameters must be a map".into() }),
+        _ => {
+            let value = from_yaml(y).map_err(|what| ParamError::Syntax { what: format!("parameter '{prefix}': {what}") })?;
+            out.insert(prefix.to_string(), value);
+            Ok(())
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn default_file_round_trips() {
+        let config = Config::default();
+        let text = config.to_yaml();
+        let set = ParamSet::from_yaml_str(&text, NODE_NAME).unwrap();
+        assert_eq!(set.values.len(), PARAMETERS.len());
+        let mut back = Config::default();
+        back.vehicle.body_mass_kg = 1.0;
+        back.apply(&set).unwrap();
+        assert_eq!(back, config);
+    }
+
+    #[test]
+    fn bundled_default_file_is_complete_and_default() {
+        let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("params/default.yaml");
+        let set = ParamSet::from_file(&path, NODE_NAME).unwrap();
+        for spec in PARAMETERS {
+            assert!(set.values.contains_key(spec.name), "{} missing from params/default.yaml", spec.name);
+        }
+        assert_eq!(Config::from_file(&path).unwrap(), Config::default());
+    }
+
+    #[test]
+    fn errors_name_the_parameter() {
+        let mut c = Config::default();
+        let e = c.set("vehicle.body_mass", &ParamValue::Double(1.0)).unwrap_err();
+        assert!(matches!(e, ParamError::Unknown { .. }));
+        let e = c.set("vehicle.body_mass_kg", &ParamValue::String("heavy".into())).unwrap_err();
+        assert!(e.to_string().contains("vehicle.body_mass_kg"), "{e}");
+        let e = c.set("vehicle.body_mass_kg", &ParamValue::Double(-3.0)).unwrap_err();
+        assert!(e.to_string().contains("vehicle.body_mass_kg"), "{e}");
+        assert_eq!(c, Config::default(), "refused changes leave the old values");
+        c.set("vehicle.body_mass_kg", &ParamValue::Integer(1200)).unwrap();
+        assert_eq!(c.vehicle.body_mass_kg, 1200.0);
+    }
+
+    #[test]
+    fn wildcard_and_other_nodes() {
+        let text = "/**:\n  ros__parameters:\n    simulation:\n      dt_s: 0.0005\nother:\n  ros__parameters:\n    x: 1\n";
+        let set = ParamSet::from_yaml_str(text, NODE_NAME).unwrap();
+        assert_eq!(set.values.len(), 1);
+        assert_eq!(set.values["simulation.dt_s"], ParamValue::Double(0.0005));
+    }
+
+    #[test]
+    fn command_line_values_parse_as_yaml() {
+        assert_eq!(ParamValue::parse("3").unwrap(), ParamValue::Integer(3));
+        assert_eq!(ParamValue::parse("3.5").unwrap(), ParamValue::Double(3.5));
+        assert_eq!(ParamValue::parse("true").unwrap(), ParamValue::Bool(true));
+        assert_eq!(ParamValue::parse("[1, 2.5]").unwrap(), ParamValue::DoubleArray(vec![1.0, 2.5]));
+        assert_eq!(ParamValue::parse("abc").unwrap(), ParamValue::String("abc".into()));
+    }
+}

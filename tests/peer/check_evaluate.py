@@ -1,0 +1,267 @@
+"""Cross-check of the Rust `speed-advisor evaluate` against the independent Python peer
+(bench/peer/halfcar.py), plus self-checks of the peer itself.
+
+    SPEED_ADVISOR_BIN=target/release/speed-advisor python -m pytest -p no:cacheprovider tests/peer/check_evaluate.py
+
+Without SPEED_ADVISOR_BIN the tests that need the Rust binary are skipped; the peer's
+self-checks still run. Runtime: roughly 20-30 s on 2 cores.
+"""
+from __future__ import annotations
+
+import json
+import math
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+REPO = Path(__file__).resolve().parents[2]
+sys.path.insert(0, str(REPO / "bench" / "peer"))
+
+import halfcar  # noqa: E402
+
+REL_TOL = 5e-3  # 0.5 %
+SHAPES = ("trapezoid", "half_sine", "rectangular")
+# (label, count, horizon): a counted field and an unbounded one on a short horizon
+FIELDS = (("counted", 6, None), ("unbounded", 0, 20.0))
+SPEEDS = (3.0, 11.1, 16.0)
+DAMPINGS = ((500.0, 500.0), (1500.0, 900.0))
+OPERATING_POINTS = [(v, cf, cr) for v in SPEEDS for cf, cr in DAMPINGS]
+
+
+def relative_error(a: float, b: float) -> float:
+    scale = max(abs(a), abs(b))
+    return 0.0 if scale == 0.0 else abs(a - b) / scale
+
+
+# ---------------------------------------------------------------------------------------
+# the Rust binary
+# ---------------------------------------------------------------------------------------
+
+
+@pytest.fixture(scope="session")
+def rust_bin() -> str:
+    path = os.environ.get("SPEED_ADVISOR_BIN")
+    if not path:
+        pytest.skip("SPEED_ADVISOR_BIN is not set: set it to the speed-advisor binary "
+                    "(e.g. target/release/speed-advisor) to cross-check it against the peer")
+    if not (os.path.isfile(path) and os.access(path, os.X_OK)):
+        pytest.fail(f"SPEED_ADVISOR_BIN={path!r} is not an executable file")
+    return path
+
+
+def road_args(shape: str, count: int, horizon: float | None) -> list[str]:
+    args = ["--shape", shape, "--height", "0.015", "--width", "0.5", "--spacing", "0.5",
+            "--count", str(count), "--unevenness-amplitude", "0.001", "--unevenness-wavelength", "2.0"]
+    if horizon is not None:
+        args += ["--horizon", repr(horizon)]
+    return args
+
+
+def run_rust(binary: str, args: list[str]) -> subprocess.CompletedProcess:
+    return subprocess.run([binary, "evaluate", *args], capture_output=True, text=True, timeout=120)
+
+
+# ---------------------------------------------------------------------------------------
+# the peer, one vectorised call per road (all operating points + the reference at once)
+# ---------------------------------------------------------------------------------------
+
+_peer_cache: dict = {}
+
+
+def peer_results(shape: str, count: int, horizon: float | None) -> dict:
+    key = (shape, count, horizon)
+    if key not in _peer_cache:
+        road = halfcar.Road(shape=shape, height=0.015, width=0.5, spacing=0.5, count=count,
+                            unevenness_amplitude=0.001, unevenness_wavelength=2.0)
+        speed, C_f, C_r = (np.array(col) for col in zip(*OPERATING_POINTS))
+        kwargs = {} if horizon is None else {"horizon": horizon}
+        _peer_cache[key] = halfcar.evaluate_population(road, speed, C_f, C_r, **kwargs)
+    return _peer_cache[key]
+
+
+TOP_KEYS = {"road", "speed_mps", "damping_front_ns_per_m", "damping_rear_ns_per_m", "window_s", "rms",
+            "wheel_lift", "objective", "affinity"}
+ROAD_KEYS = {"shape", "height_m", "width_m", "spacing_m", "ramp_m", "count", "unevenness_amplitude_m",
+             "unevenness_wavelength_m"}
+
+
+@pytest.mark.parametrize("field", FIELDS, ids=[f[0] for f in FIELDS])
+@pytest.mark.parametrize("shape", SHAPES)
+def test_rust_matches_peer(rust_bin, shape, field):
+    _, count, horizon = field
+    peer = peer_results(shape, count, horizon)
+    failures = []
+    for i, (v, cf, cr) in enumerate(OPERATING_POINTS):
+        args = road_args(shape, count, horizon) + ["--speed", repr(v), "--damping-front", repr(cf),
+                                                   "--damping-rear", repr(cr), "--json"]
+        proc = run_rust(rust_bin, args)
+        assert proc.returncode == 0, f"{' '.join(args)}: exit {proc.returncode}: {proc.stderr.strip()}"
+        doc = json.loads(proc.stdout)
+        label = f"{shape}/{field[0]} v={v} C={cf:g}/{cr:g}"
+        assert set(doc) == TOP_KEYS, f"{label}: JSON keys {sorted(doc)}"
+        assert set(doc["road"]) == ROAD_KEYS, f"{label}: road keys {sorted(doc['road'])}"
+        assert set(doc["rms"]) == set(halfcar.METRICS), f"{label}: rms keys {sorted(doc['rms'])}"
+        if not relative_error(float(doc["window_s"]), float(peer["window"][i])) <= 1e-12:
+            failures.append(f"{label} window_s: rust {doc['window_s']} peer {peer['window'][i]}")
+        for m, name in enumerate(halfcar.METRICS):
+            rust_value, peer_value = float(doc["rms"][name]), float(peer["rms"][m, i])
+            err = relative_error(rust_value, peer_value)
+            if not err <= REL_TOL:
+                failures.append(f"{label} {name}: rust {rust_value:.6g} peer {peer_value:.6g} ({err:.2%})")
+        rust_F, peer_F = float(doc["objective"]), float(peer["objective"][i])
+        if not relative_error(rust_F, peer_F) <= REL_TOL:
+            failures.append(f"{label} objective: rust {rust_F:.6g} peer {peer_F:.6g} "
+                            f"({relative_error(rust_F, peer_F):.2%})")
+        if bool(doc["wheel_lift"]) != bool(peer["wheel_lift"][i]):
+            failures.append(f"{label} wheel_lift: rust {doc['wheel_lift']} peer {bool(peer['wheel_lift'][i])}")
+    assert not failures, "Rust and peer disagree:\n" + "\n".join(failures)
+
+
+GOOD_ARGS = {"--shape": "trapezoid", "--height": "0.015", "--count": "6", "--speed": "11.1",
+             "--damping-front": "500", "--damping-rear": "500"}
+
+
+@pytest.mark.parametrize("flag,value,name", [
+    ("--height", "-0.01", "height"),
+    ("--speed", "0", "speed"),
+    ("--shape", "triangle", "shape"),
+    ("--height", "NaN", "height"),
+], ids=["negative-height", "zero-speed", "unknown-shape", "nan-height"])
+def test_rust_rejects_bad_arguments(rust_bin, flag, value, name):
+    args = []
+    for key, good in GOOD_ARGS.items():
+        # --flag=value so that a negative number is not mistaken for an option
+        args.append(f"{key}={value if key == flag else good}")
+    args.append("--json")
+    proc = run_rust(rust_bin, args)
+    assert proc.returncode != 0, f"{' '.join(args)} was accepted: {proc.stdout.strip()[:200]}"
+    lines = [line for line in proc.stderr.splitlines() if line.strip()]
+    assert len(lines) == 1, f"expected a one-line error on stderr, got {len(lines)} lines:\n{proc.stderr}"
+    assert name in lines[0].lower(), f"stderr does not mention {name!r}: {lines[0]!r}"
+
+
+# ---------------------------------------------------------------------------------------
+# self-checks of the peer (no Rust needed)
+# ---------------------------------------------------------------------------------------
+
+
+def test_peer_static_compressions():
+    st = halfcar.static_compressions()
+    expected = (0.066774, 0.066782, 0.035685, 0.030493)  # MODEL.md, rounded to 1e-6
+    got = (st.front_spring, st.rear_spring, st.front_tyre, st.rear_tyre)
+    for g, e in zip(got, expected):
+        assert abs(g - e) <= 1e-6 / 2 + 1e-12, (got, expected)
+    veh = halfcar.DEFAULT_VEHICLE
+    assert halfcar.spring_force(st.front_tyre, veh.k_f1, veh.n_f1) == pytest.approx(veh.static_tyre_load_front,
+                                                                                    rel=1e-12)
+
+
+def test_peer_flat_road_stays_at_rest():
+    road = halfcar.Road(height=0.0, unevenness_amplitude=0.0, count=0)
+    res = halfcar.simulate_rk4(road, [3.0, 16.0], [500.0, 1500.0], [500.0, 900.0], horizon=2.0)
+    assert np.all(res.rms < 1e-9), res.rms
+    assert not res.wheel_lift.any()
+
+
+def test_peer_rk4_matches_solve_ivp():
+    road = halfcar.Road(shape="trapezoid", count=3)
+    rk4 = halfcar.simulate_rk4(road, 11.1, 1500.0, 900.0)
+    ivp = halfcar.simulate_solve_ivp(road, 11.1, 1500.0, 900.0)
+    assert rk4.samples[0] == ivp.samples[0]
+    for m, name in enumerate(halfcar.METRICS):
+        assert relative_error(rk4.rms[m, 0], ivp.rms[m, 0]) <= REL_TOL, (name, rk4.rms[m, 0], ivp.rms[m, 0])
+    assert rk4.wheel_lift[0] == ivp.wheel_lift[0]
+
+
+def test_peer_rk4_converges_in_dt():
+    # dt = 1 ms vs 0.25 ms on the same window (same sample instants t = k * 1 ms are a subset)
+    road = halfcar.Road(shape="half_sine", count=3)
+    coarse = halfcar.simulate_rk4(road, [3.0, 16.0], [500.0, 1500.0], [500.0, 900.0], dt=1e-3)
+    fine = halfcar.simulate_rk4(road, [3.0, 16.0], [500.0, 1500.0], [500.0, 900.0], dt=2.5e-4)
+    err = np.abs(coarse.rms - fine.rms) / np.maximum(np.abs(fine.rms), 1e-300)
+    assert np.all(err <= REL_TOL), err
+
+
+def test_peer_conserves_energy_without_damping():
+    """Undamped, flat road, released from a deflected state: the total energy (kinetic +
+    spring potentials + gravity) is conserved up to RK4's own dissipation, which must be
+    tiny and shrink like dt^5 (global) when the step is halved."""
+    veh = halfcar.Vehicle(c_f1=0.0, c_r1=0.0)
+    road = halfcar.Road(height=0.0, unevenness_amplitude=0.0)
+    x0 = np.array([0.01, 0.0, 0.005, 0.0, 0.002, 0.0, -0.001, 0.0])
+    st = halfcar.static_compressions(veh)
+
+    def potential(compression, k, n):  # integral of the spring law from 0
+        return 100.0 ** (n - 1) * k * compression ** (n + 1) / (n + 1)
+
+    def energy_drift(dt):
+        _, _, states = halfcar.simulate_rk4(road, 10.0, 0.0, 0.0, veh=veh, dt=dt, horizon=2.0, x0=x0,
+                                            record=True)
+        x = np.vstack([x0[None, :], states[:, :, 0]]).T  # (8, n+1)
+        x_b, xd_b, th, thd, x_f, xd_f, x_r, xd_r = x
+        kinetic = 0.5 * (veh.m_b * xd_b**2 + veh.J * thd**2 + veh.m_f * xd_f**2 + veh.m_r * xd_r**2)
+        springs = (potential(st.front_spring + x_f - (x_b - veh.l_f * np.sin(th)), veh.k_f2, veh.n_f2)
+                   + potential(st.rear_spring + x_r - (x_b + veh.l_r * np.sin(th)), veh.k_r2, veh.n_r2)
+                   + potential(st.front_tyre - x_f, veh.k_f1, veh.n_f1)
+                   + potential(st.rear_tyre - x_r, veh.k_r1, veh.n_r1))
+        gravity = veh.g * (veh.m_b * x_b + veh.m_f * x_f + veh.m_r * x_r)
+        energy = kinetic + springs + gravity
+        return np.ptp(energy), np.ptp(kinetic)
+
+    drift, motion = energy_drift(1e-3)
+    drift_half, _ = energy_drift(5e-4)
+    assert motion > 1.0
+    assert drift <= 1e-4 * motion, (drift, motion)
+    assert drift_half <= drift / 16.0, (drift, drift_half)
+
+
+def test_peer_linear_frequency_response():
+    """With n = 1, rho = 1 and a small sinusoidal road the model is LTI: compare the
+    steady-state rms of the RK4 run against the analytic frequency response."""
+    veh = halfcar.Vehicle(n_f1=1.0, n_r1=1.0, n_f2=1.0, n_r2=1.0, rho=1.0)
+    A, lam, v, C = 0.001, 2.0, 10.0, 1500.0
+    road = halfcar.Road(height=0.0, unevenness_amplitude=A, unevenness_wavelength=lam)
+    dt, horizon, tail = 1e-3, 12.0, 4.0  # tail = 20 whole road periods of 0.2 s
+    _, signals, _ = halfcar.simulate_rk4(road, v, C, C, veh=veh, dt=dt, horizon=horizon, record=True)
+    tail_rms = np.sqrt(np.mean(signals[-int(round(tail / dt)):, :, 0] ** 2, axis=0))
+
+    # M q'' + Cq q' + K q = tyre forcing, q = [x_b, theta, x_f, x_r]
+    M = np.diag([veh.m_b, veh.J, veh.m_f, veh.m_r])
+    e_f2 = np.array([-1.0, veh.l_f, 1.0, 0.0])  # front suspension compression (theta small)
+    e_r2 = np.array([-1.0, -veh.l_r, 0.0, 1.0])
+    e_f, e_r = np.eye(4)[2], np.eye(4)[3]
+    K = veh.k_f2 * np.outer(e_f2, e_f2) + veh.k_r2 * np.outer(e_r2, e_r2) \
+        + veh.k_f1 * np.outer(e_f, e_f) + veh.k_r1 * np.outer(e_r, e_r)
+    Cq = C * (np.outer(e_f2, e_f2) + np.outer(e_r2, e_r2)) \
+        + veh.c_f1 * np.outer(e_f, e_f) + veh.c_r1 * np.outer(e_r, e_r)
+    w = 2.0 * math.pi * v / lam
+    Y_f, Y_r = A, A * np.exp(-1j * w * veh.L / v)
+    force = e_f * (veh.k_f1 + 1j * w * veh.c_f1) * Y_f + e_r * (veh.k_r1 + 1j * w * veh.c_r1) * Y_r
+    Q = np.linalg.solve(-w**2 * M + 1j * w * Cq + K, force)
+    amplitudes = np.abs([
+        Q[0],
+        -e_f2 @ Q,
+        -e_r2 @ Q,
+        (veh.k_f1 + 1j * w * veh.c_f1) * (Y_f - Q[2]),
+        (veh.k_r1 + 1j * w * veh.c_r1) * (Y_r - Q[3]),
+        -w**2 * Q[0],
+    ])
+    expected = amplitudes / math.sqrt(2.0)
+    err = np.abs(tail_rms - expected) / expected
+    assert np.all(err <= 1e-2), (tail_rms, expected)
+
+
+def test_peer_population_masks_each_window():
+    """One vectorised call over members with different windows equals separate calls."""
+    road = halfcar.Road(shape="half_sine", count=3)
+    speeds, C_f, C_r = np.array([3.0, 16.0, 11.1]), np.array([500.0, 1500.0, 800.0]), np.array([500.0, 900.0, 2000.0])
+    together = halfcar.simulate_rk4(road, speeds, C_f, C_r)
+    assert len(set(together.samples.tolist())) == 3
+    for i in range(3):
+        alone = halfcar.simulate_rk4(road, speeds[i], C_f[i], C_r[i])
+        np.testing.assert_allclose(together.rms[:, i], alone.rms[:, 0], rtol=1e-12)
+        assert together.wheel_lift[i] == alone.wheel_lift[0]
