@@ -28,3 +28,27 @@ speed_advisor:
       reference_speed_mps: 11.11111111111111
       reference_damping_front_ns_per_m: 500.0
       reference_damping_rear_ns_per_m: 500.0
+    node:
+      input_topic: "speed_bump"
+      output_topic: "speed_advisory"
+      diagnostics_topic: "/diagnostics"
+      road_speed_limit_mps: 13.88888888888889
+      first_advice_budget_s: 0.5
+      optimisation_budget_s: 20.0
+      provisional_period_s: 0.5
+      warm_start_cache_size: 64
+      warm_start_seeds: 10
+      retarget_tolerance: 0.05
+      comfortable_deceleration_mps2: 2.0
+      fallback_speed_mps: 2.7777777777777777
+      fallback_damping_ns_per_m: 1000.0
+      unevenness_amplitude_m: 0.001
+      unevenness_wavelength_m: 2.0
+      max_height_m: 0.3
+      max_length_m: 50.0
+      max_count: 100
+      max_distance_m: 2000.0
+      track_expiry_s: 60.0
+      max_tracks: 64
+      diagnostics_period_s: 1.0
+      log_directory: ""

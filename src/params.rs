@@ -57,10 +57,13 @@ impl ParamValue {
     /// Parses a value written on the command line (`-p name:=value`), by YAML rules as ROS 2
     /// does: `1` is an integer, `1.0` a double, `true` a bool, `[1.0, 2.0]` an array.
     pub fn parse(text: &str) -> Result<ParamValue, ParamError> {
-        let docs = YamlLoader::load_from_str(text)
-            .map_err(|e| ParamError::Syntax { what: format!("value {text:?}: {e}") })?;
+        let docs = YamlLoader::load_from_str(text).map_err(|e| ParamError::Syntax {
+            what: format!("value {text:?}: {e}"),
+        })?;
         match docs.first() {
-            Some(y) => from_yaml(y).map_err(|what| ParamError::Syntax { what: format!("value {text:?}: {what}") }),
+            Some(y) => from_yaml(y).map_err(|what| ParamError::Syntax {
+                what: format!("value {text:?}: {what}"),
+            }),
             None => Ok(ParamValue::String(String::new())),
         }
     }
@@ -231,10 +234,12 @@ impl<const N: usize> ParamType for [f64; N] {
     const TYPE_NAME: &'static str = "double_array";
     fn from_value(name: &str, value: &ParamValue) -> Result<Self, ParamError> {
         match value {
-            ParamValue::DoubleArray(v) => v.as_slice().try_into().map_err(|_| ParamError::OutOfRange {
-                name: name.to_string(),
-                reason: format!("must have {N} elements, got {}", v.len()),
-            }),
+            ParamValue::DoubleArray(v) => {
+                v.as_slice().try_into().map_err(|_| ParamError::OutOfRange {
+                    name: name.to_string(),
+                    reason: format!("must have {N} elements, got {}", v.len()),
+                })
+            }
             _ => Err(wrong_type(name, Self::TYPE_NAME, value)),
         }
     }
@@ -313,6 +318,90 @@ pub struct Config {
     pub simulation: SimulationConfig,
     /// Objective weights and reference point.
     pub objective: ObjectiveConfig,
+    /// The ROS 2 node's own settings (`node.*`).
+    pub node: NodeConfig,
+}
+
+/// The ROS 2 node's own settings: topics, road limit, time budgets, warm-start cache, input
+/// validation limits. Units are in the field names.
+#[derive(Clone, Debug, PartialEq)]
+pub struct NodeConfig {
+    /// Topic of the SpeedBump input (ROS name; relative names resolve in the node's namespace).
+    pub input_topic: String,
+    /// Topic of the SpeedAdvisory output.
+    pub output_topic: String,
+    /// Topic of the diagnostic_msgs/DiagnosticArray output.
+    pub diagnostics_topic: String,
+    /// Road speed limit (m/s): no advice above it.
+    pub road_speed_limit_mps: f64,
+    /// Time from a new bump's detection to its first advice (s); past it a FALLBACK is sent.
+    pub first_advice_budget_s: f64,
+    /// Wall time one bump field may be refined for in total (s).
+    pub optimisation_budget_s: f64,
+    /// Least time between two PROVISIONAL advisories of one bump (s).
+    pub provisional_period_s: f64,
+    /// Solved bump fields kept for warm starts (entries).
+    pub warm_start_cache_size: usize,
+    /// Earlier solutions seeded into a new optimisation (points).
+    pub warm_start_seeds: usize,
+    /// Relative change of h, w or d between detections that re-targets a running optimisation (-).
+    pub retarget_tolerance: f64,
+    /// Deceleration above which an advice is reported as uncomfortable (m/s^2).
+    pub comfortable_deceleration_mps2: f64,
+    /// Speed of the conservative FALLBACK advice when no earlier optimum is known (m/s).
+    pub fallback_speed_mps: f64,
+    /// Damping of the FALLBACK advice when no earlier optimum is known (N s/m).
+    pub fallback_damping_ns_per_m: f64,
+    /// Road unevenness amplitude A added to every detected field (m).
+    pub unevenness_amplitude_m: f64,
+    /// Road unevenness wavelength λ (m).
+    pub unevenness_wavelength_m: f64,
+    /// Highest plausible bump height (m); higher detections are rejected.
+    pub max_height_m: f64,
+    /// Longest plausible width, spacing or ramp (m).
+    pub max_length_m: f64,
+    /// Most bumps a field may have; more are rejected.
+    pub max_count: u32,
+    /// Farthest plausible distance to a bump (m).
+    pub max_distance_m: f64,
+    /// Time after a bump id's last detection when its state is dropped (s).
+    pub track_expiry_s: f64,
+    /// Most bump ids tracked at once (the oldest is dropped first).
+    pub max_tracks: usize,
+    /// Period of the /diagnostics messages (s).
+    pub diagnostics_period_s: f64,
+    /// Directory of the run logs; empty = no run log.
+    pub log_directory: String,
+}
+
+impl Default for NodeConfig {
+    fn default() -> Self {
+        Self {
+            input_topic: "speed_bump".into(),
+            output_topic: "speed_advisory".into(),
+            diagnostics_topic: "/diagnostics".into(),
+            road_speed_limit_mps: 50.0 / 3.6,
+            first_advice_budget_s: 0.5,
+            optimisation_budget_s: 20.0,
+            provisional_period_s: 0.5,
+            warm_start_cache_size: 64,
+            warm_start_seeds: 10,
+            retarget_tolerance: 0.05,
+            comfortable_deceleration_mps2: 2.0,
+            fallback_speed_mps: 10.0 / 3.6,
+            fallback_damping_ns_per_m: 1000.0,
+            unevenness_amplitude_m: crate::model::road::defaults::UNEVENNESS_AMPLITUDE_M,
+            unevenness_wavelength_m: crate::model::road::defaults::UNEVENNESS_WAVELENGTH_M,
+            max_height_m: 0.3,
+            max_length_m: 50.0,
+            max_count: 100,
+            max_distance_m: 2000.0,
+            track_expiry_s: 60.0,
+            max_tracks: 64,
+            diagnostics_period_s: 1.0,
+            log_directory: String::new(),
+        }
+    }
 }
 
 macro_rules! parameters {
@@ -373,6 +462,29 @@ parameters! {
     "objective.reference_speed_mps" => objective.reference.speed_mps: f64, Rule::Positive, "reference speed at which F = 1 (m/s)";
     "objective.reference_damping_front_ns_per_m" => objective.reference.damping_front_ns_per_m: f64, Rule::Positive, "reference front damping (N s/m)";
     "objective.reference_damping_rear_ns_per_m" => objective.reference.damping_rear_ns_per_m: f64, Rule::Positive, "reference rear damping (N s/m)";
+    "node.input_topic" => node.input_topic: String, Rule::Any, "topic of the SpeedBump input";
+    "node.output_topic" => node.output_topic: String, Rule::Any, "topic of the SpeedAdvisory output (reliable, transient local)";
+    "node.diagnostics_topic" => node.diagnostics_topic: String, Rule::Any, "topic of the diagnostic_msgs/DiagnosticArray output";
+    "node.road_speed_limit_mps" => node.road_speed_limit_mps: f64, Rule::Positive, "road speed limit: no advice above it (m/s)";
+    "node.first_advice_budget_s" => node.first_advice_budget_s: f64, Rule::Between(0.001, 60.0), "time from a new bump's detection to its first advice; past it a FALLBACK is sent (s)";
+    "node.optimisation_budget_s" => node.optimisation_budget_s: f64, Rule::Between(0.001, 3600.0), "wall time one bump field may be refined for in total (s)";
+    "node.provisional_period_s" => node.provisional_period_s: f64, Rule::NonNegative, "least time between two PROVISIONAL advisories of one bump (s)";
+    "node.warm_start_cache_size" => node.warm_start_cache_size: usize, Rule::Between(0.0, 100_000.0), "solved bump fields kept for warm starts (entries)";
+    "node.warm_start_seeds" => node.warm_start_seeds: usize, Rule::Between(0.0, 10_000.0), "earlier solutions seeded into a new optimisation (points)";
+    "node.retarget_tolerance" => node.retarget_tolerance: f64, Rule::Between(0.0, 10.0), "relative change of h, w or d that re-targets a running optimisation (-)";
+    "node.comfortable_deceleration_mps2" => node.comfortable_deceleration_mps2: f64, Rule::Positive, "deceleration above which an advice is reported as uncomfortable (m/s^2)";
+    "node.fallback_speed_mps" => node.fallback_speed_mps: f64, Rule::Positive, "FALLBACK speed when no earlier optimum is known (m/s)";
+    "node.fallback_damping_ns_per_m" => node.fallback_damping_ns_per_m: f64, Rule::Positive, "FALLBACK damping when no earlier optimum is known (N s/m)";
+    "node.unevenness_amplitude_m" => node.unevenness_amplitude_m: f64, Rule::NonNegative, "road unevenness amplitude A added to every detected field (m)";
+    "node.unevenness_wavelength_m" => node.unevenness_wavelength_m: f64, Rule::Positive, "road unevenness wavelength lambda (m)";
+    "node.max_height_m" => node.max_height_m: f64, Rule::Positive, "highest plausible bump height; higher detections are rejected (m)";
+    "node.max_length_m" => node.max_length_m: f64, Rule::Positive, "longest plausible bump width, spacing or ramp (m)";
+    "node.max_count" => node.max_count: u32, Rule::Between(1.0, 1_000_000.0), "most bumps a detected field may have";
+    "node.max_distance_m" => node.max_distance_m: f64, Rule::Positive, "farthest plausible distance to a bump field (m)";
+    "node.track_expiry_s" => node.track_expiry_s: f64, Rule::Positive, "time after a bump id's last detection when its state is dropped (s)";
+    "node.max_tracks" => node.max_tracks: usize, Rule::Between(1.0, 100_000.0), "most bump ids tracked at once (the oldest is dropped first)";
+    "node.diagnostics_period_s" => node.diagnostics_period_s: f64, Rule::Between(0.01, 3600.0), "period of the diagnostics messages (s)";
+    "node.log_directory" => node.log_directory: String, Rule::Any, "directory of the run logs; empty = none";
 }
 
 impl Config {
@@ -381,7 +493,10 @@ impl Config {
     pub fn set(&mut self, name: &str, value: &ParamValue) -> Result<(), ParamError> {
         let mut next = self.clone();
         next.set_field(name, value)?;
-        next.validate().map_err(|reason| ParamError::OutOfRange { name: name.to_string(), reason })?;
+        next.validate().map_err(|reason| ParamError::OutOfRange {
+            name: name.to_string(),
+            reason,
+        })?;
         *self = next;
         Ok(())
     }
@@ -402,7 +517,8 @@ impl Config {
 
     /// Cross-parameter checks: what a single range rule cannot see.
     fn validate(&self) -> Result<(), String> {
-        Vehicle::new(self.vehicle.clone()).map_err(|e| format!("makes the vehicle invalid: {e}"))?;
+        Vehicle::new(self.vehicle.clone())
+            .map_err(|e| format!("makes the vehicle invalid: {e}"))?;
         Ok(())
     }
 
@@ -449,24 +565,35 @@ impl ParamSet {
     /// `node:`, `/node:` and the wildcard `/**:`, each with `ros__parameters:` holding nested
     /// maps that flatten to dotted names.
     pub fn from_yaml_str(text: &str, node: &str) -> Result<ParamSet, ParamError> {
-        let docs = YamlLoader::load_from_str(text)
-            .map_err(|e| ParamError::Syntax { what: e.to_string() })?;
+        let docs = YamlLoader::load_from_str(text).map_err(|e| ParamError::Syntax {
+            what: e.to_string(),
+        })?;
         let mut set = ParamSet::default();
-        let Some(doc) = docs.first() else { return Ok(set) };
+        let Some(doc) = docs.first() else {
+            return Ok(set);
+        };
         let Yaml::Hash(top) = doc else {
-            return Err(ParamError::Syntax { what: "top level must be a map of node names".into() });
+            return Err(ParamError::Syntax {
+                what: "top level must be a map of node names".into(),
+            });
         };
         let slash = format!("/{node}");
         for (key, section) in top {
             let Some(key) = key.as_str() else {
-                return Err(ParamError::Syntax { what: "node names must be strings".into() });
+                return Err(ParamError::Syntax {
+                    what: "node names must be strings".into(),
+                });
             };
             if key != node && key != slash && key != "/**" {
                 continue;
             }
-            let params = section.as_hash().and_then(|h| h.get(&Yaml::String("ros__parameters".into())));
+            let params = section
+                .as_hash()
+                .and_then(|h| h.get(&Yaml::String("ros__parameters".into())));
             let Some(params) = params else {
-                return Err(ParamError::Syntax { what: format!("section '{key}' has no ros__parameters map") });
+                return Err(ParamError::Syntax {
+                    what: format!("section '{key}' has no ros__parameters map"),
+                });
             };
             flatten("", params, &mut set.values)?;
         }
@@ -483,23 +610,39 @@ impl ParamSet {
     }
 }
 
-fn flatten(prefix: &str, y: &Yaml, out: &mut BTreeMap<String, ParamValue>) -> Result<(), ParamError> {
+fn flatten(
+    prefix: &str,
+    y: &Yaml,
+    out: &mut BTreeMap<String, ParamValue>,
+) -> Result<(), ParamError> {
     match y {
         Yaml::Hash(map) => {
             for (k, v) in map {
                 let key = match k {
                     Yaml::String(s) => s.clone(),
                     Yaml::Integer(i) => i.to_string(),
-                    _ => return Err(ParamError::Syntax { what: format!("bad key under '{prefix}'") }),
+                    _ => {
+                        return Err(ParamError::Syntax {
+                            what: format!("bad key under '{prefix}'"),
+                        })
+                    }
                 };
-                let name = if prefix.is_empty() { key } else { format!("{prefix}.{key}") };
+                let name = if prefix.is_empty() {
+                    key
+                } else {
+                    format!("{prefix}.{key}")
+                };
                 flatten(&name, v, out)?;
             }
             Ok(())
         }
-        _ if prefix.is_empty() => Err(ParamError::Syntax { what: "ros__parameters must be a map".into() }),
+        _ if prefix.is_empty() => Err(ParamError::Syntax {
+            what: "ros__parameters must be a map".into(),
+        }),
         _ => {
-            let value = from_yaml(y).map_err(|what| ParamError::Syntax { what: format!("parameter '{prefix}': {what}") })?;
+            let value = from_yaml(y).map_err(|what| ParamError::Syntax {
+                what: format!("parameter '{prefix}': {what}"),
+            })?;
             out.insert(prefix.to_string(), value);
             Ok(())
         }
@@ -527,7 +670,11 @@ mod tests {
         let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("params/default.yaml");
         let set = ParamSet::from_file(&path, NODE_NAME).unwrap();
         for spec in PARAMETERS {
-            assert!(set.values.contains_key(spec.name), "{} missing from params/default.yaml", spec.name);
+            assert!(
+                set.values.contains_key(spec.name),
+                "{} missing from params/default.yaml",
+                spec.name
+            );
         }
         assert_eq!(Config::from_file(&path).unwrap(), Config::default());
     }
@@ -535,14 +682,21 @@ mod tests {
     #[test]
     fn errors_name_the_parameter() {
         let mut c = Config::default();
-        let e = c.set("vehicle.body_mass", &ParamValue::Double(1.0)).unwrap_err();
+        let e = c
+            .set("vehicle.body_mass", &ParamValue::Double(1.0))
+            .unwrap_err();
         assert!(matches!(e, ParamError::Unknown { .. }));
-        let e = c.set("vehicle.body_mass_kg", &ParamValue::String("heavy".into())).unwrap_err();
+        let e = c
+            .set("vehicle.body_mass_kg", &ParamValue::String("heavy".into()))
+            .unwrap_err();
         assert!(e.to_string().contains("vehicle.body_mass_kg"), "{e}");
-        let e = c.set("vehicle.body_mass_kg", &ParamValue::Double(-3.0)).unwrap_err();
+        let e = c
+            .set("vehicle.body_mass_kg", &ParamValue::Double(-3.0))
+            .unwrap_err();
         assert!(e.to_string().contains("vehicle.body_mass_kg"), "{e}");
         assert_eq!(c, Config::default(), "refused changes leave the old values");
-        c.set("vehicle.body_mass_kg", &ParamValue::Integer(1200)).unwrap();
+        c.set("vehicle.body_mass_kg", &ParamValue::Integer(1200))
+            .unwrap();
         assert_eq!(c.vehicle.body_mass_kg, 1200.0);
     }
 
@@ -559,7 +713,13 @@ mod tests {
         assert_eq!(ParamValue::parse("3").unwrap(), ParamValue::Integer(3));
         assert_eq!(ParamValue::parse("3.5").unwrap(), ParamValue::Double(3.5));
         assert_eq!(ParamValue::parse("true").unwrap(), ParamValue::Bool(true));
-        assert_eq!(ParamValue::parse("[1, 2.5]").unwrap(), ParamValue::DoubleArray(vec![1.0, 2.5]));
-        assert_eq!(ParamValue::parse("abc").unwrap(), ParamValue::String("abc".into()));
+        assert_eq!(
+            ParamValue::parse("[1, 2.5]").unwrap(),
+            ParamValue::DoubleArray(vec![1.0, 2.5])
+        );
+        assert_eq!(
+            ParamValue::parse("abc").unwrap(),
+            ParamValue::String("abc".into())
+        );
     }
 }

@@ -2,6 +2,7 @@
 
 mod evaluate;
 pub mod report;
+mod run;
 
 use anyhow::Result;
 use clap::{Args, Parser, Subcommand};
@@ -25,6 +26,8 @@ enum Command {
     Evaluate(evaluate::EvaluateArgs),
     /// Print the default parameter file (ROS 2 layout) with every parameter.
     Params,
+    /// Run the ROS 2 node: speed_bump in, speed_advisory out.
+    Run(run::RunArgs),
 }
 
 /// The bump field and road unevenness (MODEL.md "Road"); defaults are MODEL.md's.
@@ -111,7 +114,11 @@ pub fn flag_of(field: &str) -> String {
 
 /// The operating point of the `--speed`, `--damping-front`, `--damping-rear` flags.
 pub fn point_from(speed: f64, front: f64, rear: f64) -> OperatingPoint {
-    OperatingPoint { speed_mps: speed, damping_front_ns_per_m: front, damping_rear_ns_per_m: rear }
+    OperatingPoint {
+        speed_mps: speed,
+        damping_front_ns_per_m: front,
+        damping_rear_ns_per_m: rear,
+    }
 }
 
 /// Runs the parsed command.
@@ -122,5 +129,6 @@ pub fn run(cli: Cli) -> Result<ExitCode> {
             print!("{}", Config::default().to_yaml());
             Ok(ExitCode::SUCCESS)
         }
+        Command::Run(args) => run::run(args),
     }
 }

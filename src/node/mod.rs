@@ -1,0 +1,471 @@
+//! The ROS 2 node: a thin adapter between DDS (ros2-client on tokio) and the pure
+//! [`Advisor`](crate::advisor::Advisor).
+//!
+//! Threads: the tokio runtime runs the ros2-client spinner (parameter services, graph), the
+//! subscription, the publishers, timers and signals; one worker thread runs the advisor's
+//! CPU-heavy jobs (which spread over rayon's pool), so the runtime never blocks on them. The
+//! advisor's state sits behind a mutex that is only held for bookkeeping, never during a job.
+
+pub mod diagnostics;
+pub mod ros_args;
+
+use crate::advisor::{Advisor, AdvisorSettings, SettingsError, Stats};
+use crate::msgs::{SpeedAdvisory, SpeedBump, Time};
+use crate::optimiser::{Bounds, ImmuneConfig};
+use crate::params::{Config, ParamValue};
+use diagnostics::{advisor_status, DiagnosticArray};
+use futures::StreamExt;
+use ros2_client::log::LogLevel;
+use ros2_client::qos::{Durability, History, WhenFull};
+use ros2_client::{
+    Context, ContextOptions, MessageTypeName, Name, NodeLoggingHandle, NodeName, NodeOptions,
+    ParameterValue, QosProfile, RosoutRaw,
+};
+use ros_args::RosArgs;
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+use std::sync::{Arc, Condvar, Mutex, MutexGuard};
+use std::time::{Duration, Instant};
+use thiserror::Error;
+use tokio::sync::mpsc;
+
+/// The node's default name in the ROS graph.
+pub const DEFAULT_NODE_NAME: &str = crate::params::NODE_NAME;
+
+/// Parameters read only at start-up (the entities they configure exist from then on).
+pub const STARTUP_ONLY: &[&str] = &[
+    "node.input_topic",
+    "node.output_topic",
+    "node.diagnostics_topic",
+    "node.log_directory",
+];
+
+/// Why the node cannot start or run.
+#[derive(Debug, Error)]
+pub enum NodeError {
+    /// ROS_DOMAIN_ID is not a domain id.
+    #[error("ROS_DOMAIN_ID must be an integer in 0..=232, got '{0}'")]
+    DomainId(String),
+    /// A name (node, namespace or topic) is not a valid ROS name.
+    #[error("invalid ROS name '{name}': {reason}")]
+    Name {
+        /// The name given.
+        name: String,
+        /// Why.
+        reason: String,
+    },
+    /// DDS entity creation failed.
+    #[error("DDS: {0}")]
+    Dds(String),
+    /// The parameters cannot drive the advisor.
+    #[error(transparent)]
+    Settings(#[from] SettingsError),
+    /// The worker thread failed.
+    #[error("worker thread: {0}")]
+    Worker(String),
+}
+
+/// The domain id from `ROS_DOMAIN_ID` (unset or empty = 0), as rcl reads it.
+pub fn domain_id_from_env(value: Option<&str>) -> Result<u16, NodeError> {
+    match value.map(str::trim) {
+        None | Some("") => Ok(0),
+        Some(v) => v
+            .parse::<u16>()
+            .ok()
+            .filter(|d| *d <= 232)
+            .ok_or_else(|| NodeError::DomainId(v.to_string())),
+    }
+}
+
+/// The ros2-client value of a parameter value.
+pub fn to_ros(value: &ParamValue) -> ParameterValue {
+    match value {
+        ParamValue::Bool(v) => ParameterValue::Boolean(*v),
+        ParamValue::Integer(v) => ParameterValue::Integer(*v),
+        ParamValue::Double(v) => ParameterValue::Double(*v),
+        ParamValue::String(v) => ParameterValue::String(v.clone()),
+        ParamValue::DoubleArray(v) => ParameterValue::DoubleArray(v.clone()),
+    }
+}
+
+/// The parameter value of a ros2-client value, or a reason if the type has no counterpart.
+pub fn from_ros(value: &ParameterValue) -> Result<ParamValue, String> {
+    Ok(match value {
+        ParameterValue::Boolean(v) => ParamValue::Bool(*v),
+        ParameterValue::Integer(v) => ParamValue::Integer(*v),
+        ParameterValue::Double(v) => ParamValue::Double(*v),
+        ParameterValue::String(v) => ParamValue::String(v.clone()),
+        ParameterValue::DoubleArray(v) => ParamValue::DoubleArray(v.clone()),
+        ParameterValue::IntegerArray(v) => {
+            ParamValue::DoubleArray(v.iter().map(|x| *x as f64).collect())
+        }
+        other => return Err(format!("unsupported parameter type {other:?}")),
+    })
+}
+
+/// The optimiser's bounds and settings of a configuration.
+// The optimiser's parameters (`bounds.*`, `optimiser.*`) live in `Config` on main; until
+// this branch has them the paper's values are used.
+fn optimiser_settings(_config: &Config) -> (Bounds, ImmuneConfig) {
+    (Bounds::paper(), ImmuneConfig::default())
+}
+
+/// The advisor's settings of a configuration.
+pub fn settings_of(config: &Config) -> Result<AdvisorSettings, SettingsError> {
+    let (bounds, immune) = optimiser_settings(config);
+    AdvisorSettings::new(config, bounds, immune)
+}
+
+/// Checks a runtime parameter change: the whole configuration must stay valid, and the
+/// start-up-only parameters cannot change. Returns the new configuration.
+pub fn check_change(config: &Config, name: &str, value: &ParameterValue) -> Result<Config, String> {
+    let value = from_ros(value).map_err(|e| format!("parameter '{name}': {e}"))?;
+    if STARTUP_ONLY.contains(&name) && config.get(name).as_ref() != Some(&value) {
+        return Err(format!(
+            "parameter '{name}' is read at start-up only; restart the node to change it"
+        ));
+    }
+    let mut next = config.clone();
+    next.set(name, &value).map_err(|e| e.to_string())?;
+    settings_of(&next).map_err(|e| format!("parameter '{name}': {e}"))?;
+    Ok(next)
+}
+
+fn lock<T>(m: &Mutex<T>) -> MutexGuard<'_, T> {
+    // A panic elsewhere must not take the node down with a poisoned lock.
+    m.lock().unwrap_or_else(|p| p.into_inner())
+}
+
+/// Logs to rosout and to stderr.
+struct Log {
+    handle: NodeLoggingHandle,
+    name: String,
+}
+
+impl Log {
+    fn log(&self, level: LogLevel, msg: &str) {
+        let label = match level {
+            LogLevel::Fatal => "FATAL",
+            LogLevel::Error => "ERROR",
+            LogLevel::Warn => "WARN",
+            LogLevel::Info => "INFO",
+            LogLevel::Debug => "DEBUG",
+        };
+        eprintln!("[{label}] [{}]: {msg}", self.name);
+        self.handle.rosout_raw(
+            ros2_client::builtin_interfaces::Time::now(),
+            level,
+            &self.name,
+            msg,
+            file!(),
+            "speed_advisor::node",
+            line!(),
+        );
+    }
+}
+
+/// Wall-clock time for message stamps (ROS time without simulation).
+fn ros_now() -> Time {
+    let since = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .unwrap_or_default();
+    Time {
+        sec: i32::try_from(since.as_secs()).unwrap_or(i32::MAX),
+        nanosec: since.subsec_nanos(),
+    }
+}
+
+/// What the tokio side and the worker share.
+struct Shared {
+    advisor: Mutex<Advisor>,
+    /// Work may be waiting; with `wake`.
+    pending: Mutex<bool>,
+    wake: Condvar,
+    stop: AtomicBool,
+    config: Mutex<Config>,
+    /// Bumped on each accepted parameter change.
+    config_version: AtomicU64,
+    /// Monotonic origin of the advisor's clock.
+    origin: Instant,
+}
+
+impl Shared {
+    fn now_s(&self) -> f64 {
+        self.origin.elapsed().as_secs_f64()
+    }
+
+    fn notify(&self) {
+        *lock(&self.pending) = true;
+        self.wake.notify_one();
+    }
+}
+
+/// The worker: takes jobs from the advisor, runs them unlocked, hands back the results.
+fn worker(shared: Arc<Shared>, out: mpsc::UnboundedSender<SpeedAdvisory>) {
+    let mut version = shared.config_version.load(Ordering::SeqCst);
+    while !shared.stop.load(Ordering::SeqCst) {
+        let v = shared.config_version.load(Ordering::SeqCst);
+        if v != version {
+            version = v;
+            let config = lock(&shared.config).clone();
+            // The validator already accepted this configuration.
+            if let Ok(settings) = settings_of(&config) {
+                lock(&shared.advisor).set_settings(settings);
+            }
+        }
+        let job = lock(&shared.advisor).next_job(shared.now_s());
+        match job {
+            Some(job) => {
+                let t0 = Instant::now();
+                let result = job.run();
+                let compute_s = t0.elapsed().as_secs_f64();
+                let advisories = lock(&shared.advisor).complete(result, shared.now_s(), compute_s);
+                for a in advisories {
+                    if out.send(a).is_err() {
+                        return;
+                    }
+                }
+            }
+            None => {
+                let mut pending = lock(&shared.pending);
+                if !*pending {
+                    pending = shared
+                        .wake
+                        .wait_timeout(pending, Duration::from_millis(100))
+                        .map(|(g, _)| g)
+                        .unwrap_or_else(|p| p.into_inner().0);
+                }
+                *pending = false;
+            }
+        }
+    }
+}
+
+fn topic_name(raw: &str, args: &RosArgs, namespace: &str) -> Result<Name, NodeError> {
+    let remapped = args.remap_topic(raw, namespace);
+    Name::parse(&remapped).map_err(|e| NodeError::Name {
+        name: remapped.clone(),
+        reason: format!("{e:?}"),
+    })
+}
+
+/// Runs the node until SIGINT or SIGTERM: `config` is the start-up configuration (defaults,
+/// parameter files and `-p` already applied), `args` the ROS arguments (names, remaps,
+/// logging). Must be called inside a multi-threaded tokio runtime.
+pub async fn run(config: Config, args: RosArgs) -> Result<(), NodeError> {
+    let settings = settings_of(&config)?;
+    let domain_id = domain_id_from_env(std::env::var("ROS_DOMAIN_ID").ok().as_deref())?;
+    let node_name = args.node_name(DEFAULT_NODE_NAME).to_string();
+    let namespace = args.namespace.clone().unwrap_or_else(|| "/".to_string());
+    let name = NodeName::new(&namespace, &node_name).map_err(|e| NodeError::Name {
+        name: format!("{namespace}/{node_name}"),
+        reason: format!("{e:?}"),
+    })?;
+
+    let shared = Arc::new(Shared {
+        advisor: Mutex::new(Advisor::new(settings)),
+        pending: Mutex::new(false),
+        wake: Condvar::new(),
+        stop: AtomicBool::new(false),
+        config: Mutex::new(config.clone()),
+        config_version: AtomicU64::new(0),
+        origin: Instant::now(),
+    });
+
+    let mut options = NodeOptions::new()
+        .enable_rosout(args.rosout)
+        .start_parameter_services(true);
+    for (pname, value) in config.to_params() {
+        options = options.declare_parameter(pname, to_ros(&value));
+    }
+    let validator_shared = Arc::clone(&shared);
+    let action_shared = Arc::clone(&shared);
+    options = options
+        .parameter_validator(Box::new(move |pname, value| {
+            let config = lock(&validator_shared.config).clone();
+            check_change(&config, pname, value).map(|_| ())
+        }))
+        .parameter_set_action(Box::new(move |pname, value| {
+            let mut config = lock(&action_shared.config);
+            let next = check_change(&config, pname, value)?;
+            if *config != next {
+                *config = next;
+                action_shared.config_version.fetch_add(1, Ordering::SeqCst);
+                action_shared.notify();
+            }
+            Ok(())
+        }));
+
+    let context = Context::with_options(ContextOptions::new().domain_id(domain_id))
+        .map_err(|e| NodeError::Dds(format!("{e:?}")))?;
+    let mut node = context
+        .new_node(name, options)
+        .map_err(|e| NodeError::Dds(format!("{e:?}")))?;
+    let log = Log {
+        handle: node.logging_handle(),
+        name: node_name.clone(),
+    };
+
+    let input_qos = QosProfile::publisher_default()
+        .reliability_reliable(WhenFull::DEFAULT)
+        .durability(Durability::Volatile)
+        .history(History::KeepLast { depth: 10 });
+    let output_qos = QosProfile::publisher_default()
+        .reliability_reliable(WhenFull::DEFAULT)
+        .durability(Durability::TransientLocal)
+        .history(History::KeepLast { depth: 10 });
+    let dds = |e: ros2_client::CreateError| NodeError::Dds(format!("{e:?}"));
+    let input_name = topic_name(&config.node.input_topic, &args, &namespace)?;
+    let output_name = topic_name(&config.node.output_topic, &args, &namespace)?;
+    let input_topic = node
+        .create_topic(
+            &input_name,
+            MessageTypeName::new("speed_advisor_msgs", "SpeedBump"),
+            &input_qos,
+        )
+        .map_err(dds)?;
+    let output_topic = node
+        .create_topic(
+            &output_name,
+            MessageTypeName::new("speed_advisor_msgs", "SpeedAdvisory"),
+            &output_qos,
+        )
+        .map_err(dds)?;
+    let diagnostics_topic = node
+        .create_topic(
+            &topic_name(&config.node.diagnostics_topic, &args, &namespace)?,
+            MessageTypeName::new("diagnostic_msgs", "DiagnosticArray"),
+            &input_qos,
+        )
+        .map_err(dds)?;
+    let subscription = node
+        .create_subscription::<SpeedBump>(&input_topic, None)
+        .map_err(dds)?;
+    let advisory_pub = node
+        .create_publisher::<SpeedAdvisory>(&output_topic, None)
+        .map_err(dds)?;
+    let diagnostics_pub = node
+        .create_publisher::<DiagnosticArray>(&diagnostics_topic, None)
+        .map_err(dds)?;
+
+    let spinner = node.spinner().map_err(dds)?;
+    let spin_task = tokio::spawn(spinner.spin());
+
+    let (advice_tx, mut advice_rx) = mpsc::unbounded_channel::<SpeedAdvisory>();
+    let worker_shared = Arc::clone(&shared);
+    let worker_thread = std::thread::Builder::new()
+        .name("advisor-worker".into())
+        .spawn(move || worker(worker_shared, advice_tx))
+        .map_err(|e| NodeError::Worker(e.to_string()))?;
+
+    let mut sigterm = tokio::signal::unix::signal(tokio::signal::unix::SignalKind::terminate())
+        .map_err(|e| NodeError::Worker(e.to_string()))?;
+    let mut detections = Box::pin(subscription.async_stream());
+    let mut tick = tokio::time::interval(Duration::from_millis(10));
+    tick.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Skip);
+    let diagnostics_period = Duration::from_secs_f64(config.node.diagnostics_period_s);
+    let mut next_diagnostics = tokio::time::Instant::now() + diagnostics_period;
+    let mut previous_stats = Stats::default();
+    log.log(
+        LogLevel::Info,
+        &format!(
+            "{} ready on domain {domain_id}: {} -> {}",
+            node.fully_qualified_name(),
+            input_name,
+            output_name
+        ),
+    );
+
+    let publish = |a: SpeedAdvisory| {
+        let mut a = a;
+        a.header.stamp = ros_now();
+        a
+    };
+    loop {
+        tokio::select! {
+            item = detections.next() => match item {
+                Some(Ok((bump, _info))) => {
+                    let rejected = lock(&shared.advisor).on_detection(&bump, shared.now_s());
+                    match rejected {
+                        Some(a) => {
+                            log.log(LogLevel::Warn, &format!("rejected bump {}: {}", bump.id, a.reason));
+                            if let Err(e) = advisory_pub.async_publish(publish(a)).await {
+                                log.log(LogLevel::Error, &format!("cannot publish advisory: {e:?}"));
+                            }
+                        }
+                        None => shared.notify(),
+                    }
+                }
+                Some(Err(e)) => log.log(LogLevel::Warn, &format!("cannot read a SpeedBump: {e:?}")),
+                None => {
+                    log.log(LogLevel::Error, "SpeedBump subscription ended");
+                    break;
+                }
+            },
+            Some(a) = advice_rx.recv() => {
+                if a.status == SpeedAdvisory::STATUS_FALLBACK {
+                    log.log(LogLevel::Warn, &format!("bump {}: FALLBACK: {}", a.bump_id, a.reason));
+                }
+                if let Err(e) = advisory_pub.async_publish(publish(a)).await {
+                    log.log(LogLevel::Error, &format!("cannot publish advisory: {e:?}"));
+                }
+            },
+            _ = tick.tick() => {
+                let now_s = shared.now_s();
+                let (fallbacks, diag) = {
+                    let mut advisor = lock(&shared.advisor);
+                    advisor.expire(now_s);
+                    let fallbacks = advisor.overdue(now_s);
+                    let diag = if tokio::time::Instant::now() >= next_diagnostics {
+                        let stats = advisor.stats().clone();
+                        let status = advisor_status(&stats, &previous_stats, advisor.tracks(), advisor.cache().len());
+                        previous_stats = stats;
+                        Some(status)
+                    } else {
+                        None
+                    };
+                    (fallbacks, diag)
+                };
+                for a in fallbacks {
+                    log.log(LogLevel::Warn, &format!("bump {}: FALLBACK: {}", a.bump_id, a.reason));
+                    if let Err(e) = advisory_pub.async_publish(publish(a)).await {
+                        log.log(LogLevel::Error, &format!("cannot publish advisory: {e:?}"));
+                    }
+                }
+                if let Some(status) = diag {
+                    next_diagnostics += diagnostics_period;
+                    let mut array = DiagnosticArray { status: vec![status], ..DiagnosticArray::default() };
+                    array.header.stamp = ros_now();
+                    if let Err(e) = diagnostics_pub.async_publish(array).await {
+                        log.log(LogLevel::Warn, &format!("cannot publish diagnostics: {e:?}"));
+                    }
+                }
+            },
+            _ = tokio::signal::ctrl_c() => {
+                log.log(LogLevel::Info, "SIGINT: shutting down");
+                break;
+            },
+            _ = sigterm.recv() => {
+                log.log(LogLevel::Info, "SIGTERM: shutting down");
+                break;
+            },
+        }
+    }
+
+    // Stop the worker after its current job (at most one generation), then leave the graph:
+    // dropping the DDS entities and the node sends the disposal messages.
+    shared.stop.store(true, Ordering::SeqCst);
+    shared.notify();
+    let joined = tokio::task::spawn_blocking(move || worker_thread.join()).await;
+    if !matches!(joined, Ok(Ok(()))) {
+        log.log(LogLevel::Error, "worker thread ended abnormally");
+    }
+    drop(detections);
+    drop(subscription);
+    drop(advisory_pub);
+    drop(diagnostics_pub);
+    node.stop_spinner();
+    let _ = tokio::time::timeout(Duration::from_secs(2), spin_task).await;
+    drop(node);
+    drop(context);
+    Ok(())
+}

@@ -1,0 +1,368 @@
+//! ROS 2 command-line arguments (`--ros-args ... [--]`), parsed the way rcl parses them:
+//! ros2-client leaves this to the application.
+//!
+//! Supported: `-p`/`--param [node:]name:=value` (value by YAML rules), `--params-file FILE`,
+//! `-r`/`--remap [node:]from:=to` (topics, `__node`, `__ns`), `--log-level [name:=]LEVEL`,
+//! `-e`/`--enclave`, and the rosout/stdout logging switches. Several `--ros-args` sections may
+//! appear; `--` ends one. Anything else inside a section is an error naming it.
+
+use crate::params::{Config, ParamError, ParamSet, ParamValue};
+use std::path::PathBuf;
+use thiserror::Error;
+
+/// What is wrong with the ROS arguments.
+#[derive(Debug, Clone, PartialEq, Error)]
+pub enum RosArgsError {
+    /// An argument that rcl does not know.
+    #[error("unknown ROS argument '{0}'")]
+    Unknown(String),
+    /// A flag without its value.
+    #[error("ROS argument '{0}' needs a value")]
+    MissingValue(String),
+    /// A rule not of the form `name:=value`.
+    #[error("ROS argument '{flag} {rule}' must be of the form name:=value")]
+    BadRule {
+        /// The flag.
+        flag: String,
+        /// The rule given.
+        rule: String,
+    },
+    /// A parameter or parameter file problem (names the parameter).
+    #[error(transparent)]
+    Param(#[from] ParamError),
+    /// Arguments outside a `--ros-args` section, which this program does not take.
+    #[error("unexpected argument '{0}' (ROS arguments go after --ros-args)")]
+    Unexpected(String),
+}
+
+/// One source of parameter values, in command-line order (later ones win).
+#[derive(Debug, Clone, PartialEq)]
+pub enum ParamSource {
+    /// `--params-file FILE`.
+    File(PathBuf),
+    /// `-p name:=value`.
+    Value(String, ParamValue),
+}
+
+/// A name remapping `from:=to`.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Remap {
+    /// Name as the node uses it.
+    pub from: String,
+    /// Name it becomes.
+    pub to: String,
+}
+
+/// The parsed ROS arguments.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct RosArgs {
+    /// Parameter sources in order.
+    pub params: Vec<ParamSource>,
+    /// Topic remappings, in order (the first match wins, as in rcl).
+    pub remaps: Vec<Remap>,
+    /// `__node:=NAME`.
+    pub node_name: Option<String>,
+    /// `__ns:=/NS`.
+    pub namespace: Option<String>,
+    /// `--log-level LEVEL` (for this node or all).
+    pub log_level: Option<String>,
+    /// rosout logging on (default) or off (`--disable-rosout-logs`).
+    pub rosout: bool,
+}
+
+/// Splits `[node:]name:=value`; a node prefix is returned apart.
+fn split_rule(flag: &str, rule: &str) -> Result<(Option<String>, String, String), RosArgsError> {
+    let bad = || RosArgsError::BadRule {
+        flag: flag.to_string(),
+        rule: rule.to_string(),
+    };
+    let (lhs, value) = rule.split_once(":=").ok_or_else(bad)?;
+    // A node prefix is `node:` before the name; names themselves hold no ':'.
+    let (node, name) = match lhs.split_once(':') {
+        Some((node, name)) => (Some(node.to_string()), name.to_string()),
+        None => (None, lhs.to_string()),
+    };
+    if name.is_empty() {
+        return Err(bad());
+    }
+    Ok((node, name, value.to_string()))
+}
+
+impl RosArgs {
+    /// Parses the program's arguments after the subcommand. Rules aimed at another node
+    /// (`other:name:=value`) are skipped; `node_name` is the name they are matched against
+    /// (after any `__node` remap).
+    pub fn parse<S: AsRef<str>>(args: &[S], node_name: &str) -> Result<RosArgs, RosArgsError> {
+        let mut out = RosArgs {
+            rosout: true,
+            ..RosArgs::default()
+        };
+        // Node-targeted rules are kept with their target and filtered once the final node
+        // name (which `__node` may change) is known.
+        let mut targeted_params: Vec<(Option<String>, String, String)> = Vec::new();
+        let mut targeted_remaps: Vec<(Option<String>, Remap)> = Vec::new();
+        let mut order: Vec<Option<PathBuf>> = Vec::new(); // None = next targeted param
+        let mut in_ros = false;
+        let mut i = 0;
+        let args: Vec<&str> = args.iter().map(|a| a.as_ref()).collect();
+        let value_of = |i: &mut usize, flag: &str| -> Result<String, RosArgsError> {
+            *i += 1;
+            args.get(*i)
+                .map(|s| s.to_string())
+                .ok_or_else(|| RosArgsError::MissingValue(flag.to_string()))
+        };
+        while i < args.len() {
+            let a = args[i];
+            if a == "--ros-args" {
+                in_ros = true;
+            } else if !in_ros {
+                return Err(RosArgsError::Unexpected(a.to_string()));
+            } else if a == "--" {
+                in_ros = false;
+            } else {
+                match a {
+                    "-p" | "--param" => {
+                        let rule = value_of(&mut i, a)?;
+                        targeted_params.push(split_rule(a, &rule)?);
+                        order.push(None);
+                    }
+                    "--params-file" => order.push(Some(PathBuf::from(value_of(&mut i, a)?))),
+                    "-r" | "--remap" => {
+                        let rule = value_of(&mut i, a)?;
+                        let (node, from, to) = split_rule(a, &rule)?;
+                        targeted_remaps.push((node, Remap { from, to }));
+                    }
+                    "--log-level" => {
+                        let v = value_of(&mut i, a)?;
+                        // `name:=LEVEL` sets a logger's level; a bare LEVEL sets the default.
+                        out.log_level =
+                            Some(v.rsplit_once(":=").map(|(_, l)| l.to_string()).unwrap_or(v));
+                    }
+                    "-e" | "--enclave" => {
+                        value_of(&mut i, a)?;
+                    }
+                    "--disable-rosout-logs" => out.rosout = false,
+                    "--enable-rosout-logs" => out.rosout = true,
+                    "--disable-stdout-logs"
+                    | "--enable-stdout-logs"
+                    | "--disable-external-lib-logs"
+                    | "--enable-external-lib-logs" => {}
+                    other => return Err(RosArgsError::Unknown(other.to_string())),
+                }
+            }
+            i += 1;
+        }
+        // Special remaps first: they decide which node name the targeted rules must match.
+        for (node, remap) in &targeted_remaps {
+            if node.is_none() || node.as_deref() == Some(node_name) {
+                match remap.from.as_str() {
+                    "__node" | "__name" => out.node_name = Some(remap.to.clone()),
+                    "__ns" => out.namespace = Some(remap.to.clone()),
+                    _ => {}
+                }
+            }
+        }
+        let me = out
+            .node_name
+            .clone()
+            .unwrap_or_else(|| node_name.to_string());
+        let mine = |node: &Option<String>| {
+            node.is_none()
+                || node.as_deref() == Some(node_name)
+                || node.as_deref() == Some(me.as_str())
+        };
+        out.remaps = targeted_remaps
+            .into_iter()
+            .filter(|(node, r)| mine(node) && !r.from.starts_with("__"))
+            .map(|(_, r)| r)
+            .collect();
+        let mut targeted = targeted_params.into_iter();
+        for slot in order {
+            match slot {
+                Some(path) => out.params.push(ParamSource::File(path)),
+                None => {
+                    if let Some((node, name, value)) = targeted.next() {
+                        if mine(&node) {
+                            out.params
+                                .push(ParamSource::Value(name, ParamValue::parse(&value)?));
+                        }
+                    }
+                }
+            }
+        }
+        Ok(out)
+    }
+
+    /// The node name to use: `__node` if given, else `default`.
+    pub fn node_name<'a>(&'a self, default: &'a str) -> &'a str {
+        self.node_name.as_deref().unwrap_or(default)
+    }
+
+    /// `config` with every parameter source applied in order. A parameter file is read for
+    /// `node_name` (sections `node_name`, `/node_name`, `/**`). Any unknown or invalid
+    /// parameter is an error naming it; nothing is applied then.
+    pub fn apply(&self, config: &Config, node_name: &str) -> Result<Config, ParamError> {
+        let mut set = ParamSet::default();
+        for source in &self.params {
+            match source {
+                ParamSource::File(path) => set
+                    .values
+                    .extend(ParamSet::from_file(path, node_name)?.values),
+                ParamSource::Value(name, value) => {
+                    set.values.insert(name.clone(), value.clone());
+                }
+            }
+        }
+        // All at once, so that a pair of related values (a bound's min and max) is checked
+        // as a whole; an error still names the parameter at fault.
+        let mut next = config.clone();
+        next.apply(&set)?;
+        Ok(next)
+    }
+
+    /// The topic name after remapping: the first rule whose `from` names the same topic
+    /// (relative names resolved in `namespace`) gives its `to`.
+    pub fn remap_topic(&self, topic: &str, namespace: &str) -> String {
+        let resolve = |n: &str| {
+            if n.starts_with('/') {
+                n.to_string()
+            } else if namespace == "/" || namespace.is_empty() {
+                format!("/{n}")
+            } else {
+                format!("{}/{n}", namespace.trim_end_matches('/'))
+            }
+        };
+        let wanted = resolve(topic);
+        self.remaps
+            .iter()
+            .find(|r| resolve(&r.from) == wanted)
+            .map(|r| r.to.clone())
+            .unwrap_or_else(|| topic.to_string())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn parse(args: &[&str]) -> Result<RosArgs, RosArgsError> {
+        RosArgs::parse(args, "speed_advisor")
+    }
+
+    #[test]
+    fn params_remaps_and_sections() {
+        let a = parse(&[
+            "--ros-args",
+            "-p",
+            "node.road_speed_limit_mps:=8.5",
+            "--param",
+            "node.warm_start_seeds:=4",
+            "-r",
+            "speed_bump:=/perception/bumps",
+            "--",
+            "--ros-args",
+            "-r",
+            "__ns:=/car",
+            "--log-level",
+            "debug",
+        ])
+        .unwrap();
+        assert_eq!(
+            a.params,
+            vec![
+                ParamSource::Value("node.road_speed_limit_mps".into(), ParamValue::Double(8.5)),
+                ParamSource::Value("node.warm_start_seeds".into(), ParamValue::Integer(4)),
+            ]
+        );
+        assert_eq!(a.namespace.as_deref(), Some("/car"));
+        assert_eq!(a.log_level.as_deref(), Some("debug"));
+        assert_eq!(a.remap_topic("speed_bump", "/"), "/perception/bumps");
+        assert_eq!(a.remap_topic("/speed_bump", "/"), "/perception/bumps");
+        assert_eq!(a.remap_topic("speed_advisory", "/"), "speed_advisory");
+        let c = a.apply(&Config::default(), "speed_advisor").unwrap();
+        assert_eq!(c.node.road_speed_limit_mps, 8.5);
+        assert_eq!(c.node.warm_start_seeds, 4);
+    }
+
+    #[test]
+    fn rules_for_other_nodes_are_skipped() {
+        let a = parse(&[
+            "--ros-args",
+            "-p",
+            "other:node.max_count:=3",
+            "-p",
+            "speed_advisor:node.max_count:=7",
+            "-r",
+            "other:speed_bump:=x",
+        ])
+        .unwrap();
+        assert_eq!(
+            a.params,
+            vec![ParamSource::Value(
+                "node.max_count".into(),
+                ParamValue::Integer(7)
+            )]
+        );
+        assert!(a.remaps.is_empty());
+        let a = parse(&[
+            "--ros-args",
+            "-r",
+            "__node:=advisor2",
+            "-p",
+            "advisor2:node.max_count:=9",
+        ])
+        .unwrap();
+        assert_eq!(a.node_name("speed_advisor"), "advisor2");
+        assert_eq!(a.params.len(), 1);
+    }
+
+    #[test]
+    fn errors_are_clear() {
+        assert_eq!(
+            parse(&["--ros-args", "--bogus"]).unwrap_err(),
+            RosArgsError::Unknown("--bogus".into())
+        );
+        assert_eq!(
+            parse(&["--ros-args", "-p"]).unwrap_err(),
+            RosArgsError::MissingValue("-p".into())
+        );
+        assert!(matches!(
+            parse(&["--ros-args", "-p", "novalue"]).unwrap_err(),
+            RosArgsError::BadRule { .. }
+        ));
+        assert_eq!(
+            parse(&["stray"]).unwrap_err(),
+            RosArgsError::Unexpected("stray".into())
+        );
+        let a = parse(&["--ros-args", "-p", "node.no_such:=1"]).unwrap();
+        let e = a.apply(&Config::default(), "speed_advisor").unwrap_err();
+        assert!(e.to_string().contains("node.no_such"), "{e}");
+        let a = parse(&["--ros-args", "-p", "node.road_speed_limit_mps:=fast"]).unwrap();
+        let e = a.apply(&Config::default(), "speed_advisor").unwrap_err();
+        assert!(
+            e.to_string().contains("node.road_speed_limit_mps") && e.to_string().contains("double"),
+            "{e}"
+        );
+    }
+
+    #[test]
+    fn later_sources_win_and_files_are_read() {
+        let dir = std::env::temp_dir().join(format!("ros_args_test_{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let file = dir.join("p.yaml");
+        std::fs::write(&file, "speed_advisor:\n  ros__parameters:\n    node:\n      max_count: 11\n      max_height_m: 0.2\n").unwrap();
+        let f = file.to_str().unwrap();
+        let a = parse(&["--ros-args", "--params-file", f, "-p", "node.max_count:=12"]).unwrap();
+        let c = a.apply(&Config::default(), "speed_advisor").unwrap();
+        assert_eq!((c.node.max_count, c.node.max_height_m), (12, 0.2));
+        let a = parse(&["--ros-args", "-p", "node.max_count:=12", "--params-file", f]).unwrap();
+        assert_eq!(
+            a.apply(&Config::default(), "speed_advisor")
+                .unwrap()
+                .node
+                .max_count,
+            11
+        );
+        std::fs::remove_dir_all(&dir).ok();
+    }
+}
