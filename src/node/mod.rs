@@ -240,10 +240,13 @@ fn worker(shared: Arc<Shared>, out: mpsc::UnboundedSender<SpeedAdvisory>) {
     }
 }
 
+/// The absolute topic name of `raw` after remapping, resolved in `namespace`.
+// Always absolute: ros2-client 0.12 turns a relative name in the root namespace into
+// `rt//name`, which no other DDS participant would match.
 fn topic_name(raw: &str, args: &RosArgs, namespace: &str) -> Result<Name, NodeError> {
-    let remapped = args.remap_topic(raw, namespace);
-    Name::parse(&remapped).map_err(|e| NodeError::Name {
-        name: remapped.clone(),
+    let full = ros_args::resolve_name(&args.remap_topic(raw, namespace), namespace);
+    Name::parse(&full).map_err(|e| NodeError::Name {
+        name: full.clone(),
         reason: format!("{e:?}"),
     })
 }

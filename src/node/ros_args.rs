@@ -223,21 +223,23 @@ impl RosArgs {
     /// The topic name after remapping: the first rule whose `from` names the same topic
     /// (relative names resolved in `namespace`) gives its `to`.
     pub fn remap_topic(&self, topic: &str, namespace: &str) -> String {
-        let resolve = |n: &str| {
-            if n.starts_with('/') {
-                n.to_string()
-            } else if namespace == "/" || namespace.is_empty() {
-                format!("/{n}")
-            } else {
-                format!("{}/{n}", namespace.trim_end_matches('/'))
-            }
-        };
+        let resolve = |n: &str| resolve_name(n, namespace);
         let wanted = resolve(topic);
         self.remaps
             .iter()
             .find(|r| resolve(&r.from) == wanted)
             .map(|r| r.to.clone())
             .unwrap_or_else(|| topic.to_string())
+    }
+}
+
+/// The fully qualified form of a ROS name: absolute names stay, relative ones are put in
+/// `namespace`.
+pub fn resolve_name(name: &str, namespace: &str) -> String {
+    if name.starts_with('/') {
+        name.to_string()
+    } else {
+        format!("{}/{name}", namespace.trim_end_matches('/'))
     }
 }
 
@@ -279,6 +281,12 @@ mod tests {
         assert_eq!(a.remap_topic("speed_bump", "/"), "/perception/bumps");
         assert_eq!(a.remap_topic("/speed_bump", "/"), "/perception/bumps");
         assert_eq!(a.remap_topic("speed_advisory", "/"), "speed_advisory");
+        assert_eq!(resolve_name("speed_advisory", "/"), "/speed_advisory");
+        assert_eq!(
+            resolve_name("speed_advisory", "/car"),
+            "/car/speed_advisory"
+        );
+        assert_eq!(resolve_name("/diagnostics", "/car"), "/diagnostics");
         let c = a.apply(&Config::default(), "speed_advisor").unwrap();
         assert_eq!(c.node.road_speed_limit_mps, 8.5);
         assert_eq!(c.node.warm_start_seeds, 4);
