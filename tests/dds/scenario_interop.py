@@ -1,0 +1,132 @@
+"""Interop scenario, run inside a private network namespace by test_node_interop.py: a Cyclone
+DDS "perception" writer publishes SpeedBump samples to the node, Cyclone readers take its
+SpeedAdvisory and DiagnosticArray samples. Prints one JSON object with what it saw.
+
+    usage: scenario_interop.py NODE_BINARY LOG_PATH
+Every wait is bounded; the node is stopped with SIGTERM at the end (and dies with this
+process in any case)."""
+
+import json
+import math
+import os
+import signal
+import sys
+import time
+
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+from rosdds import (CYCLONE_CONFIG, STATUS, DiagnosticArray_, SpeedAdvisory_, SpeedBump_,
+                    assert_in_private_netns, start_node)
+
+assert_in_private_netns()
+os.environ["CYCLONEDDS_URI"] = CYCLONE_CONFIG
+
+from cyclonedds.core import Policy, Qos  # noqa: E402
+from cyclonedds.domain import DomainParticipant  # noqa: E402
+from cyclonedds.pub import DataWriter  # noqa: E402
+from cyclonedds.sub import DataReader  # noqa: E402
+from cyclonedds.topic import Topic  # noqa: E402
+from cyclonedds.util import duration  # noqa: E402
+
+binary, log_path = sys.argv[1], sys.argv[2]
+result = {"advisories": [], "late": [], "diagnostics": [], "errors": []}
+
+
+def emit(code=0):
+    print(json.dumps(result, default=lambda x: None if isinstance(x, float) and math.isnan(x) else x))
+    sys.exit(code)
+
+
+def as_dict(a):
+    return {
+        "bump_id": a.bump_id, "status": STATUS.get(a.status, a.status), "speed": a.speed,
+        "damping_front": a.damping_front, "damping_rear": a.damping_rear, "objective": a.objective,
+        "required_deceleration": a.required_deceleration, "distance_to_bump": a.distance_to_bump,
+        "generations": a.generations, "evaluations": a.evaluations, "warm_started": a.warm_started,
+        "reason": a.reason, "t": time.monotonic(),
+    }
+
+
+node = start_node(binary, [
+    "-p", "node.optimisation_budget_s:=2.0",
+    "-p", "node.provisional_period_s:=0.2",
+    "-p", "node.road_speed_limit_mps:=8.0",
+    "-p", "node.diagnostics_period_s:=0.5",
+], log_path)
+
+reliable = Policy.Reliability.Reliable(duration(seconds=1))
+dp = DomainParticipant(0)
+bump_topic = Topic(dp, "rt/speed_bump", SpeedBump_)
+advice_topic = Topic(dp, "rt/speed_advisory", SpeedAdvisory_)
+diag_topic = Topic(dp, "rt/diagnostics", DiagnosticArray_)
+writer = DataWriter(dp, bump_topic, qos=Qos(reliable, Policy.Durability.Volatile, Policy.History.KeepLast(10)))
+advice_qos = Qos(reliable, Policy.Durability.TransientLocal, Policy.History.KeepLast(50))
+reader = DataReader(dp, advice_topic, qos=advice_qos)
+diag_reader = DataReader(dp, diag_topic, qos=Qos(reliable, Policy.Durability.Volatile, Policy.History.KeepLast(10)))
+
+deadline = time.monotonic() + 15.0
+while time.monotonic() < deadline:
+    if writer.get_publication_matched_status().current_count > 0 and reader.get_subscription_matched_status().current_count > 0:
+        break
+    if node.poll() is not None:
+        result["errors"].append(f"node exited early with {node.returncode}")
+        emit(2)
+    time.sleep(0.05)
+else:
+    result["errors"].append("DDS discovery failed: no match with the node's speed_bump reader and speed_advisory writer within 15 s")
+    node.send_signal(signal.SIGTERM)
+    emit(2)
+result["discovery_s"] = 15.0 - (deadline - time.monotonic())
+
+
+def pump(until, stop=lambda: False):
+    while time.monotonic() < until and not stop():
+        for s in reader.take(50):
+            result["advisories"].append(as_dict(s))
+        for d in diag_reader.take(10):
+            for st in d.status:
+                result["diagnostics"].append({"name": st.name, "level": st.level, "message": st.message,
+                                              "values": {kv.key: kv.value for kv in st.values}})
+        time.sleep(0.01)
+
+
+def of(bump_id):
+    return [a for a in result["advisories"] if a["bump_id"] == bump_id]
+
+
+def final(bump_id):
+    return any(a["status"] == "OPTIMAL" or "refinement stopped" in a["reason"] for a in of(bump_id))
+
+
+field = dict(shape=0, height=0.015, width=0.5, spacing=0.5, ramp=0.0, count=6, distance=40.0, ego_speed=12.0, confidence=0.9)
+result["sent_1"] = time.monotonic()
+writer.write(SpeedBump_(id=1, **field))
+pump(time.monotonic() + 30.0, lambda: final(1))
+
+bad = {
+    101: dict(field, height=float("nan")),
+    102: dict(field, width=-0.5),
+    103: dict(field, shape=7),
+    104: dict(field, count=1_000_000),
+}
+for bump_id, f in bad.items():
+    writer.write(SpeedBump_(id=bump_id, **f))
+pump(time.monotonic() + 10.0, lambda: all(of(i) for i in bad))
+
+result["sent_2"] = time.monotonic()
+writer.write(SpeedBump_(id=2, **dict(field, height=0.016)))
+pump(time.monotonic() + 15.0, lambda: len(of(2)) > 0)
+pump(time.monotonic() + 1.0)
+
+late = DataReader(dp, advice_topic, qos=advice_qos)
+until = time.monotonic() + 5.0
+while time.monotonic() < until and not result["late"]:
+    result["late"] = [as_dict(s) for s in late.take(50)]
+    time.sleep(0.02)
+
+node.send_signal(signal.SIGTERM)
+try:
+    result["node_exit"] = node.wait(timeout=10)
+except Exception:
+    node.kill()
+    result["node_exit"] = "did not stop within 10 s of SIGTERM"
+emit(0)

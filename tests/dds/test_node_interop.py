@@ -1,0 +1,84 @@
+"""The node over real DDS against Eclipse Cyclone DDS, inside a private network namespace
+(loopback only): advice for a detected field, REJECTED for invalid input, transient-local
+late joiners, diagnostics, clean SIGTERM."""
+
+import json
+import os
+import sys
+from pathlib import Path
+
+import pytest
+
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+from rosdds import in_netns  # noqa: E402
+
+ROOT = Path(__file__).resolve().parents[2]
+BINARY = os.environ.get("SPEED_ADVISOR_BIN", str(ROOT / "target" / "release" / "speed-advisor"))
+SPEED_MIN_MPS = 1.0 / 3.6  # bounds.speed_min_mps default (paper box closed at 1 km/h)
+SPEED_LIMIT_MPS = 8.0  # the scenario's node.road_speed_limit_mps
+DAMPING = (100.0, 2000.0)  # default damping bounds (N s/m)
+
+
+@pytest.fixture(scope="module")
+def run(tmp_path_factory):
+    assert Path(BINARY).exists(), f"build the node first: {BINARY} is missing"
+    log = tmp_path_factory.mktemp("dds") / "node.log"
+    proc = in_netns([sys.executable, str(Path(__file__).with_name("scenario_interop.py")), BINARY, str(log)], timeout_s=120)
+    node_log = log.read_text() if log.exists() else ""
+    assert proc.stdout.strip(), f"scenario printed nothing; stderr:\n{proc.stderr[-3000:]}\nnode log:\n{node_log[-3000:]}"
+    result = json.loads(proc.stdout.strip().splitlines()[-1])
+    assert not result["errors"], f"{result['errors']}\nnode log:\n{node_log[-3000:]}"
+    result["node_log"] = node_log
+    return result
+
+
+def advice(result, bump_id):
+    return [a for a in result["advisories"] if a["bump_id"] == bump_id]
+
+
+def test_valid_field_gets_bounded_advice(run):
+    got = advice(run, 1)
+    assert got, f"no advisory for bump 1; node log:\n{run['node_log'][-2000:]}"
+    assert got[0]["status"] in ("PROVISIONAL", "FALLBACK", "OPTIMAL"), got[0]
+    for a in got:
+        assert a["status"] != "REJECTED", a
+        assert SPEED_MIN_MPS - 1e-9 <= a["speed"] <= SPEED_LIMIT_MPS + 1e-9, a
+        assert DAMPING[0] <= a["damping_front"] <= DAMPING[1] and DAMPING[0] <= a["damping_rear"] <= DAMPING[1], a
+        assert a["required_deceleration"] >= 0.0, a
+    # Refinement reaches an end: converged, or the optimisation budget spent (said in reason).
+    last = got[-1]
+    assert last["status"] == "OPTIMAL" or "refinement stopped" in last["reason"], last
+    assert last["generations"] > 0 and last["evaluations"] > got[0]["evaluations"], (got[0], last)
+
+
+@pytest.mark.parametrize("bump_id,field", [(101, "height"), (102, "width"), (103, "shape"), (104, "count")])
+def test_invalid_inputs_are_rejected_with_reason(run, bump_id, field):
+    got = advice(run, bump_id)
+    assert got, f"no advisory for invalid bump {bump_id}"
+    assert got[0]["status"] == "REJECTED", got[0]
+    assert field in got[0]["reason"], got[0]
+    assert got[0]["speed"] == 0.0
+
+
+def test_node_keeps_serving_and_warm_starts(run):
+    got = advice(run, 2)
+    assert got, "no advisory for bump 2 sent after the invalid ones"
+    assert got[0]["status"] != "REJECTED", got[0]
+    assert got[0]["warm_started"], f"bump 2 is like bump 1 and should start from its solution: {got[0]}"
+
+
+def test_late_joiner_gets_last_advice(run):
+    assert run["late"], "a late transient-local reader received nothing"
+    last = run["advisories"][-1]
+    assert any(a["bump_id"] == last["bump_id"] and a["status"] == last["status"] and a["speed"] == last["speed"] for a in run["late"]), (last, run["late"][-3:])
+
+
+def test_diagnostics_published(run):
+    names = {d["name"] for d in run["diagnostics"]}
+    assert "speed_advisor: optimiser" in names, names
+    last = [d for d in run["diagnostics"] if d["name"] == "speed_advisor: optimiser"][-1]
+    assert int(last["values"]["rejected_inputs"]) >= 4, last
+
+
+def test_clean_shutdown_on_sigterm(run):
+    assert run["node_exit"] == 0, run["node_exit"]
