@@ -472,3 +472,69 @@ pub async fn run(config: Config, args: RosArgs) -> Result<(), NodeError> {
     drop(context);
     Ok(())
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn domain_id_as_rcl_reads_it() {
+        assert_eq!(domain_id_from_env(None).unwrap(), 0);
+        assert_eq!(domain_id_from_env(Some("")).unwrap(), 0);
+        assert_eq!(domain_id_from_env(Some("42")).unwrap(), 42);
+        assert!(domain_id_from_env(Some("233")).is_err());
+        assert!(domain_id_from_env(Some("x"))
+            .unwrap_err()
+            .to_string()
+            .contains("ROS_DOMAIN_ID"));
+    }
+
+    #[test]
+    fn runtime_changes_are_checked_whole() {
+        let c = Config::default();
+        let next = check_change(
+            &c,
+            "node.road_speed_limit_mps",
+            &ParameterValue::Double(5.0),
+        )
+        .unwrap();
+        assert_eq!(next.node.road_speed_limit_mps, 5.0);
+        let e = check_change(
+            &c,
+            "node.road_speed_limit_mps",
+            &ParameterValue::Double(0.1),
+        )
+        .unwrap_err();
+        assert!(e.contains("node.road_speed_limit_mps"), "{e}");
+        let e = check_change(&c, "node.max_height_m", &ParameterValue::Double(-1.0)).unwrap_err();
+        assert!(e.contains("node.max_height_m"), "{e}");
+        let e = check_change(
+            &c,
+            "node.input_topic",
+            &ParameterValue::String("other".into()),
+        )
+        .unwrap_err();
+        assert!(e.contains("start-up"), "{e}");
+        assert!(check_change(
+            &c,
+            "node.input_topic",
+            &ParameterValue::String("speed_bump".into())
+        )
+        .is_ok());
+        let e = check_change(&c, "node.nope", &ParameterValue::Integer(1)).unwrap_err();
+        assert!(e.contains("node.nope"), "{e}");
+    }
+
+    #[test]
+    fn parameter_values_round_trip() {
+        for v in [
+            ParamValue::Bool(true),
+            ParamValue::Integer(3),
+            ParamValue::Double(2.5),
+            ParamValue::String("a".into()),
+            ParamValue::DoubleArray(vec![1.0]),
+        ] {
+            assert_eq!(from_ros(&to_ros(&v)).unwrap(), v);
+        }
+    }
+}
