@@ -461,12 +461,10 @@ impl Job {
                 road,
                 mut search,
                 settings,
-            } => objective_for(road, &settings)
-                .map_err(|e| e.to_string())
-                .and_then(|objective| {
-                    search.retarget(objective);
-                    Ok(search)
-                }),
+            } => objective_for(road, &settings).map_err(|e| e.to_string()).map(|objective| {
+                search.retarget(objective);
+                search
+            }),
             JobKind::Step { mut search } => {
                 search.step();
                 Ok(search)
