@@ -28,3 +28,21 @@ speed_advisor:
       reference_speed_mps: 11.11111111111111
       reference_damping_front_ns_per_m: 500.0
       reference_damping_rear_ns_per_m: 500.0
+    bounds:
+      speed_min_mps: 0.2777777777777778
+      speed_max_mps: 16.666666666666668
+      damping_front_min_ns_per_m: 100.0
+      damping_front_max_ns_per_m: 2000.0
+      damping_rear_min_ns_per_m: 100.0
+      damping_rear_max_ns_per_m: 2000.0
+    optimiser:
+      population: 30
+      generations: 200
+      clones: 10
+      clone_fraction: 0.5
+      mutation_probability: 0.7
+      similarity_threshold: 0.2
+      alpha: 1.0
+      beta: 1.0
+      seed: 1
+      convergence_generations: 0

@@ -5,6 +5,7 @@
 //! clocks. `params` reads ROS 2 parameter files into typed configuration.
 
 pub mod model;
-pub mod objective;
 pub mod msgs;
+pub mod objective;
+pub mod optimiser;
 pub mod params;

@@ -7,6 +7,7 @@
 
 use crate::model::{SimulationConfig, Vehicle, VehicleParams};
 use crate::objective::ObjectiveConfig;
+use crate::optimiser::{Bounds, ImmuneConfig};
 use std::collections::BTreeMap;
 use std::fmt;
 use thiserror::Error;
@@ -57,10 +58,13 @@ impl ParamValue {
     /// Parses a value written on the command line (`-p name:=value`), by YAML rules as ROS 2
     /// does: `1` is an integer, `1.0` a double, `true` a bool, `[1.0, 2.0]` an array.
     pub fn parse(text: &str) -> Result<ParamValue, ParamError> {
-        let docs = YamlLoader::load_from_str(text)
-            .map_err(|e| ParamError::Syntax { what: format!("value {text:?}: {e}") })?;
+        let docs = YamlLoader::load_from_str(text).map_err(|e| ParamError::Syntax {
+            what: format!("value {text:?}: {e}"),
+        })?;
         match docs.first() {
-            Some(y) => from_yaml(y).map_err(|what| ParamError::Syntax { what: format!("value {text:?}: {what}") }),
+            Some(y) => from_yaml(y).map_err(|what| ParamError::Syntax {
+                what: format!("value {text:?}: {what}"),
+            }),
             None => Ok(ParamValue::String(String::new())),
         }
     }
@@ -231,10 +235,12 @@ impl<const N: usize> ParamType for [f64; N] {
     const TYPE_NAME: &'static str = "double_array";
     fn from_value(name: &str, value: &ParamValue) -> Result<Self, ParamError> {
         match value {
-            ParamValue::DoubleArray(v) => v.as_slice().try_into().map_err(|_| ParamError::OutOfRange {
-                name: name.to_string(),
-                reason: format!("must have {N} elements, got {}", v.len()),
-            }),
+            ParamValue::DoubleArray(v) => {
+                v.as_slice().try_into().map_err(|_| ParamError::OutOfRange {
+                    name: name.to_string(),
+                    reason: format!("must have {N} elements, got {}", v.len()),
+                })
+            }
             _ => Err(wrong_type(name, Self::TYPE_NAME, value)),
         }
     }
@@ -305,7 +311,7 @@ pub struct ParamSpec {
 }
 
 /// The typed configuration of the whole product: what the parameters set.
-#[derive(Clone, Debug, PartialEq, Default)]
+#[derive(Clone, Debug, PartialEq)]
 pub struct Config {
     /// Vehicle physics.
     pub vehicle: VehicleParams,
@@ -313,6 +319,22 @@ pub struct Config {
     pub simulation: SimulationConfig,
     /// Objective weights and reference point.
     pub objective: ObjectiveConfig,
+    /// Bounds of the search over (speed, front damping, rear damping).
+    pub bounds: Bounds,
+    /// Immune algorithm settings.
+    pub optimiser: ImmuneConfig,
+}
+
+impl Default for Config {
+    fn default() -> Self {
+        Self {
+            vehicle: VehicleParams::default(),
+            simulation: SimulationConfig::default(),
+            objective: ObjectiveConfig::default(),
+            bounds: Bounds::paper(),
+            optimiser: ImmuneConfig::default(),
+        }
+    }
 }
 
 macro_rules! parameters {
@@ -373,6 +395,22 @@ parameters! {
     "objective.reference_speed_mps" => objective.reference.speed_mps: f64, Rule::Positive, "reference speed at which F = 1 (m/s)";
     "objective.reference_damping_front_ns_per_m" => objective.reference.damping_front_ns_per_m: f64, Rule::Positive, "reference front damping (N s/m)";
     "objective.reference_damping_rear_ns_per_m" => objective.reference.damping_rear_ns_per_m: f64, Rule::Positive, "reference rear damping (N s/m)";
+    "bounds.speed_min_mps" => bounds.speed_mps.min: f64, Rule::Positive, "lowest speed the optimiser may advise (m/s)";
+    "bounds.speed_max_mps" => bounds.speed_mps.max: f64, Rule::Positive, "highest speed the optimiser may advise (m/s)";
+    "bounds.damping_front_min_ns_per_m" => bounds.damping_front_ns_per_m.min: f64, Rule::Positive, "lowest front rebound damping (N s/m)";
+    "bounds.damping_front_max_ns_per_m" => bounds.damping_front_ns_per_m.max: f64, Rule::Positive, "highest front rebound damping (N s/m)";
+    "bounds.damping_rear_min_ns_per_m" => bounds.damping_rear_ns_per_m.min: f64, Rule::Positive, "lowest rear rebound damping (N s/m)";
+    "bounds.damping_rear_max_ns_per_m" => bounds.damping_rear_ns_per_m.max: f64, Rule::Positive, "highest rear rebound damping (N s/m)";
+    "optimiser.population" => optimiser.population: usize, Rule::Between(2.0, 10_000.0), "immune algorithm population N";
+    "optimiser.generations" => optimiser.generations: usize, Rule::Between(0.0, 100_000.0), "generations G of a full run";
+    "optimiser.clones" => optimiser.clones: usize, Rule::Between(1.0, 1000.0), "clones M per selected antibody (the first is the parent)";
+    "optimiser.clone_fraction" => optimiser.clone_fraction: f64, Rule::Between(0.01, 1.0), "share of the population selected for cloning";
+    "optimiser.mutation_probability" => optimiser.mutation_probability: f64, Rule::Between(0.0, 1.0), "probability p_m that a clone's coordinate mutates";
+    "optimiser.similarity_threshold" => optimiser.similarity_threshold: f64, Rule::Between(0.0, 2.0), "normalised distance under which antibodies are similar (concentration)";
+    "optimiser.alpha" => optimiser.alpha: f64, Rule::NonNegative, "weight of affinity in stimulation";
+    "optimiser.beta" => optimiser.beta: f64, Rule::NonNegative, "weight of concentration in stimulation";
+    "optimiser.seed" => optimiser.seed: u64, Rule::Any, "random seed (same seed, same result)";
+    "optimiser.convergence_generations" => optimiser.convergence_generations: usize, Rule::Between(0.0, 100_000.0), "stop after this many generations without improvement (0 = off)";
 }
 
 impl Config {
@@ -381,7 +419,10 @@ impl Config {
     pub fn set(&mut self, name: &str, value: &ParamValue) -> Result<(), ParamError> {
         let mut next = self.clone();
         next.set_field(name, value)?;
-        next.validate().map_err(|reason| ParamError::OutOfRange { name: name.to_string(), reason })?;
+        next.validate().map_err(|reason| ParamError::OutOfRange {
+            name: name.to_string(),
+            reason,
+        })?;
         *self = next;
         Ok(())
     }
@@ -402,7 +443,14 @@ impl Config {
 
     /// Cross-parameter checks: what a single range rule cannot see.
     fn validate(&self) -> Result<(), String> {
-        Vehicle::new(self.vehicle.clone()).map_err(|e| format!("makes the vehicle invalid: {e}"))?;
+        Vehicle::new(self.vehicle.clone())
+            .map_err(|e| format!("makes the vehicle invalid: {e}"))?;
+        self.bounds
+            .validate()
+            .map_err(|e| format!("makes the bounds invalid: {e}"))?;
+        self.optimiser
+            .validate()
+            .map_err(|e| format!("makes the optimiser invalid: {e}"))?;
         Ok(())
     }
 
@@ -449,24 +497,35 @@ impl ParamSet {
     /// `node:`, `/node:` and the wildcard `/**:`, each with `ros__parameters:` holding nested
     /// maps that flatten to dotted names.
     pub fn from_yaml_str(text: &str, node: &str) -> Result<ParamSet, ParamError> {
-        let docs = YamlLoader::load_from_str(text)
-            .map_err(|e| ParamError::Syntax { what: e.to_string() })?;
+        let docs = YamlLoader::load_from_str(text).map_err(|e| ParamError::Syntax {
+            what: e.to_string(),
+        })?;
         let mut set = ParamSet::default();
-        let Some(doc) = docs.first() else { return Ok(set) };
+        let Some(doc) = docs.first() else {
+            return Ok(set);
+        };
         let Yaml::Hash(top) = doc else {
-            return Err(ParamError::Syntax { what: "top level must be a map of node names".into() });
+            return Err(ParamError::Syntax {
+                what: "top level must be a map of node names".into(),
+            });
         };
         let slash = format!("/{node}");
         for (key, section) in top {
             let Some(key) = key.as_str() else {
-                return Err(ParamError::Syntax { what: "node names must be strings".into() });
+                return Err(ParamError::Syntax {
+                    what: "node names must be strings".into(),
+                });
             };
             if key != node && key != slash && key != "/**" {
                 continue;
             }
-            let params = section.as_hash().and_then(|h| h.get(&Yaml::String("ros__parameters".into())));
+            let params = section
+                .as_hash()
+                .and_then(|h| h.get(&Yaml::String("ros__parameters".into())));
             let Some(params) = params else {
-                return Err(ParamError::Syntax { what: format!("section '{key}' has no ros__parameters map") });
+                return Err(ParamError::Syntax {
+                    what: format!("section '{key}' has no ros__parameters map"),
+                });
             };
             flatten("", params, &mut set.values)?;
         }
@@ -483,23 +542,39 @@ impl ParamSet {
     }
 }
 
-fn flatten(prefix: &str, y: &Yaml, out: &mut BTreeMap<String, ParamValue>) -> Result<(), ParamError> {
+fn flatten(
+    prefix: &str,
+    y: &Yaml,
+    out: &mut BTreeMap<String, ParamValue>,
+) -> Result<(), ParamError> {
     match y {
         Yaml::Hash(map) => {
             for (k, v) in map {
                 let key = match k {
                     Yaml::String(s) => s.clone(),
                     Yaml::Integer(i) => i.to_string(),
-                    _ => return Err(ParamError::Syntax { what: format!("bad key under '{prefix}'") }),
+                    _ => {
+                        return Err(ParamError::Syntax {
+                            what: format!("bad key under '{prefix}'"),
+                        })
+                    }
                 };
-                let name = if prefix.is_empty() { key } else { format!("{prefix}.{key}") };
+                let name = if prefix.is_empty() {
+                    key
+                } else {
+                    format!("{prefix}.{key}")
+                };
                 flatten(&name, v, out)?;
             }
             Ok(())
         }
-        _ if prefix.is_empty() => Err(ParamError::Syntax { what: "ros__parameters must be a map".into() }),
+        _ if prefix.is_empty() => Err(ParamError::Syntax {
+            what: "ros__parameters must be a map".into(),
+        }),
         _ => {
-            let value = from_yaml(y).map_err(|what| ParamError::Syntax { what: format!("parameter '{prefix}': {what}") })?;
+            let value = from_yaml(y).map_err(|what| ParamError::Syntax {
+                what: format!("parameter '{prefix}': {what}"),
+            })?;
             out.insert(prefix.to_string(), value);
             Ok(())
         }
@@ -527,7 +602,11 @@ mod tests {
         let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("params/default.yaml");
         let set = ParamSet::from_file(&path, NODE_NAME).unwrap();
         for spec in PARAMETERS {
-            assert!(set.values.contains_key(spec.name), "{} missing from params/default.yaml", spec.name);
+            assert!(
+                set.values.contains_key(spec.name),
+                "{} missing from params/default.yaml",
+                spec.name
+            );
         }
         assert_eq!(Config::from_file(&path).unwrap(), Config::default());
     }
@@ -535,14 +614,21 @@ mod tests {
     #[test]
     fn errors_name_the_parameter() {
         let mut c = Config::default();
-        let e = c.set("vehicle.body_mass", &ParamValue::Double(1.0)).unwrap_err();
+        let e = c
+            .set("vehicle.body_mass", &ParamValue::Double(1.0))
+            .unwrap_err();
         assert!(matches!(e, ParamError::Unknown { .. }));
-        let e = c.set("vehicle.body_mass_kg", &ParamValue::String("heavy".into())).unwrap_err();
+        let e = c
+            .set("vehicle.body_mass_kg", &ParamValue::String("heavy".into()))
+            .unwrap_err();
         assert!(e.to_string().contains("vehicle.body_mass_kg"), "{e}");
-        let e = c.set("vehicle.body_mass_kg", &ParamValue::Double(-3.0)).unwrap_err();
+        let e = c
+            .set("vehicle.body_mass_kg", &ParamValue::Double(-3.0))
+            .unwrap_err();
         assert!(e.to_string().contains("vehicle.body_mass_kg"), "{e}");
         assert_eq!(c, Config::default(), "refused changes leave the old values");
-        c.set("vehicle.body_mass_kg", &ParamValue::Integer(1200)).unwrap();
+        c.set("vehicle.body_mass_kg", &ParamValue::Integer(1200))
+            .unwrap();
         assert_eq!(c.vehicle.body_mass_kg, 1200.0);
     }
 
@@ -559,7 +645,13 @@ mod tests {
         assert_eq!(ParamValue::parse("3").unwrap(), ParamValue::Integer(3));
         assert_eq!(ParamValue::parse("3.5").unwrap(), ParamValue::Double(3.5));
         assert_eq!(ParamValue::parse("true").unwrap(), ParamValue::Bool(true));
-        assert_eq!(ParamValue::parse("[1, 2.5]").unwrap(), ParamValue::DoubleArray(vec![1.0, 2.5]));
-        assert_eq!(ParamValue::parse("abc").unwrap(), ParamValue::String("abc".into()));
+        assert_eq!(
+            ParamValue::parse("[1, 2.5]").unwrap(),
+            ParamValue::DoubleArray(vec![1.0, 2.5])
+        );
+        assert_eq!(
+            ParamValue::parse("abc").unwrap(),
+            ParamValue::String("abc".into())
+        );
     }
 }

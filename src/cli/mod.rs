@@ -1,6 +1,8 @@
 //! Command-line interface: argument definitions and the dispatch to each subcommand.
 
 mod evaluate;
+mod optimize;
+mod plot;
 pub mod report;
 
 use anyhow::Result;
@@ -23,6 +25,8 @@ pub struct Cli {
 enum Command {
     /// Simulate one operating point over a bump field and print its metrics and objective.
     Evaluate(evaluate::EvaluateArgs),
+    /// Optimise speed and damping over a bump field with the immune algorithm.
+    Optimize(optimize::OptimizeArgs),
     /// Print the default parameter file (ROS 2 layout) with every parameter.
     Params,
 }
@@ -111,13 +115,18 @@ pub fn flag_of(field: &str) -> String {
 
 /// The operating point of the `--speed`, `--damping-front`, `--damping-rear` flags.
 pub fn point_from(speed: f64, front: f64, rear: f64) -> OperatingPoint {
-    OperatingPoint { speed_mps: speed, damping_front_ns_per_m: front, damping_rear_ns_per_m: rear }
+    OperatingPoint {
+        speed_mps: speed,
+        damping_front_ns_per_m: front,
+        damping_rear_ns_per_m: rear,
+    }
 }
 
 /// Runs the parsed command.
 pub fn run(cli: Cli) -> Result<ExitCode> {
     match cli.command {
         Command::Evaluate(args) => evaluate::run(args),
+        Command::Optimize(args) => optimize::run(args),
         Command::Params => {
             print!("{}", Config::default().to_yaml());
             Ok(ExitCode::SUCCESS)

@@ -1,0 +1,175 @@
+//! `speed-advisor optimize`: the immune algorithm over one road.
+
+use super::evaluate::explain;
+use super::plot;
+use super::report::EvaluationReport;
+use super::{RoadArgs, SimArgs};
+use anyhow::{Context, Result};
+use clap::Args;
+use serde::Serialize;
+use speed_advisor::model::{Road, Vehicle};
+use speed_advisor::objective::Objective;
+use speed_advisor::optimiser::{GenerationTrace, ImmuneOptimiser};
+use speed_advisor::params::Config;
+use std::io::{IsTerminal, Write};
+use std::path::PathBuf;
+use std::process::ExitCode;
+use std::sync::Arc;
+use std::time::Instant;
+
+/// Arguments of `optimize`.
+#[derive(Debug, Args)]
+pub struct OptimizeArgs {
+    #[command(flatten)]
+    road: RoadArgs,
+    /// RNG seed (default from the parameters).
+    #[arg(long)]
+    seed: Option<u64>,
+    /// Population size N.
+    #[arg(long)]
+    population: Option<usize>,
+    /// Generations G.
+    #[arg(long)]
+    generations: Option<usize>,
+    /// Lowest speed (m/s).
+    #[arg(long, allow_negative_numbers = true)]
+    speed_min: Option<f64>,
+    /// Highest speed (m/s).
+    #[arg(long, allow_negative_numbers = true)]
+    speed_max: Option<f64>,
+    /// Lowest damping, front and rear (N s/m).
+    #[arg(long, allow_negative_numbers = true)]
+    damping_min: Option<f64>,
+    /// Highest damping, front and rear (N s/m).
+    #[arg(long, allow_negative_numbers = true)]
+    damping_max: Option<f64>,
+    #[command(flatten)]
+    sim: SimArgs,
+    /// Print one JSON object instead of a table.
+    #[arg(long)]
+    json: bool,
+    /// Write the per-generation trace as CSV.
+    #[arg(long)]
+    trace: Option<PathBuf>,
+    /// Plot the convergence (affinity, v, C_f2, C_r2 per generation) to an .svg or .png file.
+    #[arg(long)]
+    plot: Option<PathBuf>,
+}
+
+/// `optimize --json`: the evaluation of the best antibody plus run facts.
+#[derive(Debug, Serialize)]
+struct OptimizeReport {
+    #[serde(flatten)]
+    best: EvaluationReport,
+    generations: usize,
+    evaluations: u64,
+    elapsed_s: f64,
+    seed: u64,
+}
+
+impl OptimizeArgs {
+    fn config(&self) -> Result<Config> {
+        let mut c = self.sim.config()?;
+        let o = &mut c.optimiser;
+        o.seed = self.seed.unwrap_or(o.seed);
+        o.population = self.population.unwrap_or(o.population);
+        o.generations = self.generations.unwrap_or(o.generations);
+        let b = &mut c.bounds;
+        b.speed_mps.min = self.speed_min.unwrap_or(b.speed_mps.min);
+        b.speed_mps.max = self.speed_max.unwrap_or(b.speed_mps.max);
+        for r in [&mut b.damping_front_ns_per_m, &mut b.damping_rear_ns_per_m] {
+            r.min = self.damping_min.unwrap_or(r.min);
+            r.max = self.damping_max.unwrap_or(r.max);
+        }
+        Ok(c)
+    }
+}
+
+/// Sets up the objective for `road` under `config` and runs the immune algorithm to the
+/// end, printing a progress line to stderr when it is a terminal. Returns the optimiser and
+/// the wall time (s).
+pub fn optimise(config: &Config, road: &Road, label: &str) -> Result<(ImmuneOptimiser, f64)> {
+    let vehicle = Vehicle::new(config.vehicle.clone())?;
+    let objective = Objective::new(vehicle, road.clone(), config.simulation, config.objective)
+        .map_err(explain)?;
+    let start = Instant::now();
+    let mut optimiser =
+        ImmuneOptimiser::new(Arc::new(objective), config.bounds, config.optimiser, &[])?;
+    let terminal = std::io::stderr().is_terminal();
+    let total = config.optimiser.generations;
+    optimiser.run(|t: &GenerationTrace| {
+        if terminal {
+            eprint!(
+                "\r{label}generation {:>4}/{total}  best F {:.4}  v {:.2} km/h  evaluations {}   ",
+                t.generation,
+                t.best.objective,
+                t.best.point.speed_mps * 3.6,
+                t.evaluations
+            );
+            let _ = std::io::stderr().flush();
+        }
+        true
+    });
+    if terminal {
+        eprintln!();
+    }
+    Ok((optimiser, start.elapsed().as_secs_f64()))
+}
+
+/// Writes the trace as CSV: generation, best F and affinity, best antibody, mean affinity,
+/// evaluations.
+pub fn write_trace_csv(path: &PathBuf, trace: &[GenerationTrace]) -> Result<()> {
+    let mut out = String::from(
+        "generation,best_objective,best_affinity,best_speed_mps,best_damping_front_ns_per_m,best_damping_rear_ns_per_m,mean_affinity,evaluations\n",
+    );
+    for t in trace {
+        let p = t.best.point;
+        out += &format!(
+            "{},{},{},{},{},{},{},{}\n",
+            t.generation,
+            t.best.objective,
+            t.best.affinity,
+            p.speed_mps,
+            p.damping_front_ns_per_m,
+            p.damping_rear_ns_per_m,
+            t.mean_affinity,
+            t.evaluations
+        );
+    }
+    std::fs::write(path, out).with_context(|| format!("writing {}", path.display()))
+}
+
+pub fn run(args: OptimizeArgs) -> Result<ExitCode> {
+    let config = args.config()?;
+    let road = args.road.road();
+    road.validate()
+        .map_err(|e| anyhow::anyhow!("{}: {e}", super::flag_of(e.field)))?;
+    let (optimiser, elapsed_s) = optimise(&config, &road, "")?;
+    if let Some(path) = &args.trace {
+        write_trace_csv(path, optimiser.trace())?;
+    }
+    if let Some(path) = &args.plot {
+        plot::convergence(path, "immune algorithm convergence", optimiser.trace())?;
+    }
+    let best = EvaluationReport::new(&road, optimiser.best());
+    if args.json {
+        let report = OptimizeReport {
+            best,
+            generations: optimiser.generation(),
+            evaluations: optimiser.evaluations(),
+            elapsed_s,
+            seed: config.optimiser.seed,
+        };
+        println!("{}", serde_json::to_string(&report)?);
+    } else {
+        print!("{}", best.table());
+        println!(
+            "optimiser   {} generations, {} evaluations, {:.2} s, seed {}",
+            optimiser.generation(),
+            optimiser.evaluations(),
+            elapsed_s,
+            config.optimiser.seed
+        );
+    }
+    Ok(ExitCode::SUCCESS)
+}
