@@ -2,6 +2,7 @@
 
 mod evaluate;
 mod optimize;
+mod paper;
 mod plot;
 pub mod report;
 
@@ -27,6 +28,8 @@ enum Command {
     Evaluate(evaluate::EvaluateArgs),
     /// Optimise speed and damping over a bump field with the immune algorithm.
     Optimize(optimize::OptimizeArgs),
+    /// Run the paper's experiment for the three shapes: Table 3 and its figures.
+    Paper(paper::PaperArgs),
     /// Print the default parameter file (ROS 2 layout) with every parameter.
     Params,
 }
@@ -127,6 +130,7 @@ pub fn run(cli: Cli) -> Result<ExitCode> {
     match cli.command {
         Command::Evaluate(args) => evaluate::run(args),
         Command::Optimize(args) => optimize::run(args),
+        Command::Paper(args) => paper::run(args),
         Command::Params => {
             print!("{}", Config::default().to_yaml());
             Ok(ExitCode::SUCCESS)

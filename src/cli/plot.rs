@@ -8,8 +8,8 @@ use speed_advisor::optimiser::GenerationTrace;
 use std::path::Path;
 
 /// One curve: a label, a colour and its (x, y) points.
-pub struct Series<'a> {
-    pub label: &'a str,
+pub struct Series {
+    pub label: String,
     pub color: RGBColor,
     pub points: Vec<(f64, f64)>,
 }
@@ -19,7 +19,7 @@ pub struct Panel<'a> {
     pub title: String,
     pub x_label: &'a str,
     pub y_label: &'a str,
-    pub series: Vec<Series<'a>>,
+    pub series: Vec<Series>,
 }
 
 fn bounds_of(panel: &Panel) -> (f64, f64, f64, f64) {
@@ -77,7 +77,7 @@ where
                     color.stroke_width(2),
                 ))
                 .map_err(|e| anyhow!("{e}"))?
-                .label(s.label)
+                .label(s.label.as_str())
                 .legend(move |(x, y)| {
                     PathElement::new(vec![(x, y), (x + 16, y)], color.stroke_width(2))
                 });
@@ -118,8 +118,8 @@ pub fn panels(path: &Path, title: &str, panels: &[Panel]) -> Result<()> {
 
 /// The paper's convergence figure: best affinity, v (km/h), C_f2 and C_r2 per generation.
 pub fn convergence(path: &Path, title: &str, trace: &[GenerationTrace]) -> Result<()> {
-    let series = |label, color, f: &dyn Fn(&GenerationTrace) -> f64| Series {
-        label,
+    let series = |label: &str, color, f: &dyn Fn(&GenerationTrace) -> f64| Series {
+        label: label.to_string(),
         color,
         points: trace.iter().map(|t| (t.generation as f64, f(t))).collect(),
     };

@@ -32,6 +32,13 @@ pub trait Observer {
     fn observe(&mut self, sample: &Sample);
 }
 
+impl<T: Observer + ?Sized> Observer for &mut T {
+    #[inline(always)]
+    fn observe(&mut self, sample: &Sample) {
+        (**self).observe(sample);
+    }
+}
+
 impl<A: Observer, B: Observer> Observer for (A, B) {
     #[inline(always)]
     fn observe(&mut self, sample: &Sample) {
