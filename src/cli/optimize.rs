@@ -12,7 +12,7 @@ use speed_advisor::objective::Objective;
 use speed_advisor::optimiser::{GenerationTrace, ImmuneOptimiser};
 use speed_advisor::params::Config;
 use std::io::{IsTerminal, Write};
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 use std::sync::Arc;
 use std::time::Instant;
@@ -118,7 +118,7 @@ pub fn optimise(config: &Config, road: &Road, label: &str) -> Result<(ImmuneOpti
 
 /// Writes the trace as CSV: generation, best F and affinity, best antibody, mean affinity,
 /// evaluations.
-pub fn write_trace_csv(path: &PathBuf, trace: &[GenerationTrace]) -> Result<()> {
+pub fn write_trace_csv(path: &Path, trace: &[GenerationTrace]) -> Result<()> {
     let mut out = String::from(
         "generation,best_objective,best_affinity,best_speed_mps,best_damping_front_ns_per_m,best_damping_rear_ns_per_m,mean_affinity,evaluations\n",
     );

@@ -10,7 +10,7 @@ use plotters::style::RGBColor;
 use speed_advisor::model::metrics::{Observer, Sample};
 use speed_advisor::model::{simulate_observed, BumpShape, Road, TimeSeries};
 use speed_advisor::objective::{Evaluation, Objective};
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
 /// Arguments of `paper`.
@@ -80,13 +80,16 @@ impl Observer for RunningObjective<'_> {
     }
 }
 
+/// Samples of a run and its running objective F(t) as (t s, F).
+type Responses = (Vec<Sample>, Vec<(f64, f64)>);
+
 /// Time series of `e`'s run: every `stride`-th sample up to `until_s`, and F(t).
 fn responses(
     objective: &Objective,
     e: &Evaluation,
     until_s: f64,
     stride: u64,
-) -> Result<(Vec<Sample>, Vec<(f64, f64)>)> {
+) -> Result<Responses> {
     let mut series = TimeSeries::new(stride);
     let mut running = RunningObjective {
         objective,
@@ -114,7 +117,7 @@ fn responses(
 }
 
 fn response_figure(
-    path: &PathBuf,
+    path: &Path,
     shape: BumpShape,
     objective: &Objective,
     r: &ShapeResult,
