@@ -2,8 +2,10 @@
 //! Run: `cargo bench --bench simulation` (prints ns per RK4 step and ms per evaluation,
 //! median of the repeats).
 
+use speed_advisor::model::batch::LANES;
 use speed_advisor::model::{
-    simulate, simulate_baseline, BumpShape, OperatingPoint, Road, SimulationConfig, Vehicle,
+    simulate, simulate_baseline, simulate_batch, BumpShape, OperatingPoint, Road, SimulationConfig,
+    Vehicle,
 };
 use std::time::Instant;
 
@@ -56,5 +58,27 @@ fn main() {
                 baseline_s / t
             );
         }
+        // The batch path: LANES points at once; per-antibody figures.
+        let points: Vec<OperatingPoint> = (0..LANES)
+            .map(|l| OperatingPoint {
+                damping_front_ns_per_m: 500.0 + 100.0 * l as f64,
+                ..point
+            })
+            .collect();
+        let mut times = Vec::new();
+        for _ in 0..repeats {
+            let start = Instant::now();
+            let m = simulate_batch(&vehicle, &road, &points, &config);
+            times.push(start.elapsed().as_secs_f64() / LANES as f64);
+            std::hint::black_box(m);
+        }
+        let t = median(times);
+        let steps = config.steps(config.horizon_s);
+        println!(
+            "| {shape} | core, {LANES} lanes (per antibody) | {steps} | {:.1} | {:.2} | {:.2}x |",
+            t * 1e9 / steps as f64,
+            t * 1e3,
+            baseline_s / t
+        );
     }
 }

@@ -1,7 +1,8 @@
 //! The weighted comfort-and-safety objective of MODEL.md (paper Eq. 19) and its affinity.
 
 use crate::model::{
-    simulate, Metrics, OperatingPoint, Road, SimulationConfig, SimulationError, Vehicle,
+    simulate, simulate_batch, Metrics, OperatingPoint, Road, SimulationConfig, SimulationError,
+    Vehicle,
 };
 use serde::{Deserialize, Serialize};
 use thiserror::Error;
@@ -133,6 +134,19 @@ impl Objective {
     pub fn evaluate(&self, point: &OperatingPoint) -> Result<Evaluation, ObjectiveError> {
         let metrics = simulate(&self.vehicle, &self.road, point, &self.simulation)?;
         Ok(self.evaluation(*point, metrics))
+    }
+
+    /// Simulates and scores many points at once (in SIMD lanes, see `model::batch`); the
+    /// same results as [`Objective::evaluate`] on each, in order.
+    pub fn evaluate_many(
+        &self,
+        points: &[OperatingPoint],
+    ) -> Vec<Result<Evaluation, ObjectiveError>> {
+        simulate_batch(&self.vehicle, &self.road, points, &self.simulation)
+            .into_iter()
+            .zip(points)
+            .map(|(m, p)| Ok(self.evaluation(*p, m?)))
+            .collect()
     }
 
     /// Builds the [`Evaluation`] of `point` from its already simulated `metrics`.

@@ -304,6 +304,55 @@ fn fast_path_matches_straightforward_path() {
 }
 
 #[test]
+fn batch_path_matches_straightforward_path() {
+    let vehicle = Vehicle::default();
+    let config = SimulationConfig {
+        horizon_s: 12.0,
+        ..SimulationConfig::default()
+    };
+    // Eleven points: a full batch of 8 and a partial one, speeds (so windows) all different,
+    // one invalid point that must come back as an error without disturbing the others.
+    let mut points: Vec<OperatingPoint> = (0..11)
+        .map(|i| {
+            point(
+                1.5 + 1.4 * i as f64,
+                300.0 + 150.0 * i as f64,
+                1900.0 - 120.0 * i as f64,
+            )
+        })
+        .collect();
+    points[4].speed_mps = -1.0;
+    for shape in BumpShape::ALL {
+        for count in [0, 4] {
+            let road = Road {
+                count,
+                ..Road::new(shape)
+            };
+            let batch = speed_advisor::model::simulate_batch(&vehicle, &road, &points, &config);
+            assert_eq!(batch.len(), points.len());
+            for (p, b) in points.iter().zip(&batch) {
+                let slow = simulate_baseline(&vehicle, &road, p, &config);
+                match (b, slow) {
+                    (Ok(b), Ok(s)) => {
+                        for (x, y) in all_metrics(b).iter().zip(all_metrics(&s)) {
+                            assert!(
+                                rel(*x, y) < 1e-9,
+                                "{shape} count {count} {p:?}: batch {x} vs baseline {y}"
+                            );
+                        }
+                        assert_eq!(b.wheel_lift, s.wheel_lift);
+                        assert_eq!(b.samples, s.samples);
+                        assert!((b.window_s - s.window_s).abs() < 1e-12);
+                    }
+                    (Err(_), Err(_)) => {}
+                    (b, s) => panic!("{p:?}: batch {b:?} vs baseline {s:?}"),
+                }
+            }
+        }
+    }
+}
+
+#[test]
 fn counted_window_covers_the_crossing() {
     let vehicle = Vehicle::default();
     let road = Road {

@@ -59,27 +59,37 @@ impl PitchTrig for SmallAngleTrig {
     }
 }
 
+/// Below this |θ| (rad) the Taylor polynomial of [`small_angle_polynomial`] is exact to
+/// rounding (its next term is under 1e-18).
+pub const SMALL_ANGLE_LIMIT_RAD: f64 = 0.1;
+
 /// sin and cos of a pitch angle (rad). Pitch stays far below 0.1 rad, where a Taylor
-/// polynomial is exact to rounding (next term < 1e-18) and much cheaper than libm.
+/// polynomial is exact to rounding and much cheaper than libm; libm beyond.
 #[inline(always)]
 pub fn small_angle_sin_cos(x: f64) -> (f64, f64) {
-    if x.abs() < 0.1 {
-        // Taylor coefficients 1/n!, alternating; Horner form keeps the chain short.
-        const S: [f64; 4] = [-1.0 / 6.0, 1.0 / 120.0, -1.0 / 5040.0, 1.0 / 362_880.0];
-        const C: [f64; 5] = [
-            -0.5,
-            1.0 / 24.0,
-            -1.0 / 720.0,
-            1.0 / 40_320.0,
-            -1.0 / 3_628_800.0,
-        ];
-        let x2 = x * x;
-        let sin = x + x * x2 * (S[0] + x2 * (S[1] + x2 * (S[2] + x2 * S[3])));
-        let cos = 1.0 + x2 * (C[0] + x2 * (C[1] + x2 * (C[2] + x2 * (C[3] + x2 * C[4]))));
-        (sin, cos)
+    if x.abs() < SMALL_ANGLE_LIMIT_RAD {
+        small_angle_polynomial(x)
     } else {
         x.sin_cos()
     }
+}
+
+/// The Taylor polynomials of sin and cos to x⁹ and x¹⁰ (Horner form keeps the chain short);
+/// valid for |x| < [`SMALL_ANGLE_LIMIT_RAD`].
+#[inline(always)]
+pub fn small_angle_polynomial(x: f64) -> (f64, f64) {
+    const S: [f64; 4] = [-1.0 / 6.0, 1.0 / 120.0, -1.0 / 5040.0, 1.0 / 362_880.0];
+    const C: [f64; 5] = [
+        -0.5,
+        1.0 / 24.0,
+        -1.0 / 720.0,
+        1.0 / 40_320.0,
+        -1.0 / 3_628_800.0,
+    ];
+    let x2 = x * x;
+    let sin = x + x * x2 * (S[0] + x2 * (S[1] + x2 * (S[2] + x2 * S[3])));
+    let cos = 1.0 + x2 * (C[0] + x2 * (C[1] + x2 * (C[2] + x2 * (C[3] + x2 * C[4]))));
+    (sin, cos)
 }
 
 /// One axle's spring and damper between body and wheel.

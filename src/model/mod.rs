@@ -1,6 +1,7 @@
 //! The physics of MODEL.md: vehicle, road, equations of motion, integrator, metrics, and a
 //! simulated run that ties them together. Pure: no I/O, no clocks.
 
+pub mod batch;
 pub mod dynamics;
 pub mod integrator;
 pub mod metrics;
@@ -8,6 +9,7 @@ pub mod road;
 pub mod simulation;
 pub mod vehicle;
 
+pub use batch::simulate_batch;
 pub use metrics::{Metrics, RmsMetrics, Sample, TimeSeries};
 pub use road::{BumpShape, Road, RoadError};
 pub use simulation::{

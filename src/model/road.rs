@@ -384,57 +384,89 @@ impl PhaseRotor {
     }
 }
 
-/// A road sampler with its bump shape resolved to a concrete [`BumpProfile`] type.
-#[derive(Clone, Copy, Debug)]
-pub enum AnyRoadSampler {
-    /// Trapezoidal bumps.
-    Trapezoid(RoadSampler<TrapezoidProfile>),
-    /// Half-sine bumps.
-    HalfSine(RoadSampler<HalfSineProfile>),
-    /// Rectangular bumps.
-    Rectangular(RoadSampler<RectangularProfile>),
+impl TrapezoidProfile {
+    /// The trapezoid of `road` (its ramp resolved).
+    pub fn of(road: &Road) -> Self {
+        Self {
+            height_m: road.height_m,
+            width_m: road.width_m,
+            ramp_m: road.effective_ramp_m(),
+        }
+    }
 }
 
+impl HalfSineProfile {
+    /// The half-sine of `road`.
+    pub fn of(road: &Road) -> Self {
+        Self {
+            height_m: road.height_m,
+            wavenumber_per_m: PI / road.width_m,
+        }
+    }
+}
+
+impl RectangularProfile {
+    /// The block of `road`.
+    pub fn of(road: &Road) -> Self {
+        Self {
+            height_m: road.height_m,
+        }
+    }
+}
+
+/// Evaluates `$body` with `$bump` bound to the road's bump profile as its concrete type, so
+/// that the code in `$body` is monomorphised per shape.
+macro_rules! with_profile {
+    ($road:expr, |$bump:ident| $body:expr) => {{
+        use $crate::model::road::{
+            BumpShape, HalfSineProfile, RectangularProfile, TrapezoidProfile,
+        };
+        let road: &$crate::model::road::Road = $road;
+        match road.shape {
+            BumpShape::Trapezoid => {
+                let $bump = TrapezoidProfile::of(road);
+                $body
+            }
+            BumpShape::HalfSine => {
+                let $bump = HalfSineProfile::of(road);
+                $body
+            }
+            BumpShape::Rectangular => {
+                let $bump = RectangularProfile::of(road);
+                $body
+            }
+        }
+    }};
+}
+pub(crate) use with_profile;
+
 impl Road {
-    /// The sampler of this road for a vehicle at `speed_mps` with wheelbase `wheelbase_m`.
-    /// The road should have passed [`Road::validate`].
-    pub fn sampler(&self, speed_mps: f64, wheelbase_m: f64) -> AnyRoadSampler {
+    /// The sampler of this road, with bump profile `bump` (see `with_profile!`), for a vehicle
+    /// at `speed_mps` with wheelbase `wheelbase_m`. The road should have passed
+    /// [`Road::validate`].
+    pub fn sampler_with<B: BumpProfile>(
+        &self,
+        bump: B,
+        speed_mps: f64,
+        wheelbase_m: f64,
+    ) -> RoadSampler<B> {
         let wavenumber = 2.0 * PI / self.unevenness_wavelength_m;
         let (lag_sin, lag_cos) = (wavenumber * wheelbase_m).sin_cos();
-        let count_limit = if self.count == 0 {
-            f64::INFINITY
-        } else {
-            f64::from(self.count)
-        };
-        macro_rules! sampler {
-            ($bump:expr) => {
-                RoadSampler {
-                    bump: $bump,
-                    width_m: self.width_m,
-                    period_m: self.period_m(),
-                    count_limit,
-                    amplitude_m: self.unevenness_amplitude_m,
-                    wavenumber_per_m: wavenumber,
-                    speed_mps,
-                    wheelbase_m,
-                    lag_sin,
-                    lag_cos,
-                }
-            };
-        }
-        match self.shape {
-            BumpShape::Trapezoid => AnyRoadSampler::Trapezoid(sampler!(TrapezoidProfile {
-                height_m: self.height_m,
-                width_m: self.width_m,
-                ramp_m: self.effective_ramp_m(),
-            })),
-            BumpShape::HalfSine => AnyRoadSampler::HalfSine(sampler!(HalfSineProfile {
-                height_m: self.height_m,
-                wavenumber_per_m: PI / self.width_m,
-            })),
-            BumpShape::Rectangular => AnyRoadSampler::Rectangular(sampler!(RectangularProfile {
-                height_m: self.height_m
-            })),
+        RoadSampler {
+            bump,
+            width_m: self.width_m,
+            period_m: self.period_m(),
+            count_limit: if self.count == 0 {
+                f64::INFINITY
+            } else {
+                f64::from(self.count)
+            },
+            amplitude_m: self.unevenness_amplitude_m,
+            wavenumber_per_m: wavenumber,
+            speed_mps,
+            wheelbase_m,
+            lag_sin,
+            lag_cos,
         }
     }
 
@@ -472,13 +504,13 @@ impl Road {
 mod tests {
     use super::*;
 
+    /// Road inputs of `road` at time t for speed v and wheelbase 2.5 m.
+    fn inputs(road: &Road, speed: f64, t: f64) -> WheelInputs {
+        with_profile!(road, |bump| road.sampler_with(bump, speed, 2.5).inputs(t))
+    }
+
     fn front_height(road: &Road, s: f64) -> f64 {
-        // speed 1 m/s: t = s
-        match road.sampler(1.0, 2.5) {
-            AnyRoadSampler::Trapezoid(r) => r.inputs(s).y_front_m,
-            AnyRoadSampler::HalfSine(r) => r.inputs(s).y_front_m,
-            AnyRoadSampler::Rectangular(r) => r.inputs(s).y_front_m,
-        }
+        inputs(road, 1.0, s).y_front_m
     }
 
     #[test]
@@ -500,12 +532,9 @@ mod tests {
     #[test]
     fn rear_wheel_lags_by_wheelbase() {
         let road = Road::new(BumpShape::HalfSine);
-        let AnyRoadSampler::HalfSine(sampler) = road.sampler(10.0, 2.5) else {
-            panic!()
-        };
         for i in 0..100 {
             let t = i as f64 * 0.0137;
-            let inp = sampler.inputs(t);
+            let inp = inputs(&road, 10.0, t);
             let want = road.height_at_m(10.0 * t - 2.5);
             assert!((inp.y_rear_m - want).abs() < 1e-12);
         }
@@ -519,11 +548,7 @@ mod tests {
                 ..Road::new(shape)
             };
             let speed = 7.0;
-            let ydot = |t: f64| match road.sampler(speed, 2.5) {
-                AnyRoadSampler::Trapezoid(r) => r.inputs(t).ydot_front_mps,
-                AnyRoadSampler::HalfSine(r) => r.inputs(t).ydot_front_mps,
-                AnyRoadSampler::Rectangular(r) => r.inputs(t).ydot_front_mps,
-            };
+            let ydot = |t: f64| inputs(&road, speed, t).ydot_front_mps;
             for t in [0.01, 0.031, 0.07, 0.1] {
                 let h = 1e-7;
                 let fd = (road.height_at_m(speed * (t + h)) - road.height_at_m(speed * (t - h)))

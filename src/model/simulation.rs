@@ -5,11 +5,9 @@ use super::dynamics::{HalfCar, LibmTrig, PitchTrig, SmallAngleTrig, State, BODY,
 use super::integrator::rk4_step;
 use super::metrics::{Metrics, MetricsAccumulator, Observer, Sample};
 use super::road::{
-    AnyRoadSampler, BumpProfile, PhaseRotor, Road, RoadError, RoadSampler, WheelInputs,
+    with_profile, BumpProfile, PhaseRotor, Road, RoadError, RoadSampler, WheelInputs,
 };
-use super::vehicle::{
-    Exponent, PowFiveQuarters, PowGeneral, PowOne, PowThreeHalves, Power, Vehicle,
-};
+use super::vehicle::{with_powers, Power, Vehicle};
 use serde::{Deserialize, Serialize};
 use thiserror::Error;
 
@@ -259,52 +257,14 @@ fn simulate_with<P: Path, O: Observer>(
 ) -> Result<f64, SimulationError> {
     let window_s = check_run(vehicle, road, point, config)?;
     let steps = config.steps(window_s);
-    let sampler = road.sampler(point.speed_mps, vehicle.wheelbase_m);
-    // Resolve the configuration to concrete types once, so the loop never branches on it.
-    match sampler {
-        AnyRoadSampler::Trapezoid(r) => {
-            with_powers::<P, _, _>(vehicle, point, r, config.dt_s, steps, observer)
-        }
-        AnyRoadSampler::HalfSine(r) => {
-            with_powers::<P, _, _>(vehicle, point, r, config.dt_s, steps, observer)
-        }
-        AnyRoadSampler::Rectangular(r) => {
-            with_powers::<P, _, _>(vehicle, point, r, config.dt_s, steps, observer)
-        }
-    }
+    with_profile!(road, |bump| {
+        let sampler = road.sampler_with(bump, point.speed_mps, vehicle.wheelbase_m);
+        run_resolved::<P, _, _>(vehicle, point, sampler, config.dt_s, steps, observer)
+    });
     Ok(window_s)
 }
 
-/// The same exponent for front and rear resolved to a [`Power`] type, or the general one.
-macro_rules! dispatch_exponent {
-    ($specialise:expr, $front:expr, $rear:expr, |$p:ident| $body:expr) => {{
-        let (front, rear) = ($front.exponent, $rear.exponent);
-        match (front, rear) {
-            _ if !$specialise => {
-                let $p = (PowGeneral(front.value()), PowGeneral(rear.value()));
-                $body
-            }
-            (Exponent::One, Exponent::One) => {
-                let $p = (PowOne, PowOne);
-                $body
-            }
-            (Exponent::FiveQuarters, Exponent::FiveQuarters) => {
-                let $p = (PowFiveQuarters, PowFiveQuarters);
-                $body
-            }
-            (Exponent::ThreeHalves, Exponent::ThreeHalves) => {
-                let $p = (PowThreeHalves, PowThreeHalves);
-                $body
-            }
-            _ => {
-                let $p = (PowGeneral(front.value()), PowGeneral(rear.value()));
-                $body
-            }
-        }
-    }};
-}
-
-fn with_powers<P: Path, B: BumpProfile, O: Observer>(
+fn run_resolved<P: Path, B: BumpProfile, O: Observer>(
     vehicle: &Vehicle,
     point: &OperatingPoint,
     road: RoadSampler<B>,
@@ -314,12 +274,12 @@ fn with_powers<P: Path, B: BumpProfile, O: Observer>(
 ) {
     let first = road.inputs(0.0);
     let mut inputs = P::inputs(road, 0.5 * dt_s);
-    dispatch_exponent!(
+    with_powers!(
         P::SPECIALISE_POWERS,
         vehicle.front_tyre,
         vehicle.rear_tyre,
         |tyres| {
-            dispatch_exponent!(
+            with_powers!(
                 P::SPECIALISE_POWERS,
                 vehicle.front_spring,
                 vehicle.rear_spring,

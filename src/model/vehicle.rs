@@ -167,6 +167,41 @@ impl Power for PowGeneral {
     }
 }
 
+/// Evaluates `$body` with `$p` bound to (front, rear) [`Power`]s for the exponents of the
+/// two spring laws: the square-root forms when both have the same Table 2 exponent and
+/// `$specialise` holds, `powf` otherwise.
+macro_rules! with_powers {
+    ($specialise:expr, $front:expr, $rear:expr, |$p:ident| $body:expr) => {{
+        use $crate::model::vehicle::{
+            Exponent, PowFiveQuarters, PowGeneral, PowOne, PowThreeHalves,
+        };
+        let (front, rear) = ($front.exponent, $rear.exponent);
+        match (front, rear) {
+            _ if !$specialise => {
+                let $p = (PowGeneral(front.value()), PowGeneral(rear.value()));
+                $body
+            }
+            (Exponent::One, Exponent::One) => {
+                let $p = (PowOne, PowOne);
+                $body
+            }
+            (Exponent::FiveQuarters, Exponent::FiveQuarters) => {
+                let $p = (PowFiveQuarters, PowFiveQuarters);
+                $body
+            }
+            (Exponent::ThreeHalves, Exponent::ThreeHalves) => {
+                let $p = (PowThreeHalves, PowThreeHalves);
+                $body
+            }
+            _ => {
+                let $p = (PowGeneral(front.value()), PowGeneral(rear.value()));
+                $body
+            }
+        }
+    }};
+}
+pub(crate) use with_powers;
+
 /// The spring law of MODEL.md (paper Eq. 3): `F(δ) = sgn(δ) · 100^(n−1) · k · |δ|^n`, δ in m,
 /// compression positive, F in N.
 #[derive(Clone, Copy, Debug, PartialEq)]

@@ -1,0 +1,351 @@
+//! Several runs integrated at once: one operating point per lane, the state stored as
+//! structure-of-arrays so that the compiler turns each line of the derivative into SIMD
+//! instructions, and the lanes' independent dependency chains hide each other's latency.
+//!
+//! Each lane computes exactly what [`super::simulate`] computes for its point, operation for
+//! operation: the results agree with the one-point path to rounding (tested against the
+//! straightforward path to 1e-9 relative in `tests/model.rs`).
+
+use super::dynamics::{small_angle_polynomial, small_angle_sin_cos, SMALL_ANGLE_LIMIT_RAD};
+use super::metrics::{Metrics, MetricsAccumulator, Observer, Sample};
+use super::road::{with_profile, BumpProfile, PhaseRotor, Road, RoadSampler};
+use super::simulation::{check_run, OperatingPoint, SimulationConfig, SimulationError};
+use super::vehicle::{with_powers, Power, SpringLaw, Vehicle};
+
+/// Points per batch. Eight f64 lanes fill two AVX2 registers (or one AVX-512 register) and
+/// give enough independent work to hide the latency of the square roots.
+pub const LANES: usize = 8;
+
+type Lanes = [f64; LANES];
+
+#[inline(always)]
+fn lanes(f: impl FnMut(usize) -> f64) -> Lanes {
+    std::array::from_fn(f)
+}
+
+/// Road inputs of every lane at one instant.
+#[derive(Clone, Copy)]
+struct BatchInputs {
+    y_front: Lanes,
+    ydot_front: Lanes,
+    y_rear: Lanes,
+    ydot_rear: Lanes,
+}
+
+/// Forces and deflections of every lane (see [`super::dynamics::Forces`]).
+#[derive(Clone, Copy)]
+struct BatchForces {
+    tyre_front: Lanes,
+    tyre_rear: Lanes,
+    deflection_front: Lanes,
+    deflection_rear: Lanes,
+}
+
+/// The half-car with one damper setting per lane.
+struct BatchCar<PT: Power, PS: Power> {
+    l_f: f64,
+    l_r: f64,
+    inv_body_mass: f64,
+    inv_pitch_inertia: f64,
+    inv_front_wheel_mass: f64,
+    inv_rear_wheel_mass: f64,
+    gravity: f64,
+    springs: (SpringLaw, SpringLaw),
+    spring_powers: (PS, PS),
+    spring_static: (f64, f64),
+    tyres: (SpringLaw, SpringLaw),
+    tyre_powers: (PT, PT),
+    tyre_static: (f64, f64),
+    tyre_damping: (f64, f64),
+    rebound: (Lanes, Lanes),
+    compression: (Lanes, Lanes),
+}
+
+type BatchState = [Lanes; 8];
+
+impl<PT: Power, PS: Power> BatchCar<PT, PS> {
+    fn new(
+        vehicle: &Vehicle,
+        points: &[OperatingPoint; LANES],
+        tyre_powers: (PT, PT),
+        spring_powers: (PS, PS),
+    ) -> Self {
+        let p = &vehicle.params;
+        let s = &vehicle.static_compressions;
+        let rho = p.compression_ratio;
+        let front = lanes(|l| points[l].damping_front_ns_per_m);
+        let rear = lanes(|l| points[l].damping_rear_ns_per_m);
+        Self {
+            l_f: p.cg_to_front_axle_m,
+            l_r: p.cg_to_rear_axle_m,
+            inv_body_mass: 1.0 / p.body_mass_kg,
+            inv_pitch_inertia: 1.0 / p.body_pitch_inertia_kg_m2,
+            inv_front_wheel_mass: 1.0 / p.front_unsprung_mass_kg,
+            inv_rear_wheel_mass: 1.0 / p.rear_unsprung_mass_kg,
+            gravity: p.gravity_mps2,
+            springs: (vehicle.front_spring, vehicle.rear_spring),
+            spring_powers,
+            spring_static: (s.front_spring_m, s.rear_spring_m),
+            tyres: (vehicle.front_tyre, vehicle.rear_tyre),
+            tyre_powers,
+            tyre_static: (s.front_tyre_m, s.rear_tyre_m),
+            tyre_damping: (p.front_tyre_damping_ns_per_m, p.rear_tyre_damping_ns_per_m),
+            rebound: (front, rear),
+            compression: (lanes(|l| rho * front[l]), lanes(|l| rho * rear[l])),
+        }
+    }
+
+    /// ẋ = f(x, road) for every lane, the same arithmetic as `HalfCar::derivative`.
+    #[inline(always)]
+    fn derivative(&self, x: &BatchState, road: &BatchInputs) -> (BatchState, BatchForces) {
+        let mut d = [[0.0; LANES]; 8];
+        let mut forces = BatchForces {
+            tyre_front: [0.0; LANES],
+            tyre_rear: [0.0; LANES],
+            deflection_front: [0.0; LANES],
+            deflection_rear: [0.0; LANES],
+        };
+        let (l_f, l_r) = (self.l_f, self.l_r);
+        // Pitch trigonometry first, branch-free so that it vectorises; a lane past the
+        // polynomial's range (never seen in practice) is redone with libm.
+        let mut sin = [0.0; LANES];
+        let mut cos = [0.0; LANES];
+        for l in 0..LANES {
+            (sin[l], cos[l]) = small_angle_polynomial(x[2][l]);
+        }
+        if x[2].iter().any(|t| t.abs() >= SMALL_ANGLE_LIMIT_RAD) {
+            for l in 0..LANES {
+                (sin[l], cos[l]) = small_angle_sin_cos(x[2][l]);
+            }
+        }
+        for l in 0..LANES {
+            let (x_b, v_b, omega) = (x[0][l], x[1][l], x[3][l]);
+            let (x_f, v_f, x_r, v_r) = (x[4][l], x[5][l], x[6][l], x[7][l]);
+            let (sin, cos) = (sin[l], cos[l]);
+            let z_bf = x_b - l_f * sin;
+            let z_br = x_b + l_r * sin;
+            let zdot_bf = v_b - l_f * cos * omega;
+            let zdot_br = v_b + l_r * cos * omega;
+
+            let (c_f, r_f) = (x_f - z_bf, v_f - zdot_bf);
+            let damping_f = if r_f > 0.0 {
+                self.compression.0[l]
+            } else {
+                self.rebound.0[l]
+            };
+            let f_f2 = self
+                .springs
+                .0
+                .force_with(self.spring_powers.0, self.spring_static.0 + c_f)
+                + damping_f * r_f;
+            let (c_r, r_r) = (x_r - z_br, v_r - zdot_br);
+            let damping_r = if r_r > 0.0 {
+                self.compression.1[l]
+            } else {
+                self.rebound.1[l]
+            };
+            let f_r2 = self
+                .springs
+                .1
+                .force_with(self.spring_powers.1, self.spring_static.1 + c_r)
+                + damping_r * r_r;
+
+            let total_f = self.tyre_static.0 + (road.y_front[l] - x_f);
+            let push_f = (self.tyres.0.force_with(self.tyre_powers.0, total_f)
+                + self.tyre_damping.0 * (road.ydot_front[l] - v_f))
+                .max(0.0);
+            let f_f1 = if total_f > 0.0 { push_f } else { 0.0 };
+            let total_r = self.tyre_static.1 + (road.y_rear[l] - x_r);
+            let push_r = (self.tyres.1.force_with(self.tyre_powers.1, total_r)
+                + self.tyre_damping.1 * (road.ydot_rear[l] - v_r))
+                .max(0.0);
+            let f_r1 = if total_r > 0.0 { push_r } else { 0.0 };
+
+            let g = self.gravity;
+            d[0][l] = v_b;
+            d[1][l] = (f_f2 + f_r2) * self.inv_body_mass - g;
+            d[2][l] = omega;
+            d[3][l] = cos * (l_r * f_r2 - l_f * f_f2) * self.inv_pitch_inertia;
+            d[4][l] = v_f;
+            d[5][l] = (f_f1 - f_f2) * self.inv_front_wheel_mass - g;
+            d[6][l] = v_r;
+            d[7][l] = (f_r1 - f_r2) * self.inv_rear_wheel_mass - g;
+            forces.tyre_front[l] = f_f1;
+            forces.tyre_rear[l] = f_r1;
+            forces.deflection_front[l] = z_bf - x_f;
+            forces.deflection_rear[l] = z_br - x_r;
+        }
+        (d, forces)
+    }
+}
+
+/// x + k·h, lane by lane.
+#[inline(always)]
+fn axpy(x: &BatchState, k: &BatchState, h: f64) -> BatchState {
+    std::array::from_fn(|i| lanes(|l| x[i][l] + k[i][l] * h))
+}
+
+/// Simulates every point and returns its metrics (or why it cannot be simulated), in order.
+/// The same results as calling [`super::simulate`] on each point.
+pub fn simulate_batch(
+    vehicle: &Vehicle,
+    road: &Road,
+    points: &[OperatingPoint],
+    config: &SimulationConfig,
+) -> Vec<Result<Metrics, SimulationError>> {
+    let mut out = Vec::with_capacity(points.len());
+    for chunk in points.chunks(LANES) {
+        let checks: Vec<_> = chunk
+            .iter()
+            .map(|p| check_run(vehicle, road, p, config))
+            .collect();
+        let Some(valid) = chunk
+            .iter()
+            .zip(&checks)
+            .find(|(_, c)| c.is_ok())
+            .map(|(p, _)| *p)
+        else {
+            out.extend(checks.into_iter().map(|c| c.map(|_| Metrics::default())));
+            continue;
+        };
+        // Fill empty or invalid lanes with a valid point; their results are dropped.
+        let lane_points: [OperatingPoint; LANES] =
+            std::array::from_fn(|l| match (chunk.get(l), checks.get(l)) {
+                (Some(p), Some(Ok(_))) => *p,
+                _ => valid,
+            });
+        let windows: [f64; LANES] = std::array::from_fn(|l| {
+            config.window_s(road, lane_points[l].speed_mps, vehicle.wheelbase_m)
+        });
+        let metrics = with_profile!(road, |bump| {
+            with_powers!(true, vehicle.front_tyre, vehicle.rear_tyre, |tyres| {
+                with_powers!(true, vehicle.front_spring, vehicle.rear_spring, |springs| {
+                    let car = BatchCar::new(vehicle, &lane_points, tyres, springs);
+                    let samplers: [RoadSampler<_>; LANES] = std::array::from_fn(|l| {
+                        road.sampler_with(bump, lane_points[l].speed_mps, vehicle.wheelbase_m)
+                    });
+                    run_batch_best(vehicle, &car, &samplers, &windows, config)
+                })
+            })
+        });
+        for (l, check) in checks.into_iter().enumerate() {
+            out.push(check.map(|_| metrics[l]));
+        }
+    }
+    out
+}
+
+/// [`run_batch`] compiled for the widest vector unit this processor has: AVX2 (4 lanes of
+/// f64 per instruction) where present, else the target's baseline (SSE2: 2 lanes). The
+/// arithmetic is the same, so the results are too (no fused multiply-add is enabled).
+fn run_batch_best<PT: Power, PS: Power, B: BumpProfile>(
+    vehicle: &Vehicle,
+    car: &BatchCar<PT, PS>,
+    samplers: &[RoadSampler<B>; LANES],
+    windows: &[f64; LANES],
+    config: &SimulationConfig,
+) -> [Metrics; LANES] {
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx2") {
+        // SAFETY: the processor has just been found to support AVX2.
+        return unsafe { run_batch_avx2(vehicle, car, samplers, windows, config) };
+    }
+    run_batch(vehicle, car, samplers, windows, config)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn run_batch_avx2<PT: Power, PS: Power, B: BumpProfile>(
+    vehicle: &Vehicle,
+    car: &BatchCar<PT, PS>,
+    samplers: &[RoadSampler<B>; LANES],
+    windows: &[f64; LANES],
+    config: &SimulationConfig,
+) -> [Metrics; LANES] {
+    run_batch(vehicle, car, samplers, windows, config)
+}
+
+/// The batch integration loop: every lane from rest, each sampled over its own window.
+#[inline(always)]
+fn run_batch<PT: Power, PS: Power, B: BumpProfile>(
+    vehicle: &Vehicle,
+    car: &BatchCar<PT, PS>,
+    samplers: &[RoadSampler<B>; LANES],
+    windows: &[f64; LANES],
+    config: &SimulationConfig,
+) -> [Metrics; LANES] {
+    let dt = config.dt_s;
+    let steps: [u64; LANES] = std::array::from_fn(|l| config.steps(windows[l]));
+    let max_steps = steps.iter().copied().max().unwrap_or(0);
+    let mut phases: [PhaseRotor; LANES] = std::array::from_fn(|l| samplers[l].phase(0.5 * dt));
+    let inputs_at = |t: f64, phases: &mut [PhaseRotor; LANES]| {
+        let mut b = BatchInputs {
+            y_front: [0.0; LANES],
+            ydot_front: [0.0; LANES],
+            y_rear: [0.0; LANES],
+            ydot_rear: [0.0; LANES],
+        };
+        for l in 0..LANES {
+            let (sin, cos) = phases[l].advance();
+            let w = samplers[l].inputs_with_phase(t, sin, cos);
+            b.y_front[l] = w.y_front_m;
+            b.ydot_front[l] = w.ydot_front_mps;
+            b.y_rear[l] = w.y_rear_m;
+            b.ydot_rear[l] = w.ydot_rear_mps;
+        }
+        b
+    };
+    let first = {
+        let mut b = BatchInputs {
+            y_front: [0.0; LANES],
+            ydot_front: [0.0; LANES],
+            y_rear: [0.0; LANES],
+            ydot_rear: [0.0; LANES],
+        };
+        for l in 0..LANES {
+            let w = samplers[l].inputs(0.0);
+            b.y_front[l] = w.y_front_m;
+            b.ydot_front[l] = w.ydot_front_mps;
+            b.y_rear[l] = w.y_rear_m;
+            b.ydot_rear[l] = w.ydot_rear_mps;
+        }
+        b
+    };
+    let static_front = vehicle.static_tyre_load_front_n;
+    let static_rear = vehicle.static_tyre_load_rear_n;
+    let mut acc = [MetricsAccumulator::default(); LANES];
+    let mut x: BatchState = [[0.0; LANES]; 8];
+    let (mut k1, _) = car.derivative(&x, &first);
+    let half = 0.5 * dt;
+    for step in 0..max_steps {
+        let t = step as f64 * dt;
+        let t_next = (step + 1) as f64 * dt;
+        let mid = inputs_at(t + half, &mut phases);
+        let end = inputs_at(t_next, &mut phases);
+        let (k2, _) = car.derivative(&axpy(&x, &k1, half), &mid);
+        let (k3, _) = car.derivative(&axpy(&x, &k2, half), &mid);
+        let (k4, _) = car.derivative(&axpy(&x, &k3, dt), &end);
+        let sixth = dt / 6.0;
+        x = std::array::from_fn(|i| {
+            lanes(|l| x[i][l] + (k1[i][l] + (k2[i][l] + k3[i][l]) * 2.0 + k4[i][l]) * sixth)
+        });
+        let (derivative, forces) = car.derivative(&x, &end);
+        for l in 0..LANES {
+            if step < steps[l] {
+                acc[l].observe(&Sample {
+                    t_s: t_next,
+                    body_displacement_m: x[0][l],
+                    pitch_rad: x[2][l],
+                    deflection_front_m: forces.deflection_front[l],
+                    deflection_rear_m: forces.deflection_rear[l],
+                    tyre_load_front_n: forces.tyre_front[l] - static_front,
+                    tyre_load_rear_n: forces.tyre_rear[l] - static_rear,
+                    body_acceleration_mps2: derivative[1][l],
+                    wheel_lift: forces.tyre_front[l] <= 0.0 || forces.tyre_rear[l] <= 0.0,
+                });
+            }
+        }
+        k1 = derivative;
+    }
+    std::array::from_fn(|l| acc[l].finish(windows[l]))
+}
