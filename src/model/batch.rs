@@ -6,6 +6,10 @@
 //! operation: the results agree with the one-point path to rounding (tested against the
 //! straightforward path to 1e-9 relative in `tests/model.rs`).
 
+// Loops over a lane index that address several arrays at once are the structure-of-arrays
+// idiom the vectoriser turns into SIMD; iterator chains over zipped arrays obscure it.
+#![allow(clippy::needless_range_loop)]
+
 use super::dynamics::{small_angle_polynomial, small_angle_sin_cos, SMALL_ANGLE_LIMIT_RAD};
 use super::metrics::{Metrics, MetricsAccumulator, Observer, Sample};
 use super::road::{with_profile, BumpProfile, PhaseRotor, Road, RoadSampler};
