@@ -12,7 +12,10 @@ use speed_advisor::optimiser::{Bounds, ImmuneConfig, ImmuneOptimiser, Range};
 use std::sync::Arc;
 
 fn env(name: &str, default: usize) -> usize {
-    std::env::var(name).ok().and_then(|s| s.parse().ok()).unwrap_or(default)
+    std::env::var(name)
+        .ok()
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(default)
 }
 
 fn median(mut v: Vec<f64>) -> f64 {
@@ -22,12 +25,20 @@ fn median(mut v: Vec<f64>) -> f64 {
 
 /// Grid with `nv` speeds and `nc` values per damping, bounds included.
 fn grid(bounds: &Bounds, nv: usize, nc: usize) -> Vec<OperatingPoint> {
-    let axis = |r: Range, n: usize| -> Vec<f64> { (0..n).map(|k| r.min + r.width() * k as f64 / (n - 1) as f64).collect() };
+    let axis = |r: Range, n: usize| -> Vec<f64> {
+        (0..n)
+            .map(|k| r.min + r.width() * k as f64 / (n - 1) as f64)
+            .collect()
+    };
     let mut out = Vec::new();
     for v in axis(bounds.speed_mps, nv) {
         for f in axis(bounds.damping_front_ns_per_m, nc) {
             for r in axis(bounds.damping_rear_ns_per_m, nc) {
-                out.push(OperatingPoint { speed_mps: v, damping_front_ns_per_m: f, damping_rear_ns_per_m: r });
+                out.push(OperatingPoint {
+                    speed_mps: v,
+                    damping_front_ns_per_m: f,
+                    damping_rear_ns_per_m: r,
+                });
             }
         }
     }
@@ -53,7 +64,12 @@ fn fmt_hit(hits: &[Option<usize>]) -> String {
     if found.is_empty() {
         format!("never (0/{})", hits.len())
     } else {
-        format!("{:.0} ({}/{})", median(found.clone()), found.len(), hits.len())
+        format!(
+            "{:.0} ({}/{})",
+            median(found.clone()),
+            found.len(),
+            hits.len()
+        )
     }
 }
 
@@ -62,10 +78,19 @@ fn main() {
     let generations = env("QUALITY_GENERATIONS", 60);
     let nv = env("QUALITY_GRID", 21);
     let nc = (nv * 13).div_ceil(21).max(2);
-    let sim = SimulationConfig { horizon_s: 20.0, ..SimulationConfig::default() };
+    let sim = SimulationConfig {
+        horizon_s: 20.0,
+        ..SimulationConfig::default()
+    };
     let settings = [
         ("paper bounds: 1-60 km/h, 100-2000 N s/m", Bounds::paper()),
-        ("speed floor 10 km/h: 10-60 km/h, 100-2000 N s/m", Bounds { speed_mps: Range::new(10.0 / 3.6, 60.0 / 3.6), ..Bounds::paper() }),
+        (
+            "speed floor 10 km/h: 10-60 km/h, 100-2000 N s/m",
+            Bounds {
+                speed_mps: Range::new(10.0 / 3.6, 60.0 / 3.6),
+                ..Bounds::paper()
+            },
+        ),
     ];
     for (title, bounds) in settings {
         println!("\n### {title}\n");
@@ -74,9 +99,14 @@ fn main() {
         println!("|---|---|---|---|---|---|---|");
         for shape in BumpShape::ALL {
             for count in [6, 0] {
-                let road = Road { count, ..Road::new(shape) };
-                let objective =
-                    Arc::new(Objective::new(Vehicle::default(), road, sim, ObjectiveConfig::default()).expect("valid road"));
+                let road = Road {
+                    count,
+                    ..Road::new(shape)
+                };
+                let objective = Arc::new(
+                    Objective::new(Vehicle::default(), road, sim, ObjectiveConfig::default())
+                        .expect("valid road"),
+                );
                 let points = grid(&bounds, nv, nc);
                 let grid_best = objective
                     .evaluate_many(&points)
@@ -86,8 +116,13 @@ fn main() {
                     .expect("a valid grid point");
                 let (mut ia_f, mut rs_f, mut ia_hit, mut rs_hit) = (vec![], vec![], vec![], vec![]);
                 for seed in 1..=seeds {
-                    let config = ImmuneConfig { generations, seed, ..ImmuneConfig::default() };
-                    let mut ia = ImmuneOptimiser::new(objective.clone(), bounds, config, &[]).expect("valid settings");
+                    let config = ImmuneConfig {
+                        generations,
+                        seed,
+                        ..ImmuneConfig::default()
+                    };
+                    let mut ia = ImmuneOptimiser::new(objective.clone(), bounds, config, &[])
+                        .expect("valid settings");
                     ia.run(|_| true);
                     let f = ia.best().objective;
                     let hit = ia
@@ -98,8 +133,11 @@ fn main() {
                     ia_f.push(f);
                     ia_hit.push(hit);
                     let random = random_points(&bounds, ia.evaluations() as usize, seed);
-                    let fs: Vec<f64> =
-                        objective.evaluate_many(&random).into_iter().map(|e| e.map_or(f64::INFINITY, |e| e.objective)).collect();
+                    let fs: Vec<f64> = objective
+                        .evaluate_many(&random)
+                        .into_iter()
+                        .map(|e| e.map_or(f64::INFINITY, |e| e.objective))
+                        .collect();
                     let (best, hit) = running_best(&fs, grid_best.objective);
                     rs_f.push(best);
                     rs_hit.push(hit);

@@ -281,40 +281,34 @@ fn run_batch<PT: Power, PS: Power, B: BumpProfile>(
     let dt = config.dt_s;
     let steps: [u64; LANES] = std::array::from_fn(|l| config.steps(windows[l]));
     let max_steps = steps.iter().copied().max().unwrap_or(0);
-    let mut phases: [PhaseRotor; LANES] = std::array::from_fn(|l| samplers[l].phase(0.5 * dt));
-    let inputs_at = |t: f64, phases: &mut [PhaseRotor; LANES]| {
-        let mut b = BatchInputs {
-            y_front: [0.0; LANES],
-            ydot_front: [0.0; LANES],
-            y_rear: [0.0; LANES],
-            ydot_rear: [0.0; LANES],
-        };
+    // One road, a speed per lane: the lanes share the road's geometry (that of lane 0's
+    // sampler), so that the inputs of all lanes are computed together.
+    let road = &samplers[0];
+    let speed: Lanes = lanes(|l| samplers[l].speed());
+    let mut phase = PhaseRotor::for_rates(lanes(|l| speed[l] * road.wavenumber_per_m()), 0.5 * dt);
+    let inputs_at = |t: f64, phase: &PhaseRotor<LANES>, b: &mut BatchInputs| {
         for l in 0..LANES {
-            let (sin, cos) = phases[l].advance();
-            let w = samplers[l].inputs_with_phase(t, sin, cos);
+            let w = road.inputs_at_speed(speed[l], t, phase.sin[l], phase.cos[l]);
             b.y_front[l] = w.y_front_m;
             b.ydot_front[l] = w.ydot_front_mps;
             b.y_rear[l] = w.y_rear_m;
             b.ydot_rear[l] = w.ydot_rear_mps;
         }
-        b
     };
-    let first = {
-        let mut b = BatchInputs {
-            y_front: [0.0; LANES],
-            ydot_front: [0.0; LANES],
-            y_rear: [0.0; LANES],
-            ydot_rear: [0.0; LANES],
-        };
-        for l in 0..LANES {
-            let w = samplers[l].inputs(0.0);
-            b.y_front[l] = w.y_front_m;
-            b.ydot_front[l] = w.ydot_front_mps;
-            b.y_rear[l] = w.y_rear_m;
-            b.ydot_rear[l] = w.ydot_rear_mps;
-        }
-        b
+    let mut first = BatchInputs {
+        y_front: [0.0; LANES],
+        ydot_front: [0.0; LANES],
+        y_rear: [0.0; LANES],
+        ydot_rear: [0.0; LANES],
     };
+    for l in 0..LANES {
+        let w = samplers[l].inputs(0.0);
+        first.y_front[l] = w.y_front_m;
+        first.ydot_front[l] = w.ydot_front_mps;
+        first.y_rear[l] = w.y_rear_m;
+        first.ydot_rear[l] = w.ydot_rear_mps;
+    }
+    let (mut mid, mut end) = (first, first);
     let static_front = vehicle.static_tyre_load_front_n;
     let static_rear = vehicle.static_tyre_load_rear_n;
     let mut acc = [MetricsAccumulator::default(); LANES];
@@ -324,8 +318,10 @@ fn run_batch<PT: Power, PS: Power, B: BumpProfile>(
     for step in 0..max_steps {
         let t = step as f64 * dt;
         let t_next = (step + 1) as f64 * dt;
-        let mid = inputs_at(t + half, &mut phases);
-        let end = inputs_at(t_next, &mut phases);
+        phase.advance_all();
+        inputs_at(t + half, &phase, &mut mid);
+        phase.advance_all();
+        inputs_at(t_next, &phase, &mut end);
         let (k2, _) = car.derivative(&axpy(&x, &k1, half), &mid);
         let (k3, _) = car.derivative(&axpy(&x, &k2, half), &mid);
         let (k4, _) = car.derivative(&axpy(&x, &k3, dt), &end);

@@ -294,8 +294,7 @@ impl<B: BumpProfile> RoadSampler<B> {
     /// Bump height and slope at road position s (m).
     #[inline(always)]
     fn bump_at(&self, s_m: f64) -> (f64, f64) {
-        // Truncation is floor for s ≥ 0, and s < 0 has no bump: no libm call needed.
-        let index = (s_m / self.period_m) as u64 as f64;
+        let index = floor_non_negative(s_m / self.period_m);
         let phase = s_m - index * self.period_m;
         if s_m >= 0.0 && index < self.count_limit && phase < self.width_m {
             self.bump.at(phase)
@@ -320,7 +319,14 @@ impl<B: BumpProfile> RoadSampler<B> {
     /// 2π·v·t/λ given (from a [`PhaseRotor`]).
     #[inline(always)]
     pub fn inputs_with_phase(&self, t_s: f64, sin_f: f64, cos_f: f64) -> WheelInputs {
-        let s_front = self.speed_mps * t_s;
+        self.inputs_at_speed(self.speed_mps, t_s, sin_f, cos_f)
+    }
+
+    /// [`RoadSampler::inputs_with_phase`] for a vehicle at `speed_mps` instead of the
+    /// sampler's own: the batch path samples one road at a speed per lane.
+    #[inline(always)]
+    pub fn inputs_at_speed(&self, speed_mps: f64, t_s: f64, sin_f: f64, cos_f: f64) -> WheelInputs {
+        let s_front = speed_mps * t_s;
         let s_rear = s_front - self.wheelbase_m;
         // One sin_cos serves both wheels: the rear phase is the front phase minus a fixed lag.
         let sin_r = sin_f * self.lag_cos - cos_f * self.lag_sin;
@@ -331,56 +337,99 @@ impl<B: BumpProfile> RoadSampler<B> {
         let (bump_r, slope_r) = self.bump_at(s_rear);
         WheelInputs {
             y_front_m: bump_f + a * sin_f,
-            ydot_front_mps: self.speed_mps * (slope_f + ak * cos_f),
+            ydot_front_mps: speed_mps * (slope_f + ak * cos_f),
             y_rear_m: bump_r + a * sin_r,
-            ydot_rear_mps: self.speed_mps * (slope_r + ak * cos_r),
+            ydot_rear_mps: speed_mps * (slope_r + ak * cos_r),
+        }
+    }
+
+    /// The speed this sampler was made for (m/s).
+    pub fn speed(&self) -> f64 {
+        self.speed_mps
+    }
+
+    /// The unevenness wavenumber 2π/λ (rad/m): the phase rate at speed v is v·2π/λ.
+    pub fn wavenumber_per_m(&self) -> f64 {
+        self.wavenumber_per_m
+    }
+}
+
+/// ⌊x⌋ for 0 ≤ x < 2⁵², by the round-to-nearest of adding 2⁵² (branch-free, so it
+/// vectorises, and no libm call on targets without a rounding instruction). Any finite
+/// value for negative x, which the callers never use.
+#[inline(always)]
+fn floor_non_negative(x: f64) -> f64 {
+    const TWO_52: f64 = 4_503_599_627_370_496.0;
+    let rounded = (x + TWO_52) - TWO_52;
+    if rounded > x {
+        rounded - 1.0
+    } else {
+        rounded
+    }
+}
+
+/// sin and cos of a phase ω·k·dt at k = 0, 1, 2, ..., for `N` rates ω at once, by rotation
+/// through ω·dt, with an exact `sin_cos` every [`PhaseRotor::RESYNC`] steps so rounding
+/// cannot accumulate (it stays within a few ulp of `sin_cos(ω·k·dt)`, at a fraction of the
+/// cost). `N` = 1 for one run; the batch path has one rate per lane.
+#[derive(Clone, Copy, Debug)]
+pub struct PhaseRotor<const N: usize = 1> {
+    omega_dt: [f64; N],
+    step_sin: [f64; N],
+    step_cos: [f64; N],
+    k: u64,
+    /// sin of the current phase, per rate.
+    pub sin: [f64; N],
+    /// cos of the current phase, per rate.
+    pub cos: [f64; N],
+}
+
+impl<const N: usize> PhaseRotor<N> {
+    /// Steps between exact re-evaluations.
+    pub const RESYNC: u64 = 64;
+
+    /// Rotors at phase 0, advancing ω·dt (rad) per step, for each ω (rad/s).
+    pub fn for_rates(omega_per_s: [f64; N], dt_s: f64) -> Self {
+        let omega_dt = omega_per_s.map(|w| w * dt_s);
+        Self {
+            omega_dt,
+            step_sin: omega_dt.map(f64::sin),
+            step_cos: omega_dt.map(f64::cos),
+            k: 0,
+            sin: [0.0; N],
+            cos: [1.0; N],
+        }
+    }
+
+    /// Advances every rotor one step; the new phases are in `sin` and `cos`.
+    #[inline(always)]
+    pub fn advance_all(&mut self) {
+        self.k += 1;
+        if self.k.is_multiple_of(Self::RESYNC) {
+            for i in 0..N {
+                (self.sin[i], self.cos[i]) = (self.omega_dt[i] * self.k as f64).sin_cos();
+            }
+        } else {
+            for i in 0..N {
+                let (s, c) = (self.sin[i], self.cos[i]);
+                self.sin[i] = s * self.step_cos[i] + c * self.step_sin[i];
+                self.cos[i] = c * self.step_cos[i] - s * self.step_sin[i];
+            }
         }
     }
 }
 
-/// sin and cos of a phase ω·k·dt at k = 0, 1, 2, ..., by rotation through ω·dt, with an
-/// exact `sin_cos` every [`PhaseRotor::RESYNC`] steps so rounding cannot accumulate
-/// (it stays within a few ulp of `sin_cos(ω·k·dt)`, at a fraction of the cost).
-#[derive(Clone, Copy, Debug)]
-pub struct PhaseRotor {
-    omega_dt: f64,
-    step_sin: f64,
-    step_cos: f64,
-    k: u64,
-    sin: f64,
-    cos: f64,
-}
-
-impl PhaseRotor {
-    /// Steps between exact re-evaluations.
-    pub const RESYNC: u64 = 64;
-
+impl PhaseRotor<1> {
     /// A rotor at phase 0, advancing ω·dt (rad) per step.
     pub fn new(omega_per_s: f64, dt_s: f64) -> Self {
-        let omega_dt = omega_per_s * dt_s;
-        let (step_sin, step_cos) = omega_dt.sin_cos();
-        Self {
-            omega_dt,
-            step_sin,
-            step_cos,
-            k: 0,
-            sin: 0.0,
-            cos: 1.0,
-        }
+        Self::for_rates([omega_per_s], dt_s)
     }
 
     /// Advances one step and returns (sin, cos) of the new phase.
     #[inline(always)]
     pub fn advance(&mut self) -> (f64, f64) {
-        self.k += 1;
-        if self.k.is_multiple_of(Self::RESYNC) {
-            (self.sin, self.cos) = (self.omega_dt * self.k as f64).sin_cos();
-        } else {
-            let (s, c) = (self.sin, self.cos);
-            self.sin = s * self.step_cos + c * self.step_sin;
-            self.cos = c * self.step_cos - s * self.step_sin;
-        }
-        (self.sin, self.cos)
+        self.advance_all();
+        (self.sin[0], self.cos[0])
     }
 }
 
@@ -572,6 +621,23 @@ mod tests {
                 (s - es).abs() < 1e-13 && (c - ec).abs() < 1e-13,
                 "k={k}: {s} vs {es}"
             );
+        }
+    }
+
+    #[test]
+    fn floor_matches_std() {
+        for x in [
+            0.0,
+            0.3,
+            0.999_999_999,
+            1.0,
+            1.5,
+            2.0 - 1e-15,
+            7.25,
+            123_456.5,
+            1e9 + 0.75,
+        ] {
+            assert_eq!(floor_non_negative(x), x.floor(), "{x}");
         }
     }
 
