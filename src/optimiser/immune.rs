@@ -1,0 +1,433 @@
+//! The immune algorithm of MODEL.md (paper §3.2): antibodies (v, C_f2, C_r2), affinity 1/F,
+//! concentration, stimulation, cloning of the best half, shrinking mutation, clone
+//! suppression and refresh of the other half.
+//!
+//! Deterministic: every random draw happens on one thread, in a fixed order, from a seeded
+//! ChaCha RNG; only the evaluations run in parallel, and their results are collected in
+//! order. The same seed gives bit-identical results whatever the number of threads.
+
+use super::bounds::{coordinates, point, Bounds, BoundsError};
+use crate::model::batch::LANES;
+use crate::model::{Metrics, OperatingPoint};
+use crate::objective::{Evaluation, Objective};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+use std::sync::Arc;
+use thiserror::Error;
+
+/// The algorithm's settings; defaults are MODEL.md's (values the paper leaves open marked *
+/// there).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct ImmuneConfig {
+    /// Population size N.
+    pub population: usize,
+    /// Generations G.
+    pub generations: usize,
+    /// Clones per selected antibody M (the first stays the parent).
+    pub clones: usize,
+    /// Share of the population selected for cloning (0.5: the best half).
+    pub clone_fraction: f64,
+    /// Probability that a clone's coordinate mutates, p_m.
+    pub mutation_probability: f64,
+    /// Normalised distance below which two antibodies count as similar (concentration).
+    pub similarity_threshold: f64,
+    /// Weight α of affinity in stimulation.
+    pub alpha: f64,
+    /// Weight β of concentration in stimulation.
+    pub beta: f64,
+    /// RNG seed.
+    pub seed: u64,
+    /// Stop once the best affinity has not improved for this many generations; 0 = never.
+    pub convergence_generations: usize,
+}
+
+impl Default for ImmuneConfig {
+    fn default() -> Self {
+        Self {
+            population: 30,
+            generations: 200,
+            clones: 10,
+            clone_fraction: 0.5,
+            mutation_probability: 0.7,
+            similarity_threshold: 0.2,
+            alpha: 1.0,
+            beta: 1.0,
+            seed: 1,
+            convergence_generations: 0,
+        }
+    }
+}
+
+/// Why the optimiser cannot start.
+#[derive(Debug, Clone, PartialEq, Error)]
+pub enum OptimiserError {
+    /// The bounds are empty or non-positive.
+    #[error(transparent)]
+    Bounds(#[from] BoundsError),
+    /// A setting is out of range.
+    #[error("optimiser setting {name} {rule}")]
+    Config {
+        /// Setting name.
+        name: &'static str,
+        /// What it must be.
+        rule: &'static str,
+    },
+}
+
+impl ImmuneConfig {
+    /// Checks the settings.
+    pub fn validate(&self) -> Result<(), OptimiserError> {
+        let fail = |name, rule| Err(OptimiserError::Config { name, rule });
+        if self.population < 2 {
+            return fail("population", "must be at least 2");
+        }
+        if self.clones < 1 {
+            return fail("clones", "must be at least 1");
+        }
+        if !(self.clone_fraction > 0.0 && self.clone_fraction <= 1.0) {
+            return fail("clone_fraction", "must be in (0, 1]");
+        }
+        if !(0.0..=1.0).contains(&self.mutation_probability) {
+            return fail("mutation_probability", "must be in [0, 1]");
+        }
+        if !(self.similarity_threshold.is_finite() && self.similarity_threshold >= 0.0) {
+            return fail("similarity_threshold", "must be finite and >= 0");
+        }
+        if !(self.alpha.is_finite() && self.beta.is_finite()) {
+            return fail("alpha/beta", "must be finite");
+        }
+        Ok(())
+    }
+
+    /// Number of antibodies selected for cloning: ⌈fraction · N⌉, at most N.
+    pub fn selected(&self) -> usize {
+        ((self.clone_fraction * self.population as f64).ceil() as usize).clamp(1, self.population)
+    }
+}
+
+/// Why a run stopped.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub enum StopReason {
+    /// All G generations ran.
+    Generations,
+    /// The best affinity stopped improving (convergence rule).
+    Converged,
+    /// The caller stopped it (its time budget, say).
+    Stopped,
+}
+
+/// One generation's summary.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct GenerationTrace {
+    /// Generation number, 1-based (0 is the initial population).
+    pub generation: usize,
+    /// Best antibody ever seen so far.
+    pub best: Evaluation,
+    /// Mean affinity of this generation's population.
+    pub mean_affinity: f64,
+    /// Objective evaluations so far (simulations actually run).
+    pub evaluations: u64,
+}
+
+/// The immune optimiser for one objective: holds its population between generations, so a
+/// caller can step it, stop it, and continue it later (warm start).
+pub struct ImmuneOptimiser {
+    objective: Arc<Objective>,
+    bounds: Bounds,
+    config: ImmuneConfig,
+    rng: ChaCha8Rng,
+    population: Vec<Evaluation>,
+    best: Evaluation,
+    trace: Vec<GenerationTrace>,
+    generation: usize,
+    evaluations: u64,
+    stale_generations: usize,
+}
+
+/// The evaluation of a point the simulation refuses: the worst possible score.
+fn worst(p: OperatingPoint) -> Evaluation {
+    Evaluation {
+        point: p,
+        metrics: Metrics::default(),
+        objective: f64::INFINITY,
+        affinity: 0.0,
+    }
+}
+
+/// Whether `a` is strictly better than `b` (higher affinity; NaN never wins).
+fn better(a: &Evaluation, b: &Evaluation) -> bool {
+    a.affinity > b.affinity
+}
+
+impl ImmuneOptimiser {
+    /// Starts a run: the population is `seeds` (earlier solutions, clamped into the bounds;
+    /// at most N of them) completed with random antibodies, and is evaluated at once.
+    pub fn new(
+        objective: Arc<Objective>,
+        bounds: Bounds,
+        config: ImmuneConfig,
+        seeds: &[OperatingPoint],
+    ) -> Result<Self, OptimiserError> {
+        bounds.validate()?;
+        config.validate()?;
+        let mut rng = ChaCha8Rng::seed_from_u64(config.seed);
+        let mut points: Vec<OperatingPoint> = seeds
+            .iter()
+            .take(config.population)
+            .map(|p| bounds.clamp(p))
+            .collect();
+        while points.len() < config.population {
+            points.push(random_point(&bounds, &mut rng));
+        }
+        let population = evaluate_all(&objective, &points);
+        let best = best_of(&population);
+        let mut optimiser = Self {
+            objective,
+            bounds,
+            config,
+            rng,
+            evaluations: population.len() as u64,
+            population,
+            best,
+            trace: Vec::with_capacity(config.generations + 1),
+            generation: 0,
+            stale_generations: 0,
+        };
+        optimiser.record();
+        Ok(optimiser)
+    }
+
+    fn record(&mut self) -> GenerationTrace {
+        let mean_affinity =
+            self.population.iter().map(|e| e.affinity).sum::<f64>() / self.population.len() as f64;
+        let trace = GenerationTrace {
+            generation: self.generation,
+            best: self.best,
+            mean_affinity,
+            evaluations: self.evaluations,
+        };
+        self.trace.push(trace);
+        trace
+    }
+
+    /// Concentration of each antibody: the share of the population within the similarity
+    /// threshold of it (itself included), in normalised coordinates.
+    fn concentrations(&self) -> Vec<f64> {
+        let unit: Vec<_> = self
+            .population
+            .iter()
+            .map(|e| self.bounds.to_unit(&e.point))
+            .collect();
+        let n = unit.len() as f64;
+        unit.iter()
+            .map(|a| {
+                unit.iter()
+                    .filter(|b| (*a - *b).norm() < self.config.similarity_threshold)
+                    .count() as f64
+                    / n
+            })
+            .collect()
+    }
+
+    /// Runs one generation and returns its summary.
+    pub fn step(&mut self) -> GenerationTrace {
+        self.generation += 1;
+        let g = self.generation as f64;
+        let cfg = self.config;
+
+        // Select by stimulation α·aff − β·den, best first (stable: ties keep their order).
+        let den = self.concentrations();
+        let mut order: Vec<usize> = (0..self.population.len()).collect();
+        let stimulation = |i: usize| cfg.alpha * self.population[i].affinity - cfg.beta * den[i];
+        order.sort_by(|&a, &b| stimulation(b).total_cmp(&stimulation(a)));
+        let parents: Vec<Evaluation> = order
+            .iter()
+            .take(cfg.selected())
+            .map(|&i| self.population[i])
+            .collect();
+
+        // Clone and mutate (all random draws here, in order), then refresh the rest.
+        let ranges = self.bounds.ranges();
+        let mut candidates: Vec<OperatingPoint> = Vec::new();
+        let mut families: Vec<Vec<Option<usize>>> = Vec::with_capacity(parents.len());
+        for parent in &parents {
+            let mut family = Vec::with_capacity(cfg.clones);
+            family.push(None); // the first clone is the parent itself: no new evaluation
+            for _ in 1..cfg.clones {
+                let mut x = coordinates(&parent.point);
+                let mut mutated = false;
+                for (xj, r) in x.iter_mut().zip(ranges) {
+                    if self.rng.gen::<f64>() < cfg.mutation_probability {
+                        mutated = true;
+                        let delta = r.width() / g;
+                        *xj += (self.rng.gen::<f64>() - 0.5) * delta;
+                        if *xj < r.min || *xj > r.max {
+                            *xj = r.min + self.rng.gen::<f64>() * r.width();
+                        }
+                    }
+                }
+                if mutated {
+                    family.push(Some(candidates.len()));
+                    candidates.push(point(x));
+                } else {
+                    // An unmutated clone equals its parent: reuse its evaluation (exact).
+                    family.push(None);
+                }
+            }
+            families.push(family);
+        }
+        let refresh = cfg.population - parents.len();
+        let first_random = candidates.len();
+        for _ in 0..refresh {
+            candidates.push(random_point(&self.bounds, &mut self.rng));
+        }
+
+        let evaluated = evaluate_all(&self.objective, &candidates);
+        self.evaluations += evaluated.len() as u64;
+
+        // Clone suppression: the best of each family survives.
+        let mut next = Vec::with_capacity(cfg.population);
+        for (parent, family) in parents.iter().zip(&families) {
+            let mut winner = *parent;
+            for e in family.iter().flatten().map(|&i| &evaluated[i]) {
+                if better(e, &winner) {
+                    winner = *e;
+                }
+            }
+            next.push(winner);
+        }
+        next.extend_from_slice(&evaluated[first_random..]);
+        self.population = next;
+
+        let generation_best = best_of(&self.population);
+        if better(&generation_best, &self.best) {
+            self.best = generation_best;
+            self.stale_generations = 0;
+        } else {
+            self.stale_generations += 1;
+        }
+        self.record()
+    }
+
+    /// Why the run is over, if it is: all generations done, or converged.
+    pub fn is_done(&self) -> Option<StopReason> {
+        if self.generation >= self.config.generations {
+            Some(StopReason::Generations)
+        } else if self.config.convergence_generations > 0
+            && self.stale_generations >= self.config.convergence_generations
+        {
+            Some(StopReason::Converged)
+        } else {
+            None
+        }
+    }
+
+    /// Steps until done, or until `keep_going` (called after each generation) says stop.
+    pub fn run(&mut self, mut keep_going: impl FnMut(&GenerationTrace) -> bool) -> StopReason {
+        loop {
+            if let Some(reason) = self.is_done() {
+                return reason;
+            }
+            let trace = self.step();
+            if !keep_going(&trace) {
+                return self.is_done().unwrap_or(StopReason::Stopped);
+            }
+        }
+    }
+
+    /// Continues the same population on another objective (an updated road estimate): the
+    /// population is re-evaluated, the best-ever restarts from it, the generation count and
+    /// the mutation neighbourhood go on.
+    pub fn retarget(&mut self, objective: Arc<Objective>) {
+        self.objective = objective;
+        let points: Vec<OperatingPoint> = self.population.iter().map(|e| e.point).collect();
+        self.population = evaluate_all(&self.objective, &points);
+        self.evaluations += points.len() as u64;
+        self.best = best_of(&self.population);
+        self.stale_generations = 0;
+    }
+
+    /// Allows `more` generations beyond the configured G (to keep refining a warm run).
+    pub fn extend_generations(&mut self, more: usize) {
+        self.config.generations = self.generation + more;
+    }
+
+    /// The best antibody ever seen.
+    pub fn best(&self) -> &Evaluation {
+        &self.best
+    }
+
+    /// One summary per generation, the initial population first.
+    pub fn trace(&self) -> &[GenerationTrace] {
+        &self.trace
+    }
+
+    /// The current population's points.
+    pub fn population(&self) -> Vec<OperatingPoint> {
+        self.population.iter().map(|e| e.point).collect()
+    }
+
+    /// Generations run so far.
+    pub fn generation(&self) -> usize {
+        self.generation
+    }
+
+    /// Objective evaluations so far.
+    pub fn evaluations(&self) -> u64 {
+        self.evaluations
+    }
+
+    /// The objective being optimised.
+    pub fn objective(&self) -> &Arc<Objective> {
+        &self.objective
+    }
+
+    /// The settings.
+    pub fn config(&self) -> &ImmuneConfig {
+        &self.config
+    }
+}
+
+/// A point drawn uniformly inside the bounds.
+fn random_point(bounds: &Bounds, rng: &mut ChaCha8Rng) -> OperatingPoint {
+    let r = bounds.ranges();
+    point([0, 1, 2].map(|i| r[i].min + rng.gen::<f64>() * r[i].width()))
+}
+
+/// Evaluates every point, results in input order. Points are grouped by speed into batches
+/// of [`LANES`] (lanes of one batch then have similar windows, so little work is wasted on
+/// the shorter ones) and the batches run in parallel. Each lane's result depends only on its
+/// own point, so neither the grouping nor the thread count changes any result.
+fn evaluate_all(objective: &Objective, points: &[OperatingPoint]) -> Vec<Evaluation> {
+    let mut order: Vec<usize> = (0..points.len()).collect();
+    order.sort_by(|&a, &b| points[a].speed_mps.total_cmp(&points[b].speed_mps));
+    let sorted: Vec<OperatingPoint> = order.iter().map(|&i| points[i]).collect();
+    let evaluated: Vec<Evaluation> = sorted
+        .par_chunks(LANES)
+        .flat_map_iter(|chunk| {
+            objective
+                .evaluate_many(chunk)
+                .into_iter()
+                .zip(chunk)
+                .map(|(e, p)| e.unwrap_or_else(|_| worst(*p)))
+        })
+        .collect();
+    let mut out = vec![worst(OperatingPoint::paper_reference()); points.len()];
+    for (e, &i) in evaluated.into_iter().zip(&order) {
+        out[i] = e;
+    }
+    out
+}
+
+/// The best of a non-empty population (the first of equals).
+fn best_of(population: &[Evaluation]) -> Evaluation {
+    let mut best = population[0];
+    for e in &population[1..] {
+        if better(e, &best) {
+            best = *e;
+        }
+    }
+    best
+}
