@@ -1,5 +1,6 @@
 //! Command-line interface: argument definitions and the dispatch to each subcommand.
 
+mod bag;
 mod evaluate;
 pub mod report;
 
@@ -25,6 +26,8 @@ enum Command {
     Evaluate(evaluate::EvaluateArgs),
     /// Print the default parameter file (ROS 2 layout) with every parameter.
     Params,
+    /// MCAP run logs: `info`, `recover`.
+    Bag(bag::BagArgs),
 }
 
 /// The bump field and road unevenness (MODEL.md "Road"); defaults are MODEL.md's.
@@ -111,13 +114,18 @@ pub fn flag_of(field: &str) -> String {
 
 /// The operating point of the `--speed`, `--damping-front`, `--damping-rear` flags.
 pub fn point_from(speed: f64, front: f64, rear: f64) -> OperatingPoint {
-    OperatingPoint { speed_mps: speed, damping_front_ns_per_m: front, damping_rear_ns_per_m: rear }
+    OperatingPoint {
+        speed_mps: speed,
+        damping_front_ns_per_m: front,
+        damping_rear_ns_per_m: rear,
+    }
 }
 
 /// Runs the parsed command.
 pub fn run(cli: Cli) -> Result<ExitCode> {
     match cli.command {
         Command::Evaluate(args) => evaluate::run(args),
+        Command::Bag(args) => bag::run(args),
         Command::Params => {
             print!("{}", Config::default().to_yaml());
             Ok(ExitCode::SUCCESS)

@@ -1,0 +1,49 @@
+//! ROS 2 CDR: the serialized form of a message as rmw and rosbag2 carry it.
+//!
+//! A 4-byte encapsulation header `00 01 00 00` (CDR, little endian, no options), then the
+//! body in XCDR1 plain CDR: primitives aligned to their size relative to the start of the
+//! body (the header does not count), strings as a uint32 length that includes the NUL, the
+//! bytes and the NUL. The body comes from `cdr-encoding`, the serde codec ros2-client uses,
+//! so this is the same byte stream the node puts on the wire.
+
+use super::BagError;
+use byteorder::LittleEndian;
+use serde::de::DeserializeOwned;
+use serde::Serialize;
+
+/// The encapsulation header of little-endian plain CDR (`CDR_LE`).
+pub const CDR_LE_HEADER: [u8; 4] = [0x00, 0x01, 0x00, 0x00];
+
+/// The CDR serialization (header + body) of `message`.
+pub fn encode<M: Serialize>(message: &M) -> Result<Vec<u8>, BagError> {
+    let body = cdr_encoding::to_vec::<M, LittleEndian>(message)
+        .map_err(|e| BagError::Cdr(e.to_string()))?;
+    let mut out = Vec::with_capacity(body.len() + 4);
+    out.extend_from_slice(&CDR_LE_HEADER);
+    out.extend_from_slice(&body);
+    Ok(out)
+}
+
+/// The message in a CDR serialization (header + body). Accepts little- and big-endian plain
+/// CDR, as a rosbag2 file may hold either.
+pub fn decode<M: DeserializeOwned>(data: &[u8]) -> Result<M, BagError> {
+    if data.len() < 4 {
+        return Err(BagError::Cdr(format!(
+            "{} bytes: shorter than the encapsulation header",
+            data.len()
+        )));
+    }
+    let body = &data[4..];
+    let decoded = match (data[0], data[1]) {
+        (0x00, 0x01) => cdr_encoding::from_bytes::<M, LittleEndian>(body),
+        (0x00, 0x00) => cdr_encoding::from_bytes::<M, byteorder::BigEndian>(body),
+        (a, b) => {
+            return Err(BagError::Cdr(format!(
+                "unsupported encapsulation {a:02x} {b:02x}"
+            )))
+        }
+    };
+    decoded
+        .map(|(m, _)| m)
+        .map_err(|e| BagError::Cdr(e.to_string()))
+}

@@ -1,0 +1,87 @@
+//! Run logs as MCAP files in the form rosbag2 writes them (profile `ros2`, schema encoding
+//! `ros2msg`, message encoding `cdr`), so that `ros2 bag`, Foxglove and the `mcap` tools read
+//! them; and the reading, inspection and recovery of such files.
+//!
+//! Pure of ROS: this module only reads and writes files. The caller owns the clock: every
+//! time is passed in as nanoseconds since the Unix epoch, so the module is testable.
+//!
+//! - [`writer`]: [`RunLog`], one MCAP file per run, rotated by size and duration, crash-safe.
+//! - [`reader`]: [`read_log`], every record that survives in a file, truncated or not.
+//! - [`recover`]: [`recover()`], a complete file from what survives of a truncated one.
+//! - [`info`]: [`info()`], what `ros2 bag info` shows.
+//! - [`cdr`]: ROS 2 CDR (XCDR1 little endian) encoding of the message structs.
+//! - [`schema`]: the `ros2msg` definition texts and the topics.
+//! - [`diagnostics`]: `diagnostic_msgs` structs for the `/diagnostics` topic.
+
+pub mod cdr;
+pub mod datetime;
+pub mod diagnostics;
+pub mod info;
+pub mod reader;
+pub mod recover;
+pub mod schema;
+pub mod writer;
+
+pub use info::{info, BagInfo};
+pub use reader::{read_log, LogContents, RecordedMessage};
+pub use recover::{default_output, recover, RecoverReport};
+pub use writer::{parameters_of, RunLog, RunLogOptions};
+
+use std::path::PathBuf;
+use thiserror::Error;
+
+/// The MCAP metadata record that holds the parameters in force (name -> value as text).
+pub const PARAMETERS_METADATA: &str = "speed_advisor.parameters";
+
+/// What can go wrong reading or writing a run log.
+#[derive(Debug, Error)]
+pub enum BagError {
+    /// A file or directory operation failed.
+    #[error("{path}: {source}")]
+    Io {
+        /// The file or directory.
+        path: PathBuf,
+        /// The cause.
+        source: std::io::Error,
+    },
+    /// The MCAP library refused a record or could not write it.
+    #[error("mcap: {0}")]
+    Mcap(#[from] mcap::McapError),
+    /// A message could not be CDR-encoded or decoded.
+    #[error("cdr: {0}")]
+    Cdr(String),
+    /// A topic that this log has no channel for.
+    #[error("unknown topic '{0}'")]
+    UnknownTopic(String),
+    /// A message of one type decoded as another.
+    #[error("topic '{topic}' carries {actual}, not {expected}")]
+    WrongType {
+        /// The topic of the message.
+        topic: String,
+        /// The type asked for.
+        expected: String,
+        /// The schema name recorded for the channel.
+        actual: String,
+    },
+    /// The file is not an MCAP file at all (no magic, or not even a header survives).
+    #[error("{path}: not an MCAP file: {reason}")]
+    NotMcap {
+        /// The file.
+        path: PathBuf,
+        /// What was wrong.
+        reason: String,
+    },
+    /// The options make no sense (e.g. a negative flush interval).
+    #[error("invalid run log option: {0}")]
+    InvalidOption(String),
+}
+
+impl BagError {
+    /// An I/O error on `path`.
+    pub(crate) fn io(path: impl Into<PathBuf>, source: std::io::Error) -> Self {
+        BagError::Io {
+            path: path.into(),
+            source,
+        }
+    }
+}

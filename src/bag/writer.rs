@@ -1,0 +1,510 @@
+//! [`RunLog`]: the run log writer. One MCAP file per run in a log directory, rotated by size
+//! and by duration, in rosbag2's form, and crash-safe.
+//!
+//! Crash safety: messages collect in an in-memory chunk that is written whole to the file
+//! (and handed to the kernel) when it is [`RunLogOptions::chunk_flush_interval_s`] old, when
+//! it reaches [`RunLogOptions::max_chunk_bytes`], and on [`RunLog::finish`]. The file
+//! therefore only ever holds complete records, save for the one being written at a kill: a
+//! `kill -9` loses at most the open chunk, and [`crate::bag::recover()`] turns what is left
+//! into a complete file. Schemas, channels and the parameters are written outside any chunk
+//! right at the start, so they survive whatever happens later.
+
+use super::diagnostics::DiagnosticArray;
+use super::schema::{
+    self, TOPICS, TOPIC_DIAGNOSTICS, TOPIC_SPEED_ADVISORY, TOPIC_SPEED_BUMP, TOPIC_TRACE,
+};
+use super::{cdr, datetime::UtcTime, BagError, PARAMETERS_METADATA};
+use crate::msgs::{OptimiserTrace, SpeedAdvisory, SpeedBump};
+use crate::params::Config;
+use mcap::records::{MessageHeader, Metadata};
+use mcap::{WriteOptions, Writer};
+use std::collections::BTreeMap;
+use std::fs::File;
+use std::io::{BufWriter, Seek, SeekFrom, Write};
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::Arc;
+
+/// Bytes a message adds to a file beyond its data: the message record's opcode, length,
+/// channel id, sequence and two times (31) and its message-index entry (16).
+const MESSAGE_OVERHEAD_BYTES: u64 = 47;
+
+/// The MCAP profile rosbag2 writes and ROS 2 tools expect.
+pub const PROFILE: &str = "ros2";
+
+/// How and where a [`RunLog`] writes.
+#[derive(Clone, Debug, PartialEq)]
+pub struct RunLogOptions {
+    /// Directory of the log files; created if missing.
+    pub dir: PathBuf,
+    /// File name prefix: files are `PREFIX_YYYYMMDDTHHMMSSZ_N.mcap` (UTC start of the run, N
+    /// the rotation index from 0).
+    pub prefix: String,
+    /// The open chunk is written to the file once its first message is this old (s, > 0):
+    /// what a crash can lose. rosbag2's equivalent is its cache flush.
+    pub chunk_flush_interval_s: f64,
+    /// The open chunk is written once its messages reach this many bytes (> 0).
+    pub max_chunk_bytes: u64,
+    /// A new file is started before a message that would take the file's data past this many
+    /// bytes (0 = no limit). The summary written at the end adds a few kB (the schemas).
+    pub max_file_bytes: u64,
+    /// A new file is started for a message this long (s) after the file's first message
+    /// (0 = no limit).
+    pub max_file_duration_s: f64,
+}
+
+impl Default for RunLogOptions {
+    fn default() -> Self {
+        Self {
+            dir: PathBuf::from("log"),
+            prefix: "speed_advisor".to_string(),
+            chunk_flush_interval_s: 1.0,
+            max_chunk_bytes: 1024 * 1024,
+            max_file_bytes: 0,
+            max_file_duration_s: 0.0,
+        }
+    }
+}
+
+impl RunLogOptions {
+    /// Checks the numbers, naming the bad one.
+    fn validate(&self) -> Result<(), BagError> {
+        if !(self.chunk_flush_interval_s.is_finite() && self.chunk_flush_interval_s > 0.0) {
+            return Err(BagError::InvalidOption(format!(
+                "chunk_flush_interval_s must be a finite number > 0 s, got {}",
+                self.chunk_flush_interval_s
+            )));
+        }
+        if !(self.max_file_duration_s.is_finite() && self.max_file_duration_s >= 0.0) {
+            return Err(BagError::InvalidOption(format!(
+                "max_file_duration_s must be a finite number >= 0 s, got {}",
+                self.max_file_duration_s
+            )));
+        }
+        if self.max_chunk_bytes == 0 {
+            return Err(BagError::InvalidOption(
+                "max_chunk_bytes must be > 0".to_string(),
+            ));
+        }
+        if self.prefix.is_empty() || self.prefix.contains(['/', '\\']) {
+            return Err(BagError::InvalidOption(format!(
+                "prefix must be a non-empty file name part, got {:?}",
+                self.prefix
+            )));
+        }
+        Ok(())
+    }
+}
+
+/// The parameters of `config` as (name, value) text pairs, in table order: what
+/// [`RunLog::create`] records as the parameters in force.
+pub fn parameters_of(config: &Config) -> Vec<(String, String)> {
+    config
+        .to_params()
+        .into_iter()
+        .map(|(name, value)| (name.to_string(), value.to_string()))
+        .collect()
+}
+
+/// A file sink that counts the bytes handed to it, so the log knows its file size without
+/// asking the file system. Seeking is refused: the MCAP writer runs in non-seeking mode
+/// (whole chunks buffered in memory), which is what makes the file crash-safe.
+struct Sink {
+    file: BufWriter<File>,
+    written: Arc<AtomicU64>,
+}
+
+impl Write for Sink {
+    fn write(&mut self, buf: &[u8]) -> std::io::Result<usize> {
+        let n = self.file.write(buf)?;
+        self.written.fetch_add(n as u64, Ordering::Relaxed);
+        Ok(n)
+    }
+
+    fn flush(&mut self) -> std::io::Result<()> {
+        self.file.flush()
+    }
+}
+
+impl Seek for Sink {
+    fn seek(&mut self, pos: SeekFrom) -> std::io::Result<u64> {
+        let at = self.written.load(Ordering::Relaxed);
+        match pos {
+            SeekFrom::Current(0) => Ok(at),
+            SeekFrom::Start(n) if n == at => Ok(at),
+            _ => Err(std::io::Error::new(
+                std::io::ErrorKind::Unsupported,
+                "run log files are written without seeking",
+            )),
+        }
+    }
+}
+
+/// One open MCAP file of the run.
+struct OpenFile {
+    writer: Writer<Sink>,
+    path: PathBuf,
+    /// Bytes handed to the file so far.
+    written: Arc<AtomicU64>,
+    /// Channel id of each topic.
+    channels: BTreeMap<&'static str, u16>,
+    /// Next sequence number of each channel.
+    sequences: BTreeMap<u16, u32>,
+    /// Log time of the file's first message (ns), for rotation by duration.
+    first_log_ns: Option<u64>,
+    /// Messages in the file.
+    messages: u64,
+    /// Messages of the open chunk, and their bytes.
+    pending_messages: u64,
+    pending_bytes: u64,
+    /// Log time at which the open chunk got its first message (ns).
+    chunk_opened_ns: u64,
+}
+
+impl OpenFile {
+    /// Creates the file and writes header, schemas, channels and parameters, and hands them
+    /// to the kernel at once so they survive any later crash.
+    fn create(path: PathBuf, parameters: &[(String, String)]) -> Result<Self, BagError> {
+        let file = File::options()
+            .write(true)
+            .create_new(true)
+            .open(&path)
+            .map_err(|e| BagError::io(&path, e))?;
+        let written = Arc::new(AtomicU64::new(0));
+        let sink = Sink {
+            file: BufWriter::new(file),
+            written: written.clone(),
+        };
+        let options = WriteOptions::new()
+            .profile(PROFILE)
+            .library(concat!(
+                "speed-advisor ",
+                env!("CARGO_PKG_VERSION"),
+                " (mcap-rs)"
+            ))
+            .compression(None)
+            // Chunks are cut by this module (time and size), never by the library.
+            .chunk_size(None)
+            .disable_seeking(true);
+        let mut writer = options.create(sink)?;
+        let mut channels = BTreeMap::new();
+        for (topic, type_name) in TOPICS {
+            let text = schema::definition(type_name).unwrap_or_default();
+            let schema_id = writer.add_schema(type_name, "ros2msg", text.as_bytes())?;
+            // rosbag2 records each topic's QoS here; an empty list means the defaults.
+            let metadata = BTreeMap::from([("offered_qos_profiles".to_string(), String::new())]);
+            let id = writer.add_channel(schema_id, topic, "cdr", &metadata)?;
+            channels.insert(*topic, id);
+        }
+        writer.write_metadata(&parameters_metadata(parameters))?;
+        writer.flush()?;
+        Ok(Self {
+            writer,
+            path,
+            written,
+            channels,
+            sequences: BTreeMap::new(),
+            first_log_ns: None,
+            messages: 0,
+            pending_messages: 0,
+            pending_bytes: 0,
+            chunk_opened_ns: 0,
+        })
+    }
+
+    /// File size once the open chunk is written (bytes).
+    fn size_bytes(&self) -> u64 {
+        self.written.load(Ordering::Relaxed) + self.pending_bytes
+    }
+
+    /// Writes the open chunk and hands the file's buffer to the kernel.
+    fn flush(&mut self) -> Result<(), BagError> {
+        self.writer.flush()?;
+        self.pending_messages = 0;
+        self.pending_bytes = 0;
+        Ok(())
+    }
+
+    /// Writes the last chunk, the summary and the footer, and syncs the file to disk.
+    fn finish(mut self) -> Result<PathBuf, BagError> {
+        self.writer.finish()?;
+        let mut sink = self.writer.into_inner();
+        sink.file.flush().map_err(|e| BagError::io(&self.path, e))?;
+        sink.file
+            .get_ref()
+            .sync_all()
+            .map_err(|e| BagError::io(&self.path, e))?;
+        Ok(self.path)
+    }
+}
+
+/// The parameters as an MCAP metadata record.
+fn parameters_metadata(parameters: &[(String, String)]) -> Metadata {
+    Metadata {
+        name: PARAMETERS_METADATA.to_string(),
+        metadata: parameters.iter().cloned().collect(),
+    }
+}
+
+/// Seconds to nanoseconds, saturating.
+fn secs_to_ns(seconds: f64) -> u64 {
+    (seconds * 1e9).round().clamp(0.0, u64::MAX as f64) as u64
+}
+
+/// The run log: every message of a run, in MCAP files as rosbag2 writes them.
+///
+/// Times are the caller's clock, nanoseconds since the Unix epoch. Dropping the log without
+/// [`RunLog::finish`] still finishes the open file, but without reporting errors.
+pub struct RunLog {
+    options: RunLogOptions,
+    parameters: Vec<(String, String)>,
+    /// File name stem of the run, `PREFIX_YYYYMMDDTHHMMSSZ`.
+    stem: String,
+    /// Rotation index of the open file.
+    index: u32,
+    current: Option<OpenFile>,
+    /// Files finished so far.
+    finished: Vec<PathBuf>,
+    /// Messages in the finished files.
+    finished_messages: u64,
+}
+
+impl RunLog {
+    /// Starts the run's log: creates `options.dir` if missing and the first file, named after
+    /// `now_ns` (ns since the Unix epoch, UTC), with the schemas, the channels of every topic
+    /// and `parameters` (name, value) as the metadata record [`PARAMETERS_METADATA`].
+    pub fn create(
+        options: &RunLogOptions,
+        parameters: &[(String, String)],
+        now_ns: u64,
+    ) -> Result<Self, BagError> {
+        options.validate()?;
+        std::fs::create_dir_all(&options.dir).map_err(|e| BagError::io(&options.dir, e))?;
+        let base = format!(
+            "{}_{}",
+            options.prefix,
+            UtcTime::from_unix_ns(now_ns).compact()
+        );
+        // Two runs started within one second get distinct stems rather than clobbering.
+        let mut stem = base.clone();
+        let mut n = 1;
+        while options.dir.join(format!("{stem}_0.mcap")).exists() {
+            n += 1;
+            if n > 10_000 {
+                return Err(BagError::InvalidOption(format!(
+                    "{}: too many runs named {base}",
+                    options.dir.display()
+                )));
+            }
+            stem = format!("{base}-{n}");
+        }
+        let path = options.dir.join(format!("{stem}_0.mcap"));
+        let current = OpenFile::create(path, parameters)?;
+        Ok(Self {
+            options: options.clone(),
+            parameters: parameters.to_vec(),
+            stem,
+            index: 0,
+            current: Some(current),
+            finished: Vec::new(),
+            finished_messages: 0,
+        })
+    }
+
+    /// The file being written.
+    pub fn current_path(&self) -> Option<&Path> {
+        self.current.as_ref().map(|f| f.path.as_path())
+    }
+
+    /// Every file of the run so far, the open one last.
+    pub fn files(&self) -> Vec<PathBuf> {
+        let mut all = self.finished.clone();
+        all.extend(self.current.as_ref().map(|f| f.path.clone()));
+        all
+    }
+
+    /// Messages of the run that are in written chunks (all files), i.e. that a crash now
+    /// would not lose.
+    pub fn flushed_messages(&self) -> u64 {
+        self.finished_messages
+            + self
+                .current
+                .as_ref()
+                .map_or(0, |f| f.messages - f.pending_messages)
+    }
+
+    /// Messages written in the run so far (all files).
+    pub fn messages(&self) -> u64 {
+        self.finished_messages + self.current.as_ref().map_or(0, |f| f.messages)
+    }
+
+    /// Records a received SpeedBump on `/speed_bump` at `log_time_ns`.
+    pub fn write_bump(&mut self, bump: &SpeedBump, log_time_ns: u64) -> Result<(), BagError> {
+        self.write_cdr(TOPIC_SPEED_BUMP, &cdr::encode(bump)?, log_time_ns)
+    }
+
+    /// Records a published SpeedAdvisory on `/speed_advisory` at `log_time_ns`.
+    pub fn write_advisory(
+        &mut self,
+        advisory: &SpeedAdvisory,
+        log_time_ns: u64,
+    ) -> Result<(), BagError> {
+        self.write_cdr(TOPIC_SPEED_ADVISORY, &cdr::encode(advisory)?, log_time_ns)
+    }
+
+    /// Records one optimiser generation on `/speed_advisor/trace` at `log_time_ns`.
+    pub fn write_trace(
+        &mut self,
+        trace: &OptimiserTrace,
+        log_time_ns: u64,
+    ) -> Result<(), BagError> {
+        self.write_cdr(TOPIC_TRACE, &cdr::encode(trace)?, log_time_ns)
+    }
+
+    /// Records a diagnostics report on `/diagnostics` at `log_time_ns`.
+    pub fn write_diagnostics(
+        &mut self,
+        diagnostics: &DiagnosticArray,
+        log_time_ns: u64,
+    ) -> Result<(), BagError> {
+        self.write_cdr(TOPIC_DIAGNOSTICS, &cdr::encode(diagnostics)?, log_time_ns)
+    }
+
+    /// Records an already serialized `diagnostic_msgs/msg/DiagnosticArray` (CDR with its
+    /// 4-byte encapsulation header) on `/diagnostics` at `log_time_ns`.
+    pub fn write_diagnostics_cdr(
+        &mut self,
+        cdr_bytes: &[u8],
+        log_time_ns: u64,
+    ) -> Result<(), BagError> {
+        self.write_cdr(TOPIC_DIAGNOSTICS, cdr_bytes, log_time_ns)
+    }
+
+    /// Records serialized CDR bytes (with the encapsulation header) on `topic`, one of
+    /// [`TOPICS`], at `log_time_ns`. Starts a new file first if this message would pass the
+    /// size or duration limit, and writes the open chunk if it is due.
+    pub fn write_cdr(
+        &mut self,
+        topic: &str,
+        cdr_bytes: &[u8],
+        log_time_ns: u64,
+    ) -> Result<(), BagError> {
+        let size = cdr_bytes.len() as u64 + MESSAGE_OVERHEAD_BYTES;
+        let max_chunk_bytes = self.options.max_chunk_bytes;
+        if self.rotation_due(size, log_time_ns) {
+            self.rotate()?;
+        }
+        let file = self.open_file()?;
+        let channel_id = *file
+            .channels
+            .get(topic)
+            .ok_or_else(|| BagError::UnknownTopic(topic.to_string()))?;
+        let sequence = file.sequences.entry(channel_id).or_insert(0);
+        *sequence = sequence.wrapping_add(1);
+        let header = MessageHeader {
+            channel_id,
+            sequence: *sequence,
+            log_time: log_time_ns,
+            publish_time: log_time_ns,
+        };
+        file.writer.write_to_known_channel(&header, cdr_bytes)?;
+        if file.pending_messages == 0 {
+            file.chunk_opened_ns = log_time_ns;
+        }
+        file.first_log_ns.get_or_insert(log_time_ns);
+        file.messages += 1;
+        file.pending_messages += 1;
+        file.pending_bytes += size;
+        if file.pending_bytes >= max_chunk_bytes {
+            file.flush()?;
+        }
+        self.flush_if_due(log_time_ns)?;
+        Ok(())
+    }
+
+    /// Records a new set of parameters in force: a further metadata record in the open file
+    /// (readers take the last), and the first record of every later file.
+    pub fn set_parameters(&mut self, parameters: &[(String, String)]) -> Result<(), BagError> {
+        self.parameters = parameters.to_vec();
+        let file = self.open_file()?;
+        file.writer
+            .write_metadata(&parameters_metadata(parameters))?;
+        file.pending_messages = 0;
+        file.pending_bytes = 0;
+        file.writer.flush()?;
+        Ok(())
+    }
+
+    /// Writes the open chunk if its first message is at least the flush interval older than
+    /// `now_ns`. Call it from a timer (e.g. every 100 ms): the log also calls it on each
+    /// write, but a quiet topic would otherwise leave a chunk open. Returns whether it wrote.
+    pub fn flush_if_due(&mut self, now_ns: u64) -> Result<bool, BagError> {
+        let interval = secs_to_ns(self.options.chunk_flush_interval_s);
+        match self.current.as_mut() {
+            Some(file)
+                if file.pending_messages > 0
+                    && now_ns.saturating_sub(file.chunk_opened_ns) >= interval =>
+            {
+                file.flush()?;
+                Ok(true)
+            }
+            _ => Ok(false),
+        }
+    }
+
+    /// Writes the open chunk now.
+    pub fn flush(&mut self) -> Result<(), BagError> {
+        self.open_file()?.flush()
+    }
+
+    /// Finishes the open file (last chunk, summary, footer, fsync) and returns every file of
+    /// the run, in order.
+    pub fn finish(mut self) -> Result<Vec<PathBuf>, BagError> {
+        if let Some(file) = self.current.take() {
+            self.finished_messages += file.messages;
+            self.finished.push(file.finish()?);
+        }
+        Ok(std::mem::take(&mut self.finished))
+    }
+
+    fn open_file(&mut self) -> Result<&mut OpenFile, BagError> {
+        // Only a failed rotation leaves no file open; say so rather than panic.
+        self.current.as_mut().ok_or_else(|| {
+            BagError::InvalidOption("the run log has no open file (an earlier error)".into())
+        })
+    }
+
+    /// Whether a message of `size` bytes at `log_time_ns` belongs in a new file. A file keeps
+    /// at least one message, so one oversized message cannot make empty files forever.
+    fn rotation_due(&self, size: u64, log_time_ns: u64) -> bool {
+        let Some(file) = &self.current else {
+            return false;
+        };
+        if file.messages == 0 {
+            return false;
+        }
+        let max_bytes = self.options.max_file_bytes;
+        let by_size = max_bytes > 0 && file.size_bytes() + size > max_bytes;
+        let max_ns = secs_to_ns(self.options.max_file_duration_s);
+        let by_time = max_ns > 0
+            && file
+                .first_log_ns
+                .is_some_and(|first| log_time_ns.saturating_sub(first) >= max_ns);
+        by_size || by_time
+    }
+
+    /// Finishes the open file and starts the next one of the run.
+    fn rotate(&mut self) -> Result<(), BagError> {
+        if let Some(file) = self.current.take() {
+            self.finished_messages += file.messages;
+            self.finished.push(file.finish()?);
+        }
+        self.index += 1;
+        let path = self
+            .options
+            .dir
+            .join(format!("{}_{}.mcap", self.stem, self.index));
+        self.current = Some(OpenFile::create(path, &self.parameters)?);
+        Ok(())
+    }
+}

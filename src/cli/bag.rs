@@ -1,0 +1,244 @@
+//! `speed-advisor bag`: run log files. `info` shows one as `ros2 bag info` does, `recover`
+//! makes a complete file of one cut short, and the hidden `write-demo` writes a log of
+//! made-up messages without DDS, for the tests (one of them kills it mid-run).
+
+use anyhow::{bail, Context, Result};
+use clap::{Args, Subcommand};
+use speed_advisor::bag::diagnostics::{DiagnosticArray, DiagnosticStatus, KeyValue};
+use speed_advisor::bag::{self, parameters_of, RunLog, RunLogOptions};
+use speed_advisor::msgs::{Header, OptimiserTrace, SpeedAdvisory, SpeedBump, Time};
+use speed_advisor::params::Config;
+use std::path::PathBuf;
+use std::process::ExitCode;
+use std::time::{Duration, SystemTime, UNIX_EPOCH};
+
+/// Arguments of `bag`.
+#[derive(Debug, Args)]
+pub struct BagArgs {
+    #[command(subcommand)]
+    command: BagCommand,
+}
+
+#[derive(Debug, Subcommand)]
+enum BagCommand {
+    /// Topics, types, message counts, duration, start and end of an MCAP run log.
+    Info {
+        /// The MCAP file.
+        file: PathBuf,
+    },
+    /// Write a complete MCAP file (summary, footer) from what survives of a file cut short.
+    Recover {
+        /// The damaged MCAP file.
+        file: PathBuf,
+        /// Output file; default FILE's name with `.recovered.mcap`, beside it.
+        #[arg(short, long)]
+        output: Option<PathBuf>,
+    },
+    /// Write a run log of made-up messages (for tests; no DDS).
+    #[command(hide = true)]
+    WriteDemo(DemoArgs),
+}
+
+/// Arguments of `bag write-demo`.
+#[derive(Debug, Args)]
+struct DemoArgs {
+    /// Log directory.
+    dir: PathBuf,
+    /// Rounds to write; each is a SpeedBump, a SpeedAdvisory and an OptimiserTrace, and every
+    /// tenth also a DiagnosticArray.
+    #[arg(long, default_value_t = 100)]
+    messages: u64,
+    /// Wall time to sleep between rounds (ms).
+    #[arg(long, default_value_t = 0)]
+    interval_ms: u64,
+    /// Chunk flush interval (s).
+    #[arg(long, default_value_t = 1.0)]
+    flush_interval: f64,
+    /// Rotate before a file would pass this size (bytes; 0 = never).
+    #[arg(long, default_value_t = 0)]
+    max_file_bytes: u64,
+    /// Rotate when a file spans this long (s; 0 = never).
+    #[arg(long, default_value_t = 0.0)]
+    max_file_duration: f64,
+    /// Log time of round i = 1.7e9 s + i × 100 ms instead of the wall clock.
+    #[arg(long)]
+    simulated_clock: bool,
+}
+
+/// Runs `bag`.
+pub fn run(args: BagArgs) -> Result<ExitCode> {
+    match args.command {
+        BagCommand::Info { file } => {
+            let info = bag::info(&file)?;
+            print!("{info}");
+            Ok(ExitCode::SUCCESS)
+        }
+        BagCommand::Recover { file, output } => {
+            let output = output.unwrap_or_else(|| bag::default_output(&file));
+            let report = bag::recover(&file, &output)?;
+            let state = match (&report.damage, report.input_was_complete) {
+                (_, true) => "input was complete".to_string(),
+                (Some(why), false) => format!("input cut short: {why}"),
+                (None, false) => "input had no summary".to_string(),
+            };
+            println!(
+                "recovered {} messages ({} chunks) into {} ({state})",
+                report.messages,
+                report.chunks,
+                report.output.display()
+            );
+            Ok(ExitCode::SUCCESS)
+        }
+        BagCommand::WriteDemo(args) => write_demo(&args),
+    }
+}
+
+fn wall_ns() -> u64 {
+    SystemTime::now()
+        .duration_since(UNIX_EPOCH)
+        .map_or(0, |d| d.as_nanos() as u64)
+}
+
+/// Round `i` of the demo, with stamp `t_ns`. tests/mcap/test_mcap_logs.py checks these
+/// values field by field: keep the two in step.
+fn demo_round(
+    i: u64,
+    t_ns: u64,
+) -> (
+    SpeedBump,
+    SpeedAdvisory,
+    OptimiserTrace,
+    Option<DiagnosticArray>,
+) {
+    let header = Header {
+        stamp: Time::from_secs_f64(t_ns as f64 * 1e-9),
+        frame_id: "base_link".to_string(),
+    };
+    let k = (i % 10) as f64;
+    let id = (i / 10 + 1) as u32;
+    let bump = SpeedBump {
+        header: header.clone(),
+        id,
+        shape: (i / 10 % 3) as u8,
+        height: 0.01 + 0.001 * k,
+        width: 0.5,
+        spacing: 0.5,
+        ramp: 0.0,
+        count: 3,
+        distance: 60.0 - k,
+        ego_speed: 12.5,
+        confidence: 0.75,
+    };
+    let advisory = SpeedAdvisory {
+        header: header.clone(),
+        bump_id: id,
+        status: (i % 4) as u8,
+        speed: 4.0 + 0.01 * i as f64,
+        damping_front: 1997.0,
+        damping_rear: 1575.0,
+        objective: 0.8,
+        improvement: 0.2,
+        rms_body_displacement_m: 0.001,
+        rms_deflection_front_m: 0.002,
+        rms_deflection_rear_m: 0.003,
+        rms_tyre_load_front_n: 400.0,
+        rms_tyre_load_rear_n: 350.0,
+        rms_body_acceleration_mps2: 0.9,
+        wheel_lift: i % 2 == 1,
+        distance_to_bump: 60.0 - k,
+        required_deceleration: 0.5,
+        generations: i as u32,
+        evaluations: 30 * i as u32,
+        compute_time: 0.01,
+        warm_started: i % 3 == 0,
+        reason: format!("demo {i}"),
+    };
+    let trace = OptimiserTrace {
+        header: header.clone(),
+        bump_id: id,
+        generation: (i + 1) as u32,
+        best_affinity: 1.25,
+        best_speed: 4.74,
+        best_damping_front: 1997.0,
+        best_damping_rear: 1575.0,
+        mean_affinity: 1.0,
+        evaluations: 30 * (i + 1) as u32,
+    };
+    let diagnostics = (i % 10 == 0).then(|| DiagnosticArray {
+        header,
+        status: vec![DiagnosticStatus {
+            level: DiagnosticStatus::OK,
+            name: "speed_advisor".to_string(),
+            message: "ok".to_string(),
+            hardware_id: String::new(),
+            values: vec![KeyValue {
+                key: "round".to_string(),
+                value: i.to_string(),
+            }],
+        }],
+    });
+    (bump, advisory, trace, diagnostics)
+}
+
+/// Writes the demo log; prints `file PATH` for each file started and `flushed N` whenever the
+/// number of messages safe on disk changes, so a test knows what a kill must not lose.
+fn write_demo(args: &DemoArgs) -> Result<ExitCode> {
+    if !(args.flush_interval.is_finite() && args.flush_interval > 0.0) {
+        bail!(
+            "--flush-interval: must be a finite number > 0 s, got {}",
+            args.flush_interval
+        );
+    }
+    let options = RunLogOptions {
+        dir: args.dir.clone(),
+        chunk_flush_interval_s: args.flush_interval,
+        max_file_bytes: args.max_file_bytes,
+        max_file_duration_s: args.max_file_duration,
+        ..RunLogOptions::default()
+    };
+    let clock = |i: u64| {
+        if args.simulated_clock {
+            1_700_000_000_000_000_000 + i * 100_000_000
+        } else {
+            wall_ns()
+        }
+    };
+    let mut log = RunLog::create(&options, &parameters_of(&Config::default()), clock(0))
+        .context("creating the run log")?;
+    let mut announced_file = None;
+    let mut announced_flushed = 0;
+    let mut report = |log: &RunLog| {
+        let current = log.current_path().map(|p| p.to_path_buf());
+        if current.is_some() && current != announced_file {
+            if let Some(path) = &current {
+                println!("file {}", path.display());
+            }
+            announced_file = current;
+        }
+        if log.flushed_messages() != announced_flushed {
+            announced_flushed = log.flushed_messages();
+            println!("flushed {announced_flushed}");
+        }
+    };
+    report(&log);
+    for i in 0..args.messages {
+        let t = clock(i);
+        let (bump, advisory, trace, diagnostics) = demo_round(i, t);
+        log.write_bump(&bump, t)?;
+        log.write_advisory(&advisory, t)?;
+        log.write_trace(&trace, t)?;
+        if let Some(d) = diagnostics {
+            log.write_diagnostics(&d, t)?;
+        }
+        report(&log);
+        if args.interval_ms > 0 {
+            std::thread::sleep(Duration::from_millis(args.interval_ms));
+            log.flush_if_due(clock(i))?;
+            report(&log);
+        }
+    }
+    let total = log.messages();
+    let files = log.finish()?;
+    println!("finished {total} messages in {} files", files.len());
+    Ok(ExitCode::SUCCESS)
+}
