@@ -6,8 +6,9 @@
 //! it reaches [`RunLogOptions::max_chunk_bytes`], and on [`RunLog::finish`]. The file
 //! therefore only ever holds complete records, save for the one being written at a kill: a
 //! `kill -9` loses at most the open chunk, and [`crate::bag::recover()`] turns what is left
-//! into a complete file. Schemas, channels and the parameters are written outside any chunk
-//! right at the start, so they survive whatever happens later.
+//! into a complete file. Schemas, channels (in a first chunk of their own, as the MCAP
+//! library puts them) and the parameters are written and handed to the kernel when the file
+//! is created, so they survive whatever happens later.
 
 use super::diagnostics::DiagnosticArray;
 use super::schema::{
