@@ -2,9 +2,7 @@
 //! Run: `cargo bench --bench simulation` (prints ns per RK4 step and ms per evaluation,
 //! median of the repeats).
 
-use speed_advisor::model::{
-    simulate, simulate_baseline, BumpShape, OperatingPoint, Road, SimulationConfig, Vehicle,
-};
+use speed_advisor::model::{simulate, simulate_baseline, BumpShape, OperatingPoint, Road, SimulationConfig, Vehicle};
 use std::time::Instant;
 
 type Sim = fn(
@@ -20,10 +18,7 @@ fn median(mut v: Vec<f64>) -> f64 {
 }
 
 fn main() {
-    let repeats: usize = std::env::var("BENCH_REPEATS")
-        .ok()
-        .and_then(|s| s.parse().ok())
-        .unwrap_or(9);
+    let repeats: usize = std::env::var("BENCH_REPEATS").ok().and_then(|s| s.parse().ok()).unwrap_or(9);
     let vehicle = Vehicle::default();
     let config = SimulationConfig::default();
     let point = OperatingPoint::paper_reference();
@@ -32,10 +27,7 @@ fn main() {
     for shape in BumpShape::ALL {
         let road = Road::new(shape);
         let mut baseline_s = 0.0;
-        for (name, path) in [
-            ("baseline (scalar, powf, libm)", simulate_baseline as Sim),
-            ("core", simulate as Sim),
-        ] {
+        for (name, path) in [("baseline (scalar, powf, libm)", simulate_baseline as Sim), ("core", simulate as Sim)] {
             let mut times = Vec::new();
             let mut steps = 0;
             for _ in 0..repeats {

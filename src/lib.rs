@@ -4,8 +4,8 @@
 //! The core (`model`, `objective`, `optimiser`) is pure: it knows nothing of ROS, files or
 //! clocks. `params` reads ROS 2 parameter files into typed configuration.
 
-pub mod bag;
 pub mod model;
-pub mod msgs;
 pub mod objective;
+pub mod msgs;
 pub mod params;
+pub mod bag;

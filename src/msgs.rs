@@ -19,10 +19,7 @@ impl Time {
     pub fn from_secs_f64(seconds: f64) -> Self {
         let sec = seconds.floor();
         let nanosec = ((seconds - sec) * 1e9).round().min(999_999_999.0) as u32;
-        Self {
-            sec: sec as i32,
-            nanosec,
-        }
+        Self { sec: sec as i32, nanosec }
     }
 
     /// Seconds since the epoch.

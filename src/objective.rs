@@ -1,8 +1,6 @@
 //! The weighted comfort-and-safety objective of MODEL.md (paper Eq. 19) and its affinity.
 
-use crate::model::{
-    simulate, Metrics, OperatingPoint, Road, SimulationConfig, SimulationError, Vehicle,
-};
+use crate::model::{simulate, Metrics, OperatingPoint, Road, SimulationConfig, SimulationError, Vehicle};
 use serde::{Deserialize, Serialize};
 use thiserror::Error;
 
@@ -18,10 +16,7 @@ pub struct ObjectiveConfig {
 
 impl Default for ObjectiveConfig {
     fn default() -> Self {
-        Self {
-            weights: [0.20, 0.15, 0.15, 0.25, 0.25],
-            reference: OperatingPoint::paper_reference(),
-        }
+        Self { weights: [0.20, 0.15, 0.15, 0.25, 0.25], reference: OperatingPoint::paper_reference() }
     }
 }
 
@@ -94,25 +89,15 @@ impl Objective {
             }
         }
         let reference = simulate(&vehicle, &road, &config.reference, &simulation)?;
-        for (i, (&r, &w)) in reference
-            .rms
-            .objective_terms()
-            .iter()
-            .zip(&config.weights)
-            .enumerate()
+        for (i, (&r, &w)) in
+            reference.rms.objective_terms().iter().zip(&config.weights).enumerate()
         {
             // Numerical noise on a flat road is ~1e-17: far below any real excitation.
             if w > 0.0 && !(r > MIN_REFERENCE_RMS) {
                 return Err(ObjectiveError::DegenerateReference { index: i + 1 });
             }
         }
-        Ok(Self {
-            vehicle,
-            road,
-            simulation,
-            config,
-            reference,
-        })
+        Ok(Self { vehicle, road, simulation, config, reference })
     }
 
     /// F for metrics of a run on this road.
@@ -138,12 +123,7 @@ impl Objective {
     /// Builds the [`Evaluation`] of `point` from its already simulated `metrics`.
     pub fn evaluation(&self, point: OperatingPoint, metrics: Metrics) -> Evaluation {
         let objective = self.score(&metrics);
-        Evaluation {
-            point,
-            metrics,
-            objective,
-            affinity: 1.0 / objective,
-        }
+        Evaluation { point, metrics, objective, affinity: 1.0 / objective }
     }
 }
 
@@ -153,10 +133,7 @@ mod tests {
     use crate::model::BumpShape;
 
     fn short() -> SimulationConfig {
-        SimulationConfig {
-            horizon_s: 5.0,
-            ..SimulationConfig::default()
-        }
+        SimulationConfig { horizon_s: 5.0, ..SimulationConfig::default() }
     }
 
     #[test]
@@ -175,16 +152,8 @@ mod tests {
 
     #[test]
     fn flat_road_cannot_be_normalised() {
-        let err = Objective::new(
-            Vehicle::default(),
-            Road::flat(),
-            short(),
-            ObjectiveConfig::default(),
-        )
-        .unwrap_err();
-        assert!(matches!(
-            err,
-            ObjectiveError::DegenerateReference { index: 1 }
-        ));
+        let err = Objective::new(Vehicle::default(), Road::flat(), short(), ObjectiveConfig::default())
+            .unwrap_err();
+        assert!(matches!(err, ObjectiveError::DegenerateReference { index: 1 }));
     }
 }

@@ -57,13 +57,10 @@ impl ParamValue {
     /// Parses a value written on the command line (`-p name:=value`), by YAML rules as ROS 2
     /// does: `1` is an integer, `1.0` a double, `true` a bool, `[1.0, 2.0]` an array.
     pub fn parse(text: &str) -> Result<ParamValue, ParamError> {
-        let docs = YamlLoader::load_from_str(text).map_err(|e| ParamError::Syntax {
-            what: format!("value {text:?}: {e}"),
-        })?;
+        let docs = YamlLoader::load_from_str(text)
+            .map_err(|e| ParamError::Syntax { what: format!("value {text:?}: {e}") })?;
         match docs.first() {
-            Some(y) => from_yaml(y).map_err(|what| ParamError::Syntax {
-                what: format!("value {text:?}: {what}"),
-            }),
+            Some(y) => from_yaml(y).map_err(|what| ParamError::Syntax { what: format!("value {text:?}: {what}") }),
             None => Ok(ParamValue::String(String::new())),
         }
     }
@@ -234,12 +231,10 @@ impl<const N: usize> ParamType for [f64; N] {
     const TYPE_NAME: &'static str = "double_array";
     fn from_value(name: &str, value: &ParamValue) -> Result<Self, ParamError> {
         match value {
-            ParamValue::DoubleArray(v) => {
-                v.as_slice().try_into().map_err(|_| ParamError::OutOfRange {
-                    name: name.to_string(),
-                    reason: format!("must have {N} elements, got {}", v.len()),
-                })
-            }
+            ParamValue::DoubleArray(v) => v.as_slice().try_into().map_err(|_| ParamError::OutOfRange {
+                name: name.to_string(),
+                reason: format!("must have {N} elements, got {}", v.len()),
+            }),
             _ => Err(wrong_type(name, Self::TYPE_NAME, value)),
         }
     }
@@ -386,10 +381,7 @@ impl Config {
     pub fn set(&mut self, name: &str, value: &ParamValue) -> Result<(), ParamError> {
         let mut next = self.clone();
         next.set_field(name, value)?;
-        next.validate().map_err(|reason| ParamError::OutOfRange {
-            name: name.to_string(),
-            reason,
-        })?;
+        next.validate().map_err(|reason| ParamError::OutOfRange { name: name.to_string(), reason })?;
         *self = next;
         Ok(())
     }
@@ -410,8 +402,7 @@ impl Config {
 
     /// Cross-parameter checks: what a single range rule cannot see.
     fn validate(&self) -> Result<(), String> {
-        Vehicle::new(self.vehicle.clone())
-            .map_err(|e| format!("makes the vehicle invalid: {e}"))?;
+        Vehicle::new(self.vehicle.clone()).map_err(|e| format!("makes the vehicle invalid: {e}"))?;
         Ok(())
     }
 
@@ -458,35 +449,24 @@ impl ParamSet {
     /// `node:`, `/node:` and the wildcard `/**:`, each with `ros__parameters:` holding nested
     /// maps that flatten to dotted names.
     pub fn from_yaml_str(text: &str, node: &str) -> Result<ParamSet, ParamError> {
-        let docs = YamlLoader::load_from_str(text).map_err(|e| ParamError::Syntax {
-            what: e.to_string(),
-        })?;
+        let docs = YamlLoader::load_from_str(text)
+            .map_err(|e| ParamError::Syntax { what: e.to_string() })?;
         let mut set = ParamSet::default();
-        let Some(doc) = docs.first() else {
-            return Ok(set);
-        };
+        let Some(doc) = docs.first() else { return Ok(set) };
         let Yaml::Hash(top) = doc else {
-            return Err(ParamError::Syntax {
-                what: "top level must be a map of node names".into(),
-            });
+            return Err(ParamError::Syntax { what: "top level must be a map of node names".into() });
         };
         let slash = format!("/{node}");
         for (key, section) in top {
             let Some(key) = key.as_str() else {
-                return Err(ParamError::Syntax {
-                    what: "node names must be strings".into(),
-                });
+                return Err(ParamError::Syntax { what: "node names must be strings".into() });
             };
             if key != node && key != slash && key != "/**" {
                 continue;
             }
-            let params = section
-                .as_hash()
-                .and_then(|h| h.get(&Yaml::String("ros__parameters".into())));
+            let params = section.as_hash().and_then(|h| h.get(&Yaml::String("ros__parameters".into())));
             let Some(params) = params else {
-                return Err(ParamError::Syntax {
-                    what: format!("section '{key}' has no ros__parameters map"),
-                });
+                return Err(ParamError::Syntax { what: format!("section '{key}' has no ros__parameters map") });
             };
             flatten("", params, &mut set.values)?;
         }
@@ -503,39 +483,23 @@ impl ParamSet {
     }
 }
 
-fn flatten(
-    prefix: &str,
-    y: &Yaml,
-    out: &mut BTreeMap<String, ParamValue>,
-) -> Result<(), ParamError> {
+fn flatten(prefix: &str, y: &Yaml, out: &mut BTreeMap<String, ParamValue>) -> Result<(), ParamError> {
     match y {
         Yaml::Hash(map) => {
             for (k, v) in map {
                 let key = match k {
                     Yaml::String(s) => s.clone(),
                     Yaml::Integer(i) => i.to_string(),
-                    _ => {
-                        return Err(ParamError::Syntax {
-                            what: format!("bad key under '{prefix}'"),
-                        })
-                    }
+                    _ => return Err(ParamError::Syntax { what: format!("bad key under '{prefix}'") }),
                 };
-                let name = if prefix.is_empty() {
-                    key
-                } else {
-                    format!("{prefix}.{key}")
-                };
+                let name = if prefix.is_empty() { key } else { format!("{prefix}.{key}") };
                 flatten(&name, v, out)?;
             }
             Ok(())
         }
-        _ if prefix.is_empty() => Err(ParamError::Syntax {
-            what: "ros__parameters must be a map".into(),
-        }),
+        _ if prefix.is_empty() => Err(ParamError::Syntax { what: "ros__parameters must be a map".into() }),
         _ => {
-            let value = from_yaml(y).map_err(|what| ParamError::Syntax {
-                what: format!("parameter '{prefix}': {what}"),
-            })?;
+            let value = from_yaml(y).map_err(|what| ParamError::Syntax { what: format!("parameter '{prefix}': {what}") })?;
             out.insert(prefix.to_string(), value);
             Ok(())
         }
@@ -563,11 +527,7 @@ mod tests {
         let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("params/default.yaml");
         let set = ParamSet::from_file(&path, NODE_NAME).unwrap();
         for spec in PARAMETERS {
-            assert!(
-                set.values.contains_key(spec.name),
-                "{} missing from params/default.yaml",
-                spec.name
-            );
+            assert!(set.values.contains_key(spec.name), "{} missing from params/default.yaml", spec.name);
         }
         assert_eq!(Config::from_file(&path).unwrap(), Config::default());
     }
@@ -575,21 +535,14 @@ mod tests {
     #[test]
     fn errors_name_the_parameter() {
         let mut c = Config::default();
-        let e = c
-            .set("vehicle.body_mass", &ParamValue::Double(1.0))
-            .unwrap_err();
+        let e = c.set("vehicle.body_mass", &ParamValue::Double(1.0)).unwrap_err();
         assert!(matches!(e, ParamError::Unknown { .. }));
-        let e = c
-            .set("vehicle.body_mass_kg", &ParamValue::String("heavy".into()))
-            .unwrap_err();
+        let e = c.set("vehicle.body_mass_kg", &ParamValue::String("heavy".into())).unwrap_err();
         assert!(e.to_string().contains("vehicle.body_mass_kg"), "{e}");
-        let e = c
-            .set("vehicle.body_mass_kg", &ParamValue::Double(-3.0))
-            .unwrap_err();
+        let e = c.set("vehicle.body_mass_kg", &ParamValue::Double(-3.0)).unwrap_err();
         assert!(e.to_string().contains("vehicle.body_mass_kg"), "{e}");
         assert_eq!(c, Config::default(), "refused changes leave the old values");
-        c.set("vehicle.body_mass_kg", &ParamValue::Integer(1200))
-            .unwrap();
+        c.set("vehicle.body_mass_kg", &ParamValue::Integer(1200)).unwrap();
         assert_eq!(c.vehicle.body_mass_kg, 1200.0);
     }
 
@@ -606,13 +559,7 @@ mod tests {
         assert_eq!(ParamValue::parse("3").unwrap(), ParamValue::Integer(3));
         assert_eq!(ParamValue::parse("3.5").unwrap(), ParamValue::Double(3.5));
         assert_eq!(ParamValue::parse("true").unwrap(), ParamValue::Bool(true));
-        assert_eq!(
-            ParamValue::parse("[1, 2.5]").unwrap(),
-            ParamValue::DoubleArray(vec![1.0, 2.5])
-        );
-        assert_eq!(
-            ParamValue::parse("abc").unwrap(),
-            ParamValue::String("abc".into())
-        );
+        assert_eq!(ParamValue::parse("[1, 2.5]").unwrap(), ParamValue::DoubleArray(vec![1.0, 2.5]));
+        assert_eq!(ParamValue::parse("abc").unwrap(), ParamValue::String("abc".into()));
     }
 }

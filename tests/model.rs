@@ -12,11 +12,7 @@ use speed_advisor::objective::{Objective, ObjectiveConfig};
 use std::f64::consts::PI;
 
 fn point(speed_mps: f64, front: f64, rear: f64) -> OperatingPoint {
-    OperatingPoint {
-        speed_mps,
-        damping_front_ns_per_m: front,
-        damping_rear_ns_per_m: rear,
-    }
+    OperatingPoint { speed_mps, damping_front_ns_per_m: front, damping_rear_ns_per_m: rear }
 }
 
 fn rel(a: f64, b: f64) -> f64 {
@@ -25,17 +21,8 @@ fn rel(a: f64, b: f64) -> f64 {
 
 #[test]
 fn flat_road_stays_at_equilibrium() {
-    let config = SimulationConfig {
-        horizon_s: 10.0,
-        ..SimulationConfig::default()
-    };
-    let m = simulate(
-        &Vehicle::default(),
-        &Road::flat(),
-        &point(15.0, 500.0, 500.0),
-        &config,
-    )
-    .unwrap();
+    let config = SimulationConfig { horizon_s: 10.0, ..SimulationConfig::default() };
+    let m = simulate(&Vehicle::default(), &Road::flat(), &point(15.0, 500.0, 500.0), &config).unwrap();
     let r = m.rms;
     for v in [
         r.body_displacement_m,
@@ -55,17 +42,9 @@ fn flat_road_stays_at_equilibrium() {
 fn static_compressions_match_model_md() {
     let s = Vehicle::default().static_compressions;
     let want = [0.066774, 0.066782, 0.035685, 0.030493];
-    let got = [
-        s.front_spring_m,
-        s.rear_spring_m,
-        s.front_tyre_m,
-        s.rear_tyre_m,
-    ];
+    let got = [s.front_spring_m, s.rear_spring_m, s.front_tyre_m, s.rear_tyre_m];
     for (g, w) in got.iter().zip(want) {
-        assert!(
-            (g - w).abs() < 1e-6,
-            "static compression {g} vs MODEL.md {w}"
-        );
+        assert!((g - w).abs() < 1e-6, "static compression {g} vs MODEL.md {w}");
     }
 }
 
@@ -81,11 +60,7 @@ impl Observer for SteadyState {
     fn observe(&mut self, s: &Sample) {
         if s.t_s > self.skip_s {
             self.n += 1.0;
-            for (acc, v) in self.sum.iter_mut().zip([
-                s.body_displacement_m,
-                s.tyre_load_front_n,
-                s.tyre_load_rear_n,
-            ]) {
+            for (acc, v) in self.sum.iter_mut().zip([s.body_displacement_m, s.tyre_load_front_n, s.tyre_load_rear_n]) {
                 *acc += v * v;
             }
         }
@@ -94,14 +69,7 @@ impl Observer for SteadyState {
 
 /// Complex amplitudes of x_b and the two dynamic tyre loads of the linearised half-car under
 /// unevenness of amplitude A, wavelength λ, at speed v.
-fn frequency_response(
-    v: &Vehicle,
-    c_f: f64,
-    c_r: f64,
-    speed: f64,
-    a: f64,
-    wavelength: f64,
-) -> [f64; 3] {
+fn frequency_response(v: &Vehicle, c_f: f64, c_r: f64, speed: f64, a: f64, wavelength: f64) -> [f64; 3] {
     let p = &v.params;
     let omega = 2.0 * PI * speed / wavelength;
     let s = Complex::new(0.0, omega);
@@ -113,22 +81,10 @@ fn frequency_response(
     let s2 = s * s;
     // Unknowns [x_b, θ, x_f, x_r]; F_f2 = af (x_f − x_b + l_f θ), F_r2 = ar (x_r − x_b − l_r θ).
     let m = Matrix4::new(
-        s2 * p.body_mass_kg + af + ar,
-        -af * l_f + ar * l_r,
-        -af,
-        -ar,
-        -af * l_f + ar * l_r,
-        s2 * p.body_pitch_inertia_kg_m2 + af * l_f * l_f + ar * l_r * l_r,
-        af * l_f,
-        -ar * l_r,
-        -af,
-        af * l_f,
-        s2 * p.front_unsprung_mass_kg + af + tf,
-        Complex::from(0.0),
-        -ar,
-        -ar * l_r,
-        Complex::from(0.0),
-        s2 * p.rear_unsprung_mass_kg + ar + tr,
+        s2 * p.body_mass_kg + af + ar, -af * l_f + ar * l_r, -af, -ar,
+        -af * l_f + ar * l_r, s2 * p.body_pitch_inertia_kg_m2 + af * l_f * l_f + ar * l_r * l_r, af * l_f, -ar * l_r,
+        -af, af * l_f, s2 * p.front_unsprung_mass_kg + af + tf, Complex::from(0.0),
+        -ar, -ar * l_r, Complex::from(0.0), s2 * p.rear_unsprung_mass_kg + ar + tr,
     );
     let y_f = Complex::from(a);
     let y_r = Complex::from_polar(a, -2.0 * PI * v.wheelbase_m / wavelength);
@@ -162,33 +118,14 @@ fn linear_limit_matches_frequency_response() {
             ..Road::new(BumpShape::Rectangular)
         };
         // Skip 15 s of transient, then 20 s: an integer number of periods at each speed.
-        let config = SimulationConfig {
-            horizon_s: 35.0,
-            ..SimulationConfig::default()
-        };
-        let mut steady = SteadyState {
-            skip_s: 15.0,
-            ..SteadyState::default()
-        };
-        simulate_observed(
-            &vehicle,
-            &road,
-            &point(speed, c_f, c_r),
-            &config,
-            &mut steady,
-        )
-        .unwrap();
+        let config = SimulationConfig { horizon_s: 35.0, ..SimulationConfig::default() };
+        let mut steady = SteadyState { skip_s: 15.0, ..SteadyState::default() };
+        simulate_observed(&vehicle, &road, &point(speed, c_f, c_r), &config, &mut steady).unwrap();
         let rms = steady.sum.map(|s| (s / steady.n).sqrt());
         let amplitude = frequency_response(&vehicle, c_f, c_r, speed, a, wavelength);
-        for (what, (sim, amp)) in ["x_b", "tyre load front", "tyre load rear"]
-            .iter()
-            .zip(rms.iter().zip(amplitude))
-        {
+        for (what, (sim, amp)) in ["x_b", "tyre load front", "tyre load rear"].iter().zip(rms.iter().zip(amplitude)) {
             let analytic = amp / 2f64.sqrt();
-            assert!(
-                rel(*sim, analytic) < 0.01,
-                "{what} at {speed} m/s: simulated {sim}, analytic {analytic}"
-            );
+            assert!(rel(*sim, analytic) < 0.01, "{what} at {speed} m/s: simulated {sim}, analytic {analytic}");
         }
     }
 }
@@ -208,21 +145,11 @@ fn all_metrics(m: &Metrics) -> [f64; 6] {
 /// Largest relative difference of the six metrics between dt = 1 ms and dt = 0.25 ms.
 fn step_size_sensitivity(road: &Road, p: &OperatingPoint) -> f64 {
     let vehicle = Vehicle::default();
-    let coarse = SimulationConfig {
-        horizon_s: 20.0,
-        ..SimulationConfig::default()
-    };
-    let fine = SimulationConfig {
-        dt_s: 0.25e-3,
-        ..coarse
-    };
+    let coarse = SimulationConfig { horizon_s: 20.0, ..SimulationConfig::default() };
+    let fine = SimulationConfig { dt_s: 0.25e-3, ..coarse };
     let a = simulate(&vehicle, road, p, &coarse).unwrap();
     let b = simulate(&vehicle, road, p, &fine).unwrap();
-    all_metrics(&a)
-        .iter()
-        .zip(all_metrics(&b))
-        .map(|(x, y)| rel(*x, y))
-        .fold(0.0, f64::max)
+    all_metrics(&a).iter().zip(all_metrics(&b)).map(|(x, y)| rel(*x, y)).fold(0.0, f64::max)
 }
 
 #[test]
@@ -230,20 +157,13 @@ fn step_size_converges() {
     let points = [point(5.0, 900.0, 700.0), OperatingPoint::paper_reference()];
     for shape in BumpShape::ALL {
         for count in [0, 6] {
-            let road = Road {
-                count,
-                ..Road::new(shape)
-            };
+            let road = Road { count, ..Road::new(shape) };
             for p in &points {
                 let worst = step_size_sensitivity(&road, p);
                 // A rectangular block is a jump in the road height and so in the tyre force,
                 // which MODEL.md's fixed-step RK4 integrates to first order only: its tyre
                 // loads move by up to ~1.3 % between 1 ms and 0.25 ms (README, "Accuracy").
-                let tolerance = if shape == BumpShape::Rectangular {
-                    0.02
-                } else {
-                    0.005
-                };
+                let tolerance = if shape == BumpShape::Rectangular { 0.02 } else { 0.005 };
                 assert!(worst < tolerance, "{shape} count {count} at {p:?}: metrics move {worst:.4} between dt 1 ms and 0.25 ms");
             }
         }
@@ -254,49 +174,27 @@ fn step_size_converges() {
 fn tall_fast_rectangles_lift_a_wheel_paper_bumps_do_not() {
     let vehicle = Vehicle::default();
     let config = SimulationConfig::default();
-    let tall = Road {
-        height_m: 0.1,
-        count: 4,
-        ..Road::new(BumpShape::Rectangular)
-    };
+    let tall = Road { height_m: 0.1, count: 4, ..Road::new(BumpShape::Rectangular) };
     let m = simulate(&vehicle, &tall, &point(20.0, 500.0, 500.0), &config).unwrap();
     assert!(m.wheel_lift, "10 cm blocks at 72 km/h must lift a wheel");
     for shape in BumpShape::ALL {
-        let m = simulate(
-            &vehicle,
-            &Road::new(shape),
-            &point(10.0 / 3.6, 500.0, 500.0),
-            &config,
-        )
-        .unwrap();
-        assert!(
-            !m.wheel_lift,
-            "paper's 15 mm {shape} bumps at 10 km/h lifted a wheel"
-        );
+        let m = simulate(&vehicle, &Road::new(shape), &point(10.0 / 3.6, 500.0, 500.0), &config).unwrap();
+        assert!(!m.wheel_lift, "paper's 15 mm {shape} bumps at 10 km/h lifted a wheel");
     }
 }
 
 #[test]
 fn fast_path_matches_straightforward_path() {
     let vehicle = Vehicle::default();
-    let config = SimulationConfig {
-        horizon_s: 30.0,
-        ..SimulationConfig::default()
-    };
+    let config = SimulationConfig { horizon_s: 30.0, ..SimulationConfig::default() };
     for shape in BumpShape::ALL {
         for count in [0, 5] {
-            let road = Road {
-                count,
-                ..Road::new(shape)
-            };
+            let road = Road { count, ..Road::new(shape) };
             let p = point(6.5, 1300.0, 800.0);
             let fast = simulate(&vehicle, &road, &p, &config).unwrap();
             let slow = simulate_baseline(&vehicle, &road, &p, &config).unwrap();
             for (x, y) in all_metrics(&fast).iter().zip(all_metrics(&slow)) {
-                assert!(
-                    rel(*x, y) < 1e-9,
-                    "{shape} count {count}: fast {x} vs baseline {y}"
-                );
+                assert!(rel(*x, y) < 1e-9, "{shape} count {count}: fast {x} vs baseline {y}");
             }
             assert_eq!(fast.wheel_lift, slow.wheel_lift);
         }
@@ -306,10 +204,7 @@ fn fast_path_matches_straightforward_path() {
 #[test]
 fn counted_window_covers_the_crossing() {
     let vehicle = Vehicle::default();
-    let road = Road {
-        count: 6,
-        ..Road::new(BumpShape::HalfSine)
-    };
+    let road = Road { count: 6, ..Road::new(BumpShape::HalfSine) };
     let config = SimulationConfig::default();
     let m = simulate(&vehicle, &road, &point(5.0, 500.0, 500.0), &config).unwrap();
     let want = (5.0 * 1.0 + 0.5 + vehicle.wheelbase_m) / 5.0 + 2.0;
@@ -321,10 +216,7 @@ fn counted_window_covers_the_crossing() {
 fn objective_is_one_at_the_reference_and_lower_when_better() {
     let obj = Objective::new(
         Vehicle::default(),
-        Road {
-            count: 6,
-            ..Road::new(BumpShape::Trapezoid)
-        },
+        Road { count: 6, ..Road::new(BumpShape::Trapezoid) },
         SimulationConfig::default(),
         ObjectiveConfig::default(),
     )
@@ -332,9 +224,5 @@ fn objective_is_one_at_the_reference_and_lower_when_better() {
     let reference = obj.evaluate(&OperatingPoint::paper_reference()).unwrap();
     assert!((reference.objective - 1.0).abs() < 1e-12);
     let harsh = obj.evaluate(&point(16.0, 200.0, 200.0)).unwrap();
-    assert!(
-        harsh.objective > 1.0,
-        "faster and softer should be worse: {}",
-        harsh.objective
-    );
+    assert!(harsh.objective > 1.0, "faster and softer should be worse: {}", harsh.objective);
 }

@@ -28,10 +28,7 @@ fn parse_msg(path: &Path) -> (Vec<(String, String)>, Vec<(String, String)>) {
 fn check(file: &str, rust: &[(&str, &str)]) -> Vec<(String, String)> {
     let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("msg").join(file);
     let (fields, constants) = parse_msg(&path);
-    let rust: Vec<(String, String)> = rust
-        .iter()
-        .map(|(t, n)| (t.to_string(), n.to_string()))
-        .collect();
+    let rust: Vec<(String, String)> = rust.iter().map(|(t, n)| (t.to_string(), n.to_string())).collect();
     assert_eq!(fields, rust, "{file} and its Rust struct differ");
     constants
 }
@@ -44,10 +41,7 @@ fn speed_bump_matches_msg() {
         ("SHAPE_HALF_SINE", SpeedBump::SHAPE_HALF_SINE),
         ("SHAPE_RECTANGULAR", SpeedBump::SHAPE_RECTANGULAR),
     ];
-    let want: Vec<(String, String)> = want
-        .iter()
-        .map(|(n, v)| (n.to_string(), v.to_string()))
-        .collect();
+    let want: Vec<(String, String)> = want.iter().map(|(n, v)| (n.to_string(), v.to_string())).collect();
     assert_eq!(constants, want);
 }
 
@@ -60,10 +54,7 @@ fn speed_advisory_matches_msg() {
         ("STATUS_FALLBACK", SpeedAdvisory::STATUS_FALLBACK),
         ("STATUS_REJECTED", SpeedAdvisory::STATUS_REJECTED),
     ];
-    let want: Vec<(String, String)> = want
-        .iter()
-        .map(|(n, v)| (n.to_string(), v.to_string()))
-        .collect();
+    let want: Vec<(String, String)> = want.iter().map(|(n, v)| (n.to_string(), v.to_string())).collect();
     assert_eq!(constants, want);
 }
 
@@ -78,9 +69,7 @@ fn serde_order_is_field_order() {
     let json = serde_json::to_string(&SpeedAdvisory::default()).unwrap();
     let mut last = 0;
     for (_, name) in SpeedAdvisory::FIELDS {
-        let at = json
-            .find(&format!("\"{name}\""))
-            .unwrap_or_else(|| panic!("{name} not serialised"));
+        let at = json.find(&format!("\"{name}\"")).unwrap_or_else(|| panic!("{name} not serialised"));
         assert!(at >= last, "{name} out of order");
         last = at;
     }

@@ -16,8 +16,7 @@ pub const CDR_LE_HEADER: [u8; 4] = [0x00, 0x01, 0x00, 0x00];
 
 /// The CDR serialization (header + body) of `message`.
 pub fn encode<M: Serialize>(message: &M) -> Result<Vec<u8>, BagError> {
-    let body = cdr_encoding::to_vec::<M, LittleEndian>(message)
-        .map_err(|e| BagError::Cdr(e.to_string()))?;
+    let body = cdr_encoding::to_vec::<M, LittleEndian>(message).map_err(|e| BagError::Cdr(e.to_string()))?;
     let mut out = Vec::with_capacity(body.len() + 4);
     out.extend_from_slice(&CDR_LE_HEADER);
     out.extend_from_slice(&body);
@@ -28,22 +27,13 @@ pub fn encode<M: Serialize>(message: &M) -> Result<Vec<u8>, BagError> {
 /// CDR, as a rosbag2 file may hold either.
 pub fn decode<M: DeserializeOwned>(data: &[u8]) -> Result<M, BagError> {
     if data.len() < 4 {
-        return Err(BagError::Cdr(format!(
-            "{} bytes: shorter than the encapsulation header",
-            data.len()
-        )));
+        return Err(BagError::Cdr(format!("{} bytes: shorter than the encapsulation header", data.len())));
     }
     let body = &data[4..];
     let decoded = match (data[0], data[1]) {
         (0x00, 0x01) => cdr_encoding::from_bytes::<M, LittleEndian>(body),
         (0x00, 0x00) => cdr_encoding::from_bytes::<M, byteorder::BigEndian>(body),
-        (a, b) => {
-            return Err(BagError::Cdr(format!(
-                "unsupported encapsulation {a:02x} {b:02x}"
-            )))
-        }
+        (a, b) => return Err(BagError::Cdr(format!("unsupported encapsulation {a:02x} {b:02x}"))),
     };
-    decoded
-        .map(|(m, _)| m)
-        .map_err(|e| BagError::Cdr(e.to_string()))
+    decoded.map(|(m, _)| m).map_err(|e| BagError::Cdr(e.to_string()))
 }

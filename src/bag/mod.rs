@@ -79,9 +79,6 @@ pub enum BagError {
 impl BagError {
     /// An I/O error on `path`.
     pub(crate) fn io(path: impl Into<PathBuf>, source: std::io::Error) -> Self {
-        BagError::Io {
-            path: path.into(),
-            source,
-        }
+        BagError::Io { path: path.into(), source }
     }
 }

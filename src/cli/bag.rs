@@ -94,26 +94,13 @@ pub fn run(args: BagArgs) -> Result<ExitCode> {
 }
 
 fn wall_ns() -> u64 {
-    SystemTime::now()
-        .duration_since(UNIX_EPOCH)
-        .map_or(0, |d| d.as_nanos() as u64)
+    SystemTime::now().duration_since(UNIX_EPOCH).map_or(0, |d| d.as_nanos() as u64)
 }
 
 /// Round `i` of the demo, with stamp `t_ns`. tests/mcap/test_mcap_logs.py checks these
 /// values field by field: keep the two in step.
-fn demo_round(
-    i: u64,
-    t_ns: u64,
-) -> (
-    SpeedBump,
-    SpeedAdvisory,
-    OptimiserTrace,
-    Option<DiagnosticArray>,
-) {
-    let header = Header {
-        stamp: Time::from_secs_f64(t_ns as f64 * 1e-9),
-        frame_id: "base_link".to_string(),
-    };
+fn demo_round(i: u64, t_ns: u64) -> (SpeedBump, SpeedAdvisory, OptimiserTrace, Option<DiagnosticArray>) {
+    let header = Header { stamp: Time::from_secs_f64(t_ns as f64 * 1e-9), frame_id: "base_link".to_string() };
     let k = (i % 10) as f64;
     let id = (i / 10 + 1) as u32;
     let bump = SpeedBump {
@@ -150,7 +137,7 @@ fn demo_round(
         generations: i as u32,
         evaluations: 30 * i as u32,
         compute_time: 0.01,
-        warm_started: i % 3 == 0,
+        warm_started: i.is_multiple_of(3),
         reason: format!("demo {i}"),
     };
     let trace = OptimiserTrace {
@@ -164,17 +151,14 @@ fn demo_round(
         mean_affinity: 1.0,
         evaluations: 30 * (i + 1) as u32,
     };
-    let diagnostics = (i % 10 == 0).then(|| DiagnosticArray {
+    let diagnostics = i.is_multiple_of(10).then(|| DiagnosticArray {
         header,
         status: vec![DiagnosticStatus {
             level: DiagnosticStatus::OK,
             name: "speed_advisor".to_string(),
             message: "ok".to_string(),
             hardware_id: String::new(),
-            values: vec![KeyValue {
-                key: "round".to_string(),
-                value: i.to_string(),
-            }],
+            values: vec![KeyValue { key: "round".to_string(), value: i.to_string() }],
         }],
     });
     (bump, advisory, trace, diagnostics)
@@ -184,10 +168,7 @@ fn demo_round(
 /// number of messages safe on disk changes, so a test knows what a kill must not lose.
 fn write_demo(args: &DemoArgs) -> Result<ExitCode> {
     if !(args.flush_interval.is_finite() && args.flush_interval > 0.0) {
-        bail!(
-            "--flush-interval: must be a finite number > 0 s, got {}",
-            args.flush_interval
-        );
+        bail!("--flush-interval: must be a finite number > 0 s, got {}", args.flush_interval);
     }
     let options = RunLogOptions {
         dir: args.dir.clone(),
@@ -203,8 +184,8 @@ fn write_demo(args: &DemoArgs) -> Result<ExitCode> {
             wall_ns()
         }
     };
-    let mut log = RunLog::create(&options, &parameters_of(&Config::default()), clock(0))
-        .context("creating the run log")?;
+    let mut log =
+        RunLog::create(&options, &parameters_of(&Config::default()), clock(0)).context("creating the run log")?;
     let mut announced_file = None;
     let mut announced_flushed = 0;
     let mut report = |log: &RunLog| {

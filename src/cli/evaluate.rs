@@ -32,9 +32,7 @@ pub struct EvaluateArgs {
 /// Turns a validation error into one line that names the command-line argument.
 pub fn explain(e: ObjectiveError) -> anyhow::Error {
     match &e {
-        ObjectiveError::Simulation(SimulationError::Road(r)) => {
-            anyhow!("{}: {r}", flag_of(r.field))
-        }
+        ObjectiveError::Simulation(SimulationError::Road(r)) => anyhow!("{}: {r}", flag_of(r.field)),
         ObjectiveError::Simulation(SimulationError::OutOfRange { field, .. }) => {
             anyhow!("{}: {e}", flag_of(field))
         }

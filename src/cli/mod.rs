@@ -114,11 +114,7 @@ pub fn flag_of(field: &str) -> String {
 
 /// The operating point of the `--speed`, `--damping-front`, `--damping-rear` flags.
 pub fn point_from(speed: f64, front: f64, rear: f64) -> OperatingPoint {
-    OperatingPoint {
-        speed_mps: speed,
-        damping_front_ns_per_m: front,
-        damping_rear_ns_per_m: rear,
-    }
+    OperatingPoint { speed_mps: speed, damping_front_ns_per_m: front, damping_rear_ns_per_m: rear }
 }
 
 /// Runs the parsed command.

@@ -59,21 +59,11 @@ impl EvaluationReport {
     pub fn table(&self) -> String {
         let r = &self.road;
         let m = &self.rms;
-        let field = if r.count == 0 {
-            "unbounded".to_string()
-        } else {
-            format!("{} bumps", r.count)
-        };
+        let field = if r.count == 0 { "unbounded".to_string() } else { format!("{} bumps", r.count) };
         let mut out = String::new();
         out += &format!(
             "road        {} h={} m w={} m d={} m ramp={:.4} m, {field}, unevenness A={} m λ={} m\n",
-            r.shape,
-            r.height_m,
-            r.width_m,
-            r.spacing_m,
-            r.ramp_m,
-            r.unevenness_amplitude_m,
-            r.unevenness_wavelength_m
+            r.shape, r.height_m, r.width_m, r.spacing_m, r.ramp_m, r.unevenness_amplitude_m, r.unevenness_wavelength_m
         );
         out += &format!(
             "point       v={:.3} m/s ({:.2} km/h)  C_f2={:.1} N s/m  C_r2={:.1} N s/m\n",
@@ -89,18 +79,9 @@ impl EvaluationReport {
         out += &format!("  deflection rear     {:.6} m\n", m.deflection_rear_m);
         out += &format!("  tyre load front     {:.2} N\n", m.tyre_load_front_n);
         out += &format!("  tyre load rear      {:.2} N\n", m.tyre_load_rear_n);
-        out += &format!(
-            "  body acceleration   {:.5} m/s^2\n",
-            m.body_acceleration_mps2
-        );
-        out += &format!(
-            "wheel lift  {}\n",
-            if self.wheel_lift { "YES" } else { "no" }
-        );
-        out += &format!(
-            "objective F {:.4}   affinity 1/F {:.4}\n",
-            self.objective, self.affinity
-        );
+        out += &format!("  body acceleration   {:.5} m/s^2\n", m.body_acceleration_mps2);
+        out += &format!("wheel lift  {}\n", if self.wheel_lift { "YES" } else { "no" });
+        out += &format!("objective F {:.4}   affinity 1/F {:.4}\n", self.objective, self.affinity);
         out
     }
 }

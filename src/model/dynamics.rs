@@ -66,13 +66,8 @@ pub fn small_angle_sin_cos(x: f64) -> (f64, f64) {
     if x.abs() < 0.1 {
         // Taylor coefficients 1/n!, alternating; Horner form keeps the chain short.
         const S: [f64; 4] = [-1.0 / 6.0, 1.0 / 120.0, -1.0 / 5040.0, 1.0 / 362_880.0];
-        const C: [f64; 5] = [
-            -0.5,
-            1.0 / 24.0,
-            -1.0 / 720.0,
-            1.0 / 40_320.0,
-            -1.0 / 3_628_800.0,
-        ];
+        const C: [f64; 5] =
+            [-0.5, 1.0 / 24.0, -1.0 / 720.0, 1.0 / 40_320.0, -1.0 / 3_628_800.0];
         let x2 = x * x;
         let sin = x + x * x2 * (S[0] + x2 * (S[1] + x2 * (S[2] + x2 * S[3])));
         let cos = 1.0 + x2 * (C[0] + x2 * (C[1] + x2 * (C[2] + x2 * (C[3] + x2 * C[4]))));
@@ -101,8 +96,7 @@ impl<P: Power> Suspension<P> {
         } else {
             self.rebound_damping_ns_per_m
         };
-        self.spring
-            .force_with(self.power, self.static_compression_m + compression_m)
+        self.spring.force_with(self.power, self.static_compression_m + compression_m)
             + damping * rate_mps
     }
 }
@@ -215,12 +209,8 @@ impl<PT: Power, PS: Power, T: PitchTrig> HalfCar<PT, PS, T> {
 
         let f_f2 = self.front_suspension.force_n(x_f - z_bf, v_f - zdot_bf);
         let f_r2 = self.rear_suspension.force_n(x_r - z_br, v_r - zdot_br);
-        let f_f1 = self
-            .front_tyre
-            .force_n(road.y_front_m - x_f, road.ydot_front_mps - v_f);
-        let f_r1 = self
-            .rear_tyre
-            .force_n(road.y_rear_m - x_r, road.ydot_rear_mps - v_r);
+        let f_f1 = self.front_tyre.force_n(road.y_front_m - x_f, road.ydot_front_mps - v_f);
+        let f_r1 = self.rear_tyre.force_n(road.y_rear_m - x_r, road.ydot_rear_mps - v_r);
 
         let g = self.gravity_mps2;
         let derivative = State::from([
@@ -253,10 +243,7 @@ mod tests {
         for i in -1000..=1000 {
             let x = i as f64 * 1.2e-4;
             let (s, c) = small_angle_sin_cos(x);
-            assert!(
-                (s - x.sin()).abs() <= 2.0 * f64::EPSILON * x.abs(),
-                "sin {x}"
-            );
+            assert!((s - x.sin()).abs() <= 2.0 * f64::EPSILON * x.abs(), "sin {x}");
             assert!((c - x.cos()).abs() <= 2.0 * f64::EPSILON, "cos {x}");
         }
         assert_eq!(small_angle_sin_cos(0.5), 0.5f64.sin_cos());

@@ -144,11 +144,7 @@ pub struct TimeSeries {
 impl TimeSeries {
     /// A recorder keeping one sample in `stride` (0 is taken as 1).
     pub fn new(stride: u64) -> Self {
-        Self {
-            stride: stride.max(1),
-            seen: 0,
-            samples: Vec::new(),
-        }
+        Self { stride: stride.max(1), seen: 0, samples: Vec::new() }
     }
 }
 
@@ -169,10 +165,7 @@ mod tests {
     fn rms_of_known_samples() {
         let mut acc = MetricsAccumulator::default();
         for v in [3.0, -4.0] {
-            acc.observe(&Sample {
-                body_displacement_m: v,
-                ..Sample::default()
-            });
+            acc.observe(&Sample { body_displacement_m: v, ..Sample::default() });
         }
         let m = acc.finish(1.0);
         assert!((m.rms.body_displacement_m - (12.5f64).sqrt()).abs() < 1e-15);
@@ -184,10 +177,7 @@ mod tests {
     fn time_series_strides() {
         let mut ts = TimeSeries::new(3);
         for i in 0..10 {
-            ts.observe(&Sample {
-                t_s: i as f64,
-                ..Sample::default()
-            });
+            ts.observe(&Sample { t_s: i as f64, ..Sample::default() });
         }
         let times: Vec<f64> = ts.samples.iter().map(|s| s.t_s).collect();
         assert_eq!(times, vec![0.0, 3.0, 6.0, 9.0]);

@@ -10,8 +10,5 @@ pub mod vehicle;
 
 pub use metrics::{Metrics, RmsMetrics, Sample, TimeSeries};
 pub use road::{BumpShape, Road, RoadError};
-pub use simulation::{
-    simulate, simulate_baseline, simulate_observed, OperatingPoint, SimulationConfig,
-    SimulationError,
-};
+pub use simulation::{simulate, simulate_baseline, simulate_observed, OperatingPoint, SimulationConfig, SimulationError};
 pub use vehicle::{Vehicle, VehicleError, VehicleParams};

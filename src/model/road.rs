@@ -21,11 +21,8 @@ pub enum BumpShape {
 
 impl BumpShape {
     /// All shapes, in the order of the ROS message constants.
-    pub const ALL: [BumpShape; 3] = [
-        BumpShape::Trapezoid,
-        BumpShape::HalfSine,
-        BumpShape::Rectangular,
-    ];
+    pub const ALL: [BumpShape; 3] =
+        [BumpShape::Trapezoid, BumpShape::HalfSine, BumpShape::Rectangular];
 
     /// The snake_case name used in JSON, parameters and logs.
     pub fn name(self) -> &'static str {
@@ -113,11 +110,7 @@ impl Road {
 
     /// A flat road: no bumps (height 0) and no unevenness.
     pub fn flat() -> Self {
-        Self {
-            height_m: 0.0,
-            unevenness_amplitude_m: 0.0,
-            ..Road::new(BumpShape::Rectangular)
-        }
+        Self { height_m: 0.0, unevenness_amplitude_m: 0.0, ..Road::new(BumpShape::Rectangular) }
     }
 
     /// The ramp length actually used (m): `ramp_m`, or w/3 when it is 0.
@@ -146,24 +139,9 @@ impl Road {
                 Err(RoadError { field, rule, value })
             }
         };
-        check(
-            "height",
-            self.height_m,
-            self.height_m >= 0.0,
-            "a finite number >= 0 m",
-        )?;
-        check(
-            "width",
-            self.width_m,
-            self.width_m > 0.0,
-            "a finite number > 0 m",
-        )?;
-        check(
-            "spacing",
-            self.spacing_m,
-            self.spacing_m >= 0.0,
-            "a finite number >= 0 m",
-        )?;
+        check("height", self.height_m, self.height_m >= 0.0, "a finite number >= 0 m")?;
+        check("width", self.width_m, self.width_m > 0.0, "a finite number > 0 m")?;
+        check("spacing", self.spacing_m, self.spacing_m >= 0.0, "a finite number >= 0 m")?;
         check(
             "ramp",
             self.ramp_m,
@@ -246,10 +224,7 @@ impl BumpProfile for HalfSineProfile {
     #[inline(always)]
     fn at(&self, p: f64) -> (f64, f64) {
         let (sin, cos) = (self.wavenumber_per_m * p).sin_cos();
-        (
-            self.height_m * sin,
-            self.height_m * self.wavenumber_per_m * cos,
-        )
+        (self.height_m * sin, self.height_m * self.wavenumber_per_m * cos)
     }
 }
 
@@ -359,14 +334,7 @@ impl PhaseRotor {
     pub fn new(omega_per_s: f64, dt_s: f64) -> Self {
         let omega_dt = omega_per_s * dt_s;
         let (step_sin, step_cos) = omega_dt.sin_cos();
-        Self {
-            omega_dt,
-            step_sin,
-            step_cos,
-            k: 0,
-            sin: 0.0,
-            cos: 1.0,
-        }
+        Self { omega_dt, step_sin, step_cos, k: 0, sin: 0.0, cos: 1.0 }
     }
 
     /// Advances one step and returns (sin, cos) of the new phase.
@@ -401,11 +369,7 @@ impl Road {
     pub fn sampler(&self, speed_mps: f64, wheelbase_m: f64) -> AnyRoadSampler {
         let wavenumber = 2.0 * PI / self.unevenness_wavelength_m;
         let (lag_sin, lag_cos) = (wavenumber * wheelbase_m).sin_cos();
-        let count_limit = if self.count == 0 {
-            f64::INFINITY
-        } else {
-            f64::from(self.count)
-        };
+        let count_limit = if self.count == 0 { f64::INFINITY } else { f64::from(self.count) };
         macro_rules! sampler {
             ($bump:expr) => {
                 RoadSampler {
@@ -432,9 +396,9 @@ impl Road {
                 height_m: self.height_m,
                 wavenumber_per_m: PI / self.width_m,
             })),
-            BumpShape::Rectangular => AnyRoadSampler::Rectangular(sampler!(RectangularProfile {
-                height_m: self.height_m
-            })),
+            BumpShape::Rectangular => {
+                AnyRoadSampler::Rectangular(sampler!(RectangularProfile { height_m: self.height_m }))
+            }
         }
     }
 
@@ -484,10 +448,7 @@ mod tests {
     #[test]
     fn sampler_matches_plain_formula() {
         for shape in BumpShape::ALL {
-            let road = Road {
-                count: 3,
-                ..Road::new(shape)
-            };
+            let road = Road { count: 3, ..Road::new(shape) };
             for i in -300..4000 {
                 let s = i as f64 * 0.001 + 0.0003;
                 let a = front_height(&road, s);
@@ -500,9 +461,7 @@ mod tests {
     #[test]
     fn rear_wheel_lags_by_wheelbase() {
         let road = Road::new(BumpShape::HalfSine);
-        let AnyRoadSampler::HalfSine(sampler) = road.sampler(10.0, 2.5) else {
-            panic!()
-        };
+        let AnyRoadSampler::HalfSine(sampler) = road.sampler(10.0, 2.5) else { panic!() };
         for i in 0..100 {
             let t = i as f64 * 0.0137;
             let inp = sampler.inputs(t);
@@ -514,10 +473,7 @@ mod tests {
     #[test]
     fn slope_is_derivative_of_height() {
         for shape in [BumpShape::Trapezoid, BumpShape::HalfSine] {
-            let road = Road {
-                count: 2,
-                ..Road::new(shape)
-            };
+            let road = Road { count: 2, ..Road::new(shape) };
             let speed = 7.0;
             let ydot = |t: f64| match road.sampler(speed, 2.5) {
                 AnyRoadSampler::Trapezoid(r) => r.inputs(t).ydot_front_mps,
@@ -528,11 +484,7 @@ mod tests {
                 let h = 1e-7;
                 let fd = (road.height_at_m(speed * (t + h)) - road.height_at_m(speed * (t - h)))
                     / (2.0 * h);
-                assert!(
-                    (ydot(t) - fd).abs() < 1e-5,
-                    "{shape} t={t}: {} vs {fd}",
-                    ydot(t)
-                );
+                assert!((ydot(t) - fd).abs() < 1e-5, "{shape} t={t}: {} vs {fd}", ydot(t));
             }
         }
     }
@@ -543,20 +495,13 @@ mod tests {
         for k in 1..=10_000u64 {
             let (s, c) = rotor.advance();
             let (es, ec) = (2.0 * PI * 11.1 / 2.0 * 0.0005 * k as f64).sin_cos();
-            assert!(
-                (s - es).abs() < 1e-13 && (c - ec).abs() < 1e-13,
-                "k={k}: {s} vs {es}"
-            );
+            assert!((s - es).abs() < 1e-13 && (c - ec).abs() < 1e-13, "k={k}: {s} vs {es}");
         }
     }
 
     #[test]
     fn counted_field_ends() {
-        let road = Road {
-            count: 2,
-            unevenness_amplitude_m: 0.0,
-            ..Road::new(BumpShape::Rectangular)
-        };
+        let road = Road { count: 2, unevenness_amplitude_m: 0.0, ..Road::new(BumpShape::Rectangular) };
         assert_eq!(road.height_at_m(0.25), 0.015);
         assert_eq!(road.height_at_m(1.25), 0.015);
         assert_eq!(road.height_at_m(2.25), 0.0);
@@ -565,37 +510,19 @@ mod tests {
 
     #[test]
     fn shape_names_parse() {
-        assert_eq!(
-            "half-sine".parse::<BumpShape>().unwrap(),
-            BumpShape::HalfSine
-        );
-        assert_eq!(
-            "half_sine".parse::<BumpShape>().unwrap(),
-            BumpShape::HalfSine
-        );
-        assert_eq!(
-            "Trapezoid".parse::<BumpShape>().unwrap(),
-            BumpShape::Trapezoid
-        );
+        assert_eq!("half-sine".parse::<BumpShape>().unwrap(), BumpShape::HalfSine);
+        assert_eq!("half_sine".parse::<BumpShape>().unwrap(), BumpShape::HalfSine);
+        assert_eq!("Trapezoid".parse::<BumpShape>().unwrap(), BumpShape::Trapezoid);
         assert!("triangle".parse::<BumpShape>().is_err());
     }
 
     #[test]
     fn validation_names_the_field() {
-        let bad = Road {
-            height_m: f64::NAN,
-            ..Road::new(BumpShape::Trapezoid)
-        };
+        let bad = Road { height_m: f64::NAN, ..Road::new(BumpShape::Trapezoid) };
         assert_eq!(bad.validate().unwrap_err().field, "height");
-        let bad = Road {
-            width_m: -1.0,
-            ..Road::new(BumpShape::Trapezoid)
-        };
+        let bad = Road { width_m: -1.0, ..Road::new(BumpShape::Trapezoid) };
         assert_eq!(bad.validate().unwrap_err().field, "width");
-        let bad = Road {
-            ramp_m: 0.4,
-            ..Road::new(BumpShape::Trapezoid)
-        };
+        let bad = Road { ramp_m: 0.4, ..Road::new(BumpShape::Trapezoid) };
         assert_eq!(bad.validate().unwrap_err().field, "ramp");
         assert!(Road::new(BumpShape::HalfSine).validate().is_ok());
     }

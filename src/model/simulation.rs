@@ -4,12 +4,8 @@
 use super::dynamics::{HalfCar, LibmTrig, PitchTrig, SmallAngleTrig, State, BODY, PITCH};
 use super::integrator::rk4_step;
 use super::metrics::{Metrics, MetricsAccumulator, Observer, Sample};
-use super::road::{
-    AnyRoadSampler, BumpProfile, PhaseRotor, Road, RoadError, RoadSampler, WheelInputs,
-};
-use super::vehicle::{
-    Exponent, PowFiveQuarters, PowGeneral, PowOne, PowThreeHalves, Power, Vehicle,
-};
+use super::road::{AnyRoadSampler, BumpProfile, PhaseRotor, Road, RoadError, RoadSampler, WheelInputs};
+use super::vehicle::{Exponent, PowFiveQuarters, PowGeneral, PowOne, PowThreeHalves, Power, Vehicle};
 use serde::{Deserialize, Serialize};
 use thiserror::Error;
 
@@ -26,11 +22,7 @@ pub struct SimulationConfig {
 
 impl Default for SimulationConfig {
     fn default() -> Self {
-        Self {
-            dt_s: 1e-3,
-            horizon_s: 120.0,
-            settle_s: 2.0,
-        }
+        Self { dt_s: 1e-3, horizon_s: 120.0, settle_s: 2.0 }
     }
 }
 
@@ -70,11 +62,7 @@ pub struct OperatingPoint {
 impl OperatingPoint {
     /// The paper's "before" point: 40 km/h, 500/500 N s/m.
     pub fn paper_reference() -> Self {
-        Self {
-            speed_mps: 40.0 / 3.6,
-            damping_front_ns_per_m: 500.0,
-            damping_rear_ns_per_m: 500.0,
-        }
+        Self { speed_mps: 40.0 / 3.6, damping_front_ns_per_m: 500.0, damping_rear_ns_per_m: 500.0 }
     }
 }
 
@@ -108,11 +96,7 @@ fn positive(field: &'static str, value: f64) -> Result<(), SimulationError> {
     if value.is_finite() && value > 0.0 {
         Ok(())
     } else {
-        Err(SimulationError::OutOfRange {
-            field,
-            rule: "a finite number > 0",
-            value,
-        })
+        Err(SimulationError::OutOfRange { field, rule: "a finite number > 0", value })
     }
 }
 
@@ -138,10 +122,7 @@ pub fn check_run(
     }
     let window_s = config.window_s(road, point.speed_mps, vehicle.wheelbase_m);
     if !(config.steps(window_s) <= MAX_STEPS) {
-        return Err(SimulationError::TooManySteps {
-            window_s,
-            dt_s: config.dt_s,
-        });
+        return Err(SimulationError::TooManySteps { window_s, dt_s: config.dt_s });
     }
     Ok(window_s)
 }
@@ -234,10 +215,7 @@ impl Path for FastPath {
     const SPECIALISE_POWERS: bool = true;
     type Inputs<B: BumpProfile> = RotorInputs<B>;
     fn inputs<B: BumpProfile>(road: RoadSampler<B>, half_dt_s: f64) -> RotorInputs<B> {
-        RotorInputs {
-            phase: road.phase(half_dt_s),
-            road,
-        }
+        RotorInputs { phase: road.phase(half_dt_s), road }
     }
 }
 
@@ -262,12 +240,8 @@ fn simulate_with<P: Path, O: Observer>(
     let sampler = road.sampler(point.speed_mps, vehicle.wheelbase_m);
     // Resolve the configuration to concrete types once, so the loop never branches on it.
     match sampler {
-        AnyRoadSampler::Trapezoid(r) => {
-            with_powers::<P, _, _>(vehicle, point, r, config.dt_s, steps, observer)
-        }
-        AnyRoadSampler::HalfSine(r) => {
-            with_powers::<P, _, _>(vehicle, point, r, config.dt_s, steps, observer)
-        }
+        AnyRoadSampler::Trapezoid(r) => with_powers::<P, _, _>(vehicle, point, r, config.dt_s, steps, observer),
+        AnyRoadSampler::HalfSine(r) => with_powers::<P, _, _>(vehicle, point, r, config.dt_s, steps, observer),
         AnyRoadSampler::Rectangular(r) => {
             with_powers::<P, _, _>(vehicle, point, r, config.dt_s, steps, observer)
         }
@@ -280,14 +254,8 @@ macro_rules! dispatch_exponent {
     ($specialise:expr, $front:expr, $rear:expr, |$p:ident| $body:expr) => {{
         let (front, rear) = ($front.exponent, $rear.exponent);
         match (front, rear) {
-            _ if !$specialise => {
-                let $p = (PowGeneral(front.value()), PowGeneral(rear.value()));
-                $body
-            }
-            (Exponent::One, Exponent::One) => {
-                let $p = (PowOne, PowOne);
-                $body
-            }
+            _ if !$specialise => { let $p = (PowGeneral(front.value()), PowGeneral(rear.value())); $body }
+            (Exponent::One, Exponent::One) => { let $p = (PowOne, PowOne); $body }
             (Exponent::FiveQuarters, Exponent::FiveQuarters) => {
                 let $p = (PowFiveQuarters, PowFiveQuarters);
                 $body
@@ -296,10 +264,7 @@ macro_rules! dispatch_exponent {
                 let $p = (PowThreeHalves, PowThreeHalves);
                 $body
             }
-            _ => {
-                let $p = (PowGeneral(front.value()), PowGeneral(rear.value()));
-                $body
-            }
+            _ => { let $p = (PowGeneral(front.value()), PowGeneral(rear.value())); $body }
         }
     }};
 }
@@ -314,28 +279,18 @@ fn with_powers<P: Path, B: BumpProfile, O: Observer>(
 ) {
     let first = road.inputs(0.0);
     let mut inputs = P::inputs(road, 0.5 * dt_s);
-    dispatch_exponent!(
-        P::SPECIALISE_POWERS,
-        vehicle.front_tyre,
-        vehicle.rear_tyre,
-        |tyres| {
-            dispatch_exponent!(
-                P::SPECIALISE_POWERS,
-                vehicle.front_spring,
-                vehicle.rear_spring,
-                |springs| {
-                    let car: HalfCar<_, _, P::Trig> = HalfCar::new(
-                        vehicle,
-                        point.damping_front_ns_per_m,
-                        point.damping_rear_ns_per_m,
-                        tyres,
-                        springs,
-                    );
-                    run(vehicle, &car, first, &mut inputs, dt_s, steps, observer)
-                }
-            )
-        }
-    )
+    dispatch_exponent!(P::SPECIALISE_POWERS, vehicle.front_tyre, vehicle.rear_tyre, |tyres| {
+        dispatch_exponent!(P::SPECIALISE_POWERS, vehicle.front_spring, vehicle.rear_spring, |springs| {
+            let car: HalfCar<_, _, P::Trig> = HalfCar::new(
+                vehicle,
+                point.damping_front_ns_per_m,
+                point.damping_rear_ns_per_m,
+                tyres,
+                springs,
+            );
+            run(vehicle, &car, first, &mut inputs, dt_s, steps, observer)
+        })
+    })
 }
 
 /// The integration loop: `steps` RK4 steps from rest at equilibrium.

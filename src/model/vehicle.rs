@@ -258,21 +258,12 @@ impl Vehicle {
             ("body_pitch_inertia_kg_m2", p.body_pitch_inertia_kg_m2),
             ("front_unsprung_mass_kg", p.front_unsprung_mass_kg),
             ("rear_unsprung_mass_kg", p.rear_unsprung_mass_kg),
-            (
-                "front_tyre_stiffness_n_per_m",
-                p.front_tyre_stiffness_n_per_m,
-            ),
+            ("front_tyre_stiffness_n_per_m", p.front_tyre_stiffness_n_per_m),
             ("rear_tyre_stiffness_n_per_m", p.rear_tyre_stiffness_n_per_m),
             ("front_tyre_exponent", p.front_tyre_exponent),
             ("rear_tyre_exponent", p.rear_tyre_exponent),
-            (
-                "front_spring_stiffness_n_per_m",
-                p.front_spring_stiffness_n_per_m,
-            ),
-            (
-                "rear_spring_stiffness_n_per_m",
-                p.rear_spring_stiffness_n_per_m,
-            ),
+            ("front_spring_stiffness_n_per_m", p.front_spring_stiffness_n_per_m),
+            ("rear_spring_stiffness_n_per_m", p.rear_spring_stiffness_n_per_m),
             ("front_spring_exponent", p.front_spring_exponent),
             ("rear_spring_exponent", p.rear_spring_exponent),
             ("compression_ratio", p.compression_ratio),
@@ -280,11 +271,7 @@ impl Vehicle {
         ];
         for (name, value) in positive {
             if !(value.is_finite() && value > 0.0) {
-                return Err(VehicleError {
-                    name,
-                    rule: "finite and > 0",
-                    value,
-                });
+                return Err(VehicleError { name, rule: "finite and > 0", value });
             }
         }
         for (name, value) in [
@@ -292,11 +279,7 @@ impl Vehicle {
             ("rear_tyre_damping_ns_per_m", p.rear_tyre_damping_ns_per_m),
         ] {
             if !(value.is_finite() && value >= 0.0) {
-                return Err(VehicleError {
-                    name,
-                    rule: "finite and >= 0",
-                    value,
-                });
+                return Err(VehicleError { name, rule: "finite and >= 0", value });
             }
         }
         let wheelbase_m = p.cg_to_front_axle_m + p.cg_to_rear_axle_m;
@@ -380,16 +363,10 @@ mod tests {
 
     #[test]
     fn rejects_non_positive_mass() {
-        let params = VehicleParams {
-            body_mass_kg: -1.0,
-            ..VehicleParams::default()
-        };
+        let params = VehicleParams { body_mass_kg: -1.0, ..VehicleParams::default() };
         let err = Vehicle::new(params).unwrap_err();
         assert_eq!(err.name, "body_mass_kg");
-        let params = VehicleParams {
-            gravity_mps2: f64::NAN,
-            ..VehicleParams::default()
-        };
+        let params = VehicleParams { gravity_mps2: f64::NAN, ..VehicleParams::default() };
         assert!(Vehicle::new(params).is_err());
     }
 }
