@@ -41,7 +41,7 @@ cargo test --release --locked
 say "python checks"
 export SPEED_ADVISOR_BIN="$root/target/release/speed-advisor"
 set +e
-"$venv/bin/python" -m pytest -q tests/peer "$@"
+"$venv/bin/python" -m pytest -q -p no:cacheprovider tests "$@"
 rc=$?
 set -e
 # pytest exits 5 when it collects no test: that is a failure of the suite here.

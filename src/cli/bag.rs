@@ -100,7 +100,9 @@ fn wall_ns() -> u64 {
 /// Round `i` of the demo, with stamp `t_ns`. tests/mcap/test_mcap_logs.py checks these
 /// values field by field: keep the two in step.
 fn demo_round(i: u64, t_ns: u64) -> (SpeedBump, SpeedAdvisory, OptimiserTrace, Option<DiagnosticArray>) {
-    let header = Header { stamp: Time::from_secs_f64(t_ns as f64 * 1e-9), frame_id: "base_link".to_string() };
+    // Exact split of the log time, so that a reader can compare stamp and log time.
+    let stamp = Time { sec: (t_ns / 1_000_000_000) as i32, nanosec: (t_ns % 1_000_000_000) as u32 };
+    let header = Header { stamp, frame_id: "base_link".to_string() };
     let k = (i % 10) as f64;
     let id = (i / 10 + 1) as u32;
     let bump = SpeedBump {
