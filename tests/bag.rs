@@ -411,6 +411,12 @@ fn flush_if_due_follows_the_callers_clock() {
 }
 
 #[test]
+fn run_log_can_move_to_another_thread() {
+    fn assert_send<T: Send>() {}
+    assert_send::<RunLog>();
+}
+
+#[test]
 fn bad_input_is_an_error_not_a_panic() {
     let dir = tempfile::tempdir().unwrap();
     let junk = dir.path().join("junk.mcap");
@@ -422,6 +428,10 @@ fn bad_input_is_an_error_not_a_panic() {
     assert!(matches!(RunLog::create(&opts, &params(), T0), Err(BagError::InvalidOption(_))));
     let mut log = RunLog::create(&options(dir.path()), &params(), T0).unwrap();
     assert!(matches!(log.write_cdr("/nope", &[0, 1, 0, 0], T0), Err(BagError::UnknownTopic(_))));
+    // CDR without its encapsulation header is refused.
+    assert!(matches!(log.write_diagnostics_cdr(&[7, 0, 0, 0, 0], T0), Err(BagError::Cdr(_))));
+    assert!(matches!(log.write_diagnostics_cdr(&[0, 1], T0), Err(BagError::Cdr(_))));
+    assert!(matches!(cdr::decode::<SpeedBump>(&[0, 1, 0, 0, 1]), Err(BagError::Cdr(_))), "short body");
     // A second run in the same second gets its own file.
     let other = RunLog::create(&options(dir.path()), &params(), T0).unwrap();
     assert_ne!(other.current_path(), log.current_path());

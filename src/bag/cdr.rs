@@ -23,17 +23,26 @@ pub fn encode<M: Serialize>(message: &M) -> Result<Vec<u8>, BagError> {
     Ok(out)
 }
 
+/// Checks that `data` starts with a plain-CDR encapsulation header (little or big endian).
+pub fn check_header(data: &[u8]) -> Result<(), BagError> {
+    match data {
+        [0x00, 0x00 | 0x01, _, _, ..] => Ok(()),
+        [a, b, _, _, ..] => {
+            Err(BagError::Cdr(format!("unsupported encapsulation {a:02x} {b:02x} (want 00 01: CDR_LE)")))
+        }
+        _ => Err(BagError::Cdr(format!("{} bytes: shorter than the encapsulation header", data.len()))),
+    }
+}
+
 /// The message in a CDR serialization (header + body). Accepts little- and big-endian plain
 /// CDR, as a rosbag2 file may hold either.
 pub fn decode<M: DeserializeOwned>(data: &[u8]) -> Result<M, BagError> {
-    if data.len() < 4 {
-        return Err(BagError::Cdr(format!("{} bytes: shorter than the encapsulation header", data.len())));
-    }
+    check_header(data)?;
     let body = &data[4..];
-    let decoded = match (data[0], data[1]) {
-        (0x00, 0x01) => cdr_encoding::from_bytes::<M, LittleEndian>(body),
-        (0x00, 0x00) => cdr_encoding::from_bytes::<M, byteorder::BigEndian>(body),
-        (a, b) => return Err(BagError::Cdr(format!("unsupported encapsulation {a:02x} {b:02x}"))),
+    let decoded = if data[1] == 0x01 {
+        cdr_encoding::from_bytes::<M, LittleEndian>(body)
+    } else {
+        cdr_encoding::from_bytes::<M, byteorder::BigEndian>(body)
     };
     decoded.map(|(m, _)| m).map_err(|e| BagError::Cdr(e.to_string()))
 }

@@ -37,12 +37,13 @@ pub const PARAMETERS_METADATA: &str = "speed_advisor.parameters";
 #[derive(Debug, Error)]
 pub enum BagError {
     /// A file or directory operation failed.
-    #[error("{path}: {source}")]
+    // The cause is in the message, not the error chain, so `{:#}` does not print it twice.
+    #[error("{path}: {cause}")]
     Io {
         /// The file or directory.
         path: PathBuf,
         /// The cause.
-        source: std::io::Error,
+        cause: std::io::Error,
     },
     /// The MCAP library refused a record or could not write it.
     #[error("mcap: {0}")]
@@ -78,7 +79,7 @@ pub enum BagError {
 
 impl BagError {
     /// An I/O error on `path`.
-    pub(crate) fn io(path: impl Into<PathBuf>, source: std::io::Error) -> Self {
-        BagError::Io { path: path.into(), source }
+    pub(crate) fn io(path: impl Into<PathBuf>, cause: std::io::Error) -> Self {
+        BagError::Io { path: path.into(), cause }
     }
 }

@@ -326,6 +326,9 @@ impl RunLog {
     /// [`TOPICS`], at `log_time_ns`. Starts a new file first if this message would pass the
     /// size or duration limit, and writes the open chunk if it is due.
     pub fn write_cdr(&mut self, topic: &str, cdr_bytes: &[u8], log_time_ns: u64) -> Result<(), BagError> {
+        // A body without its encapsulation header would be unreadable to every ROS 2 tool:
+        // refuse it here rather than record it.
+        cdr::check_header(cdr_bytes)?;
         let size = cdr_bytes.len() as u64 + MESSAGE_OVERHEAD_BYTES;
         let max_chunk_bytes = self.options.max_chunk_bytes;
         if self.rotation_due(size, log_time_ns) {

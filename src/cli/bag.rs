@@ -8,7 +8,8 @@ use speed_advisor::bag::diagnostics::{DiagnosticArray, DiagnosticStatus, KeyValu
 use speed_advisor::bag::{self, parameters_of, RunLog, RunLogOptions};
 use speed_advisor::msgs::{Header, OptimiserTrace, SpeedAdvisory, SpeedBump, Time};
 use speed_advisor::params::Config;
-use std::path::PathBuf;
+use std::io::Write;
+use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 use std::time::{Duration, SystemTime, UNIX_EPOCH};
 
@@ -23,7 +24,7 @@ pub struct BagArgs {
 enum BagCommand {
     /// Topics, types, message counts, duration, start and end of an MCAP run log.
     Info {
-        /// The MCAP file.
+        /// The MCAP file, or a log directory (then every `.mcap` file in it).
         file: PathBuf,
     },
     /// Write a complete MCAP file (summary, footer) from what survives of a file cut short.
@@ -69,8 +70,15 @@ struct DemoArgs {
 pub fn run(args: BagArgs) -> Result<ExitCode> {
     match args.command {
         BagCommand::Info { file } => {
-            let info = bag::info(&file)?;
-            print!("{info}");
+            let mut out = std::io::stdout().lock();
+            for path in mcap_files(&file)? {
+                let text = bag::info(&path)?.to_string();
+                // A closed pipe (`| head`) is the reader's choice, not an error.
+                match out.write_all(text.as_bytes()) {
+                    Err(e) if e.kind() == std::io::ErrorKind::BrokenPipe => break,
+                    other => other.context("writing to stdout")?,
+                }
+            }
             Ok(ExitCode::SUCCESS)
         }
         BagCommand::Recover { file, output } => {
@@ -91,6 +99,25 @@ pub fn run(args: BagArgs) -> Result<ExitCode> {
         }
         BagCommand::WriteDemo(args) => write_demo(&args),
     }
+}
+
+/// `path` itself, or the `.mcap` files of the directory `path` in name order.
+fn mcap_files(path: &Path) -> Result<Vec<PathBuf>> {
+    if !path.is_dir() {
+        return Ok(vec![path.to_path_buf()]);
+    }
+    let mut files = Vec::new();
+    for entry in std::fs::read_dir(path).with_context(|| format!("{}", path.display()))? {
+        let p = entry.with_context(|| format!("{}", path.display()))?.path();
+        if p.extension().is_some_and(|e| e == "mcap") {
+            files.push(p);
+        }
+    }
+    if files.is_empty() {
+        bail!("{}: no .mcap files in this directory", path.display());
+    }
+    files.sort();
+    Ok(files)
 }
 
 fn wall_ns() -> u64 {
