@@ -411,6 +411,29 @@ fn flush_if_due_follows_the_callers_clock() {
 }
 
 #[test]
+fn remapped_topics_are_recorded_and_found_by_type() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut opts = options(dir.path());
+    opts.topics.speed_bump = "/perception/bumps".into();
+    opts.topics.speed_advisory = "/planning/advice".into();
+    let mut log = RunLog::create(&opts, &params(), T0).unwrap();
+    log.write_bump(&bump(3, T0), T0).unwrap();
+    log.write_advisory(&advisory(3, T0), T0).unwrap();
+    assert!(matches!(
+        log.write_cdr(schema::TOPIC_SPEED_BUMP, &cdr::encode(&bump(1, T0)).unwrap(), T0),
+        Err(BagError::UnknownTopic(_))
+    ));
+    let file = log.finish().unwrap().remove(0);
+    let contents = read_log(&file).unwrap();
+    assert_eq!(contents.messages[0].topic, "/perception/bumps");
+    assert_eq!(contents.speed_bumps().unwrap(), vec![(T0, bump(3, T0))]);
+    assert_eq!(contents.decode_topic::<SpeedAdvisory>("/planning/advice").unwrap(), vec![(T0, advisory(3, T0))]);
+    // Two types on one topic is refused.
+    opts.topics.trace = "/planning/advice".into();
+    assert!(matches!(RunLog::create(&opts, &params(), T0), Err(BagError::InvalidOption(_))));
+}
+
+#[test]
 fn run_log_can_move_to_another_thread() {
     fn assert_send<T: Send>() {}
     assert_send::<RunLog>();

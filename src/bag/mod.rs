@@ -25,7 +25,7 @@ pub mod writer;
 pub use info::{info, BagInfo};
 pub use reader::{read_log, LogContents, RecordedMessage};
 pub use recover::{default_output, recover, RecoverReport};
-pub use writer::{parameters_of, RunLog, RunLogOptions};
+pub use writer::{parameters_of, LogTopics, RunLog, RunLogOptions};
 
 use std::path::PathBuf;
 use thiserror::Error;

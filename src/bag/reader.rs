@@ -150,19 +150,35 @@ impl LogContents {
             .collect()
     }
 
-    /// The SpeedBump messages of `/speed_bump`, with log times (ns).
+    /// Every message of type `M`, whatever its topic, decoded, with its log time (ns), in
+    /// file order.
+    pub fn decode_type<M: RosMessage>(&self) -> Result<Vec<(u64, M)>, BagError> {
+        let ids: Vec<u16> = self
+            .channels
+            .iter()
+            .filter(|c| self.schema_of(c).is_some_and(|s| s.name == M::ROS_TYPE))
+            .map(|c| c.id)
+            .collect();
+        self.messages
+            .iter()
+            .filter(|m| ids.contains(&m.channel_id))
+            .map(|m| cdr::decode::<M>(&m.data).map(|msg| (m.log_time_ns, msg)))
+            .collect()
+    }
+
+    /// The SpeedBump messages (any topic), with log times (ns), in file order.
     pub fn speed_bumps(&self) -> Result<Vec<(u64, SpeedBump)>, BagError> {
-        self.decode_topic(super::schema::TOPIC_SPEED_BUMP)
+        self.decode_type()
     }
 
-    /// The SpeedAdvisory messages of `/speed_advisory`, with log times (ns).
+    /// The SpeedAdvisory messages (any topic), with log times (ns), in file order.
     pub fn advisories(&self) -> Result<Vec<(u64, SpeedAdvisory)>, BagError> {
-        self.decode_topic(super::schema::TOPIC_SPEED_ADVISORY)
+        self.decode_type()
     }
 
-    /// The OptimiserTrace messages of `/speed_advisor/trace`, with log times (ns).
+    /// The OptimiserTrace messages (any topic), with log times (ns), in file order.
     pub fn traces(&self) -> Result<Vec<(u64, OptimiserTrace)>, BagError> {
-        self.decode_topic(super::schema::TOPIC_TRACE)
+        self.decode_type()
     }
 
     fn add_schema(&mut self, schema: SchemaRecord) {

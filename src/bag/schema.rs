@@ -20,7 +20,8 @@ pub const TOPIC_TRACE: &str = "/speed_advisor/trace";
 /// The type name of the diagnostics topic.
 pub const DIAGNOSTIC_ARRAY: &str = "diagnostic_msgs/msg/DiagnosticArray";
 
-/// The topics of a run log and their types, in channel-id order.
+/// The default topics of a run log and their types, in channel-id order (see
+/// [`crate::bag::LogTopics`]).
 pub const TOPICS: &[(&str, &str)] = &[
     (TOPIC_SPEED_BUMP, SpeedBump::TYPE_NAME),
     (TOPIC_SPEED_ADVISORY, SpeedAdvisory::TYPE_NAME),
@@ -134,9 +135,4 @@ pub fn definition(type_name: &str) -> Option<String> {
         _ => return None,
     };
     Some(full_text(root, deps))
-}
-
-/// The type name recorded for `topic` in a run log, if it is one of [`TOPICS`].
-pub fn type_of_topic(topic: &str) -> Option<&'static str> {
-    TOPICS.iter().find(|(t, _)| *t == topic).map(|(_, ty)| *ty)
 }

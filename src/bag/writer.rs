@@ -10,13 +10,13 @@
 //! library puts them) and the parameters are written and handed to the kernel when the file
 //! is created, so they survive whatever happens later.
 
-use super::diagnostics::DiagnosticArray;
-use super::schema::{self, TOPICS, TOPIC_DIAGNOSTICS, TOPIC_SPEED_ADVISORY, TOPIC_SPEED_BUMP, TOPIC_TRACE};
+use super::schema::{self, DIAGNOSTIC_ARRAY, TOPIC_DIAGNOSTICS, TOPIC_SPEED_ADVISORY, TOPIC_SPEED_BUMP, TOPIC_TRACE};
 use super::{cdr, datetime::UtcTime, BagError, PARAMETERS_METADATA};
 use crate::msgs::{OptimiserTrace, SpeedAdvisory, SpeedBump};
 use crate::params::Config;
 use mcap::records::{MessageHeader, Metadata};
 use mcap::{WriteOptions, Writer};
+use serde::Serialize;
 use std::collections::BTreeMap;
 use std::fs::File;
 use std::io::{BufWriter, Seek, SeekFrom, Write};
@@ -30,6 +30,43 @@ const MESSAGE_OVERHEAD_BYTES: u64 = 47;
 
 /// The MCAP profile rosbag2 writes and ROS 2 tools expect.
 pub const PROFILE: &str = "ros2";
+
+/// The topic of each message type in a run log: the names on the ROS graph, which the node
+/// may remap by parameter.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct LogTopics {
+    /// SpeedBump input (default `/speed_bump`).
+    pub speed_bump: String,
+    /// SpeedAdvisory output (default `/speed_advisory`).
+    pub speed_advisory: String,
+    /// `diagnostic_msgs/msg/DiagnosticArray` output (default `/diagnostics`).
+    pub diagnostics: String,
+    /// OptimiserTrace output (default `/speed_advisor/trace`).
+    pub trace: String,
+}
+
+impl Default for LogTopics {
+    fn default() -> Self {
+        Self {
+            speed_bump: TOPIC_SPEED_BUMP.to_string(),
+            speed_advisory: TOPIC_SPEED_ADVISORY.to_string(),
+            diagnostics: TOPIC_DIAGNOSTICS.to_string(),
+            trace: TOPIC_TRACE.to_string(),
+        }
+    }
+}
+
+impl LogTopics {
+    /// (topic, type name) of every channel, in channel-id order.
+    pub fn channels(&self) -> [(&str, &'static str); 4] {
+        [
+            (&self.speed_bump, SpeedBump::TYPE_NAME),
+            (&self.speed_advisory, SpeedAdvisory::TYPE_NAME),
+            (&self.diagnostics, DIAGNOSTIC_ARRAY),
+            (&self.trace, OptimiserTrace::TYPE_NAME),
+        ]
+    }
+}
 
 /// How and where a [`RunLog`] writes.
 #[derive(Clone, Debug, PartialEq)]
@@ -50,6 +87,8 @@ pub struct RunLogOptions {
     /// A new file is started for a message this long (s) after the file's first message
     /// (0 = no limit).
     pub max_file_duration_s: f64,
+    /// Topic names of the channels.
+    pub topics: LogTopics,
 }
 
 impl Default for RunLogOptions {
@@ -61,6 +100,7 @@ impl Default for RunLogOptions {
             max_chunk_bytes: 1024 * 1024,
             max_file_bytes: 0,
             max_file_duration_s: 0.0,
+            topics: LogTopics::default(),
         }
     }
 }
@@ -88,6 +128,15 @@ impl RunLogOptions {
                 "prefix must be a non-empty file name part, got {:?}",
                 self.prefix
             )));
+        }
+        let channels = self.topics.channels();
+        for (k, (topic, _)) in channels.iter().enumerate() {
+            if !topic.starts_with('/') || topic.len() < 2 {
+                return Err(BagError::InvalidOption(format!("topic {topic:?} must be an absolute ROS name")));
+            }
+            if channels[..k].iter().any(|(t, _)| t == topic) {
+                return Err(BagError::InvalidOption(format!("topic {topic} is given for two message types")));
+            }
         }
         Ok(())
     }
@@ -137,7 +186,7 @@ struct OpenFile {
     /// Bytes handed to the file so far.
     written: Arc<AtomicU64>,
     /// Channel id of each topic.
-    channels: BTreeMap<&'static str, u16>,
+    channels: BTreeMap<String, u16>,
     /// Next sequence number of each channel.
     sequences: BTreeMap<u16, u32>,
     /// Log time of the file's first message (ns), for rotation by duration.
@@ -154,7 +203,7 @@ struct OpenFile {
 impl OpenFile {
     /// Creates the file and writes header, schemas, channels and parameters, and hands them
     /// to the kernel at once so they survive any later crash.
-    fn create(path: PathBuf, parameters: &[(String, String)]) -> Result<Self, BagError> {
+    fn create(path: PathBuf, parameters: &[(String, String)], topics: &LogTopics) -> Result<Self, BagError> {
         let file = File::options().write(true).create_new(true).open(&path).map_err(|e| BagError::io(&path, e))?;
         let written = Arc::new(AtomicU64::new(0));
         let sink = Sink { file: BufWriter::new(file), written: written.clone() };
@@ -167,13 +216,13 @@ impl OpenFile {
             .disable_seeking(true);
         let mut writer = options.create(sink)?;
         let mut channels = BTreeMap::new();
-        for (topic, type_name) in TOPICS {
+        for (topic, type_name) in topics.channels() {
             let text = schema::definition(type_name).unwrap_or_default();
             let schema_id = writer.add_schema(type_name, "ros2msg", text.as_bytes())?;
             // rosbag2 records each topic's QoS here; an empty list means the defaults.
             let metadata = BTreeMap::from([("offered_qos_profiles".to_string(), String::new())]);
             let id = writer.add_channel(schema_id, topic, "cdr", &metadata)?;
-            channels.insert(*topic, id);
+            channels.insert(topic.to_string(), id);
         }
         writer.write_metadata(&parameters_metadata(parameters))?;
         writer.flush()?;
@@ -261,7 +310,7 @@ impl RunLog {
             stem = format!("{base}-{n}");
         }
         let path = options.dir.join(format!("{stem}_0.mcap"));
-        let current = OpenFile::create(path, parameters)?;
+        let current = OpenFile::create(path, parameters, &options.topics)?;
         Ok(Self {
             options: options.clone(),
             parameters: parameters.to_vec(),
@@ -296,34 +345,41 @@ impl RunLog {
         self.finished_messages + self.current.as_ref().map_or(0, |f| f.messages)
     }
 
-    /// Records a received SpeedBump on `/speed_bump` at `log_time_ns`.
+    /// Records a received SpeedBump on the SpeedBump topic at `log_time_ns`.
     pub fn write_bump(&mut self, bump: &SpeedBump, log_time_ns: u64) -> Result<(), BagError> {
-        self.write_cdr(TOPIC_SPEED_BUMP, &cdr::encode(bump)?, log_time_ns)
+        let topic = self.options.topics.speed_bump.clone();
+        self.write_cdr(&topic, &cdr::encode(bump)?, log_time_ns)
     }
 
-    /// Records a published SpeedAdvisory on `/speed_advisory` at `log_time_ns`.
+    /// Records a published SpeedAdvisory on the SpeedAdvisory topic at `log_time_ns`.
     pub fn write_advisory(&mut self, advisory: &SpeedAdvisory, log_time_ns: u64) -> Result<(), BagError> {
-        self.write_cdr(TOPIC_SPEED_ADVISORY, &cdr::encode(advisory)?, log_time_ns)
+        let topic = self.options.topics.speed_advisory.clone();
+        self.write_cdr(&topic, &cdr::encode(advisory)?, log_time_ns)
     }
 
-    /// Records one optimiser generation on `/speed_advisor/trace` at `log_time_ns`.
+    /// Records one optimiser generation on the trace topic at `log_time_ns`.
     pub fn write_trace(&mut self, trace: &OptimiserTrace, log_time_ns: u64) -> Result<(), BagError> {
-        self.write_cdr(TOPIC_TRACE, &cdr::encode(trace)?, log_time_ns)
+        let topic = self.options.topics.trace.clone();
+        self.write_cdr(&topic, &cdr::encode(trace)?, log_time_ns)
     }
 
-    /// Records a diagnostics report on `/diagnostics` at `log_time_ns`.
-    pub fn write_diagnostics(&mut self, diagnostics: &DiagnosticArray, log_time_ns: u64) -> Result<(), BagError> {
-        self.write_cdr(TOPIC_DIAGNOSTICS, &cdr::encode(diagnostics)?, log_time_ns)
+    /// Records a diagnostics report on the diagnostics topic at `log_time_ns`. `diagnostics`
+    /// is any serde struct wire-identical to `diagnostic_msgs/msg/DiagnosticArray`, such as
+    /// [`crate::bag::diagnostics::DiagnosticArray`].
+    pub fn write_diagnostics<M: Serialize>(&mut self, diagnostics: &M, log_time_ns: u64) -> Result<(), BagError> {
+        let topic = self.options.topics.diagnostics.clone();
+        self.write_cdr(&topic, &cdr::encode(diagnostics)?, log_time_ns)
     }
 
     /// Records an already serialized `diagnostic_msgs/msg/DiagnosticArray` (CDR with its
-    /// 4-byte encapsulation header) on `/diagnostics` at `log_time_ns`.
+    /// 4-byte encapsulation header) on the diagnostics topic at `log_time_ns`.
     pub fn write_diagnostics_cdr(&mut self, cdr_bytes: &[u8], log_time_ns: u64) -> Result<(), BagError> {
-        self.write_cdr(TOPIC_DIAGNOSTICS, cdr_bytes, log_time_ns)
+        let topic = self.options.topics.diagnostics.clone();
+        self.write_cdr(&topic, cdr_bytes, log_time_ns)
     }
 
-    /// Records serialized CDR bytes (with the encapsulation header) on `topic`, one of
-    /// [`TOPICS`], at `log_time_ns`. Starts a new file first if this message would pass the
+    /// Records serialized CDR bytes (with the encapsulation header) on `topic`, one of the
+    /// [`LogTopics`], at `log_time_ns`. Starts a new file first if this message would pass the
     /// size or duration limit, and writes the open chunk if it is due.
     pub fn write_cdr(&mut self, topic: &str, cdr_bytes: &[u8], log_time_ns: u64) -> Result<(), BagError> {
         // A body without its encapsulation header would be unreadable to every ROS 2 tool:
@@ -427,7 +483,7 @@ impl RunLog {
         }
         self.index += 1;
         let path = self.options.dir.join(format!("{}_{}.mcap", self.stem, self.index));
-        self.current = Some(OpenFile::create(path, &self.parameters)?);
+        self.current = Some(OpenFile::create(path, &self.parameters, &self.options.topics)?);
         Ok(())
     }
 }
