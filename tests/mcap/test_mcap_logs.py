@@ -147,6 +147,10 @@ def test_every_message_decodes_with_the_independent_reader(tmp_path):
     assert "finished" in out.stdout
     (path,) = mcap_files(tmp_path)
     assert check_messages(read_decoded(path)) == expected_counts(rounds)
+    # Chunk and data-section CRCs hold (the stream reader checks both).
+    with open(path, "rb") as f:
+        crc_checked = make_reader(_Unseekable(f), validate_crcs=True)
+        assert sum(1 for _ in crc_checked.iter_messages(log_time_order=False)) == 155
     with open(path, "rb") as f:
         reader = make_reader(f)
         assert reader.get_header().profile == "ros2"
@@ -234,3 +238,24 @@ def test_kill_9_loses_only_the_open_chunk_and_recover_completes_the_file(tmp_pat
         assert summary.statistics.message_count == len(survived)
         assert {c.topic: summary.schemas[c.schema_id].name for c in summary.channels.values()} == TOPICS
         assert "speed_advisor.parameters" in {m.name for m in reader.iter_metadata()}
+
+
+def test_a_file_cut_inside_a_chunk_recovers_its_whole_chunks(tmp_path):
+    rounds = 60
+    # Simulated 100 ms rounds and a 0.25 s flush interval: a chunk every three rounds.
+    run_bin("bag", "write-demo", tmp_path, "--messages", rounds, "--simulated-clock", "--flush-interval", 0.25)
+    (path,) = mcap_files(tmp_path)
+    whole = read_decoded(path)
+    data = path.read_bytes()
+    cut = tmp_path / "cut.mcap"
+    cut.write_bytes(data[: len(data) // 2])
+    survived, error = read_stream(cut)
+    assert error is not None
+    assert 0 < len(survived) < len(whole)
+    assert [(t, lt) for t, lt, _ in survived] == [(t, lt) for t, lt, _ in whole[: len(survived)]]
+    check_messages(survived)
+    out = run_bin("bag", "recover", cut).stdout
+    recovered = tmp_path / "cut.recovered.mcap"
+    assert f"recovered {len(survived)} messages" in out and str(recovered) in out
+    again = read_decoded(recovered)
+    assert [(t, lt) for t, lt, _ in again] == [(t, lt) for t, lt, _ in survived]
