@@ -328,6 +328,12 @@ fn recover_keeps_all_complete_chunks_of_a_truncated_file() {
             assert_eq!(info(&out).unwrap().messages, want);
         }
     }
+    // Not even a header: not an MCAP file, and nothing to recover.
+    let stub = dir.path().join("stub.mcap");
+    std::fs::write(&stub, &whole[..12]).unwrap();
+    assert!(matches!(read_log(&stub), Err(BagError::NotMcap { .. })));
+    assert!(recover(&stub, &dir.path().join("stub.out.mcap")).is_err());
+    assert!(!dir.path().join("stub.out.mcap").exists(), "no half output");
     // A recovered copy of a complete file is the same content.
     let full_dir = tempfile::tempdir().unwrap();
     let mut log = RunLog::create(&options(full_dir.path()), &params(), T0).unwrap();

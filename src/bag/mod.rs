@@ -7,8 +7,8 @@
 //!
 //! - [`writer`]: [`RunLog`], one MCAP file per run, rotated by size and duration, crash-safe.
 //! - [`reader`]: [`read_log`], every record that survives in a file, truncated or not.
-//! - [`recover`]: [`recover()`], a complete file from what survives of a truncated one.
-//! - [`info`]: [`info()`], what `ros2 bag info` shows.
+//! - [`mod@recover`]: [`recover()`], a complete file from what survives of a truncated one.
+//! - [`mod@info`]: [`info()`], what `ros2 bag info` shows.
 //! - [`cdr`]: ROS 2 CDR (XCDR1 little endian) encoding of the message structs.
 //! - [`schema`]: the `ros2msg` definition texts and the topics.
 //! - [`diagnostics`]: `diagnostic_msgs` structs for the `/diagnostics` topic.
