@@ -12,6 +12,25 @@
 //! - [`cdr`]: ROS 2 CDR (XCDR1 little endian) encoding of the message structs.
 //! - [`schema`]: the `ros2msg` definition texts and the topics.
 //! - [`diagnostics`]: `diagnostic_msgs` structs for the `/diagnostics` topic.
+//!
+//! ```
+//! use speed_advisor::bag::{parameters_of, read_log, RunLog, RunLogOptions};
+//! use speed_advisor::msgs::SpeedBump;
+//! use speed_advisor::params::Config;
+//!
+//! # fn main() -> Result<(), speed_advisor::bag::BagError> {
+//! # let tmp = tempfile::tempdir().unwrap();
+//! let options = RunLogOptions { dir: tmp.path().join("log"), max_file_duration_s: 600.0, ..Default::default() };
+//! let t0: u64 = 1_700_000_000_000_000_000; // the caller's clock, ns since the Unix epoch
+//! let mut log = RunLog::create(&options, &parameters_of(&Config::default()), t0)?;
+//! log.write_bump(&SpeedBump { id: 7, ..Default::default() }, t0 + 1_000_000)?;
+//! log.flush_if_due(t0 + 2_000_000_000)?; // from a timer: the chunk is 2 s old, so it is written
+//! let files = log.finish()?; // summary and footer
+//! let bumps = read_log(&files[0])?.speed_bumps()?;
+//! assert_eq!(bumps[0].1.id, 7);
+//! # Ok(())
+//! # }
+//! ```
 
 pub mod cdr;
 pub mod datetime;
