@@ -385,6 +385,10 @@ impl RunLog {
         // A body without its encapsulation header would be unreadable to every ROS 2 tool:
         // refuse it here rather than record it.
         cdr::check_header(cdr_bytes)?;
+        // Checked before any rotation, so that a bad call changes nothing.
+        if !self.options.topics.channels().iter().any(|(t, _)| *t == topic) {
+            return Err(BagError::UnknownTopic(topic.to_string()));
+        }
         let size = cdr_bytes.len() as u64 + MESSAGE_OVERHEAD_BYTES;
         let max_chunk_bytes = self.options.max_chunk_bytes;
         if self.rotation_due(size, log_time_ns) {
