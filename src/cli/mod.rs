@@ -22,12 +22,12 @@ pub struct Cli {
 
 #[derive(Debug, Subcommand)]
 enum Command {
+    /// MCAP run logs: `info`, `recover`.
+    Bag(bag::BagArgs),
     /// Simulate one operating point over a bump field and print its metrics and objective.
     Evaluate(evaluate::EvaluateArgs),
     /// Print the default parameter file (ROS 2 layout) with every parameter.
     Params,
-    /// MCAP run logs: `info`, `recover`.
-    Bag(bag::BagArgs),
 }
 
 /// The bump field and road unevenness (MODEL.md "Road"); defaults are MODEL.md's.
@@ -120,8 +120,8 @@ pub fn point_from(speed: f64, front: f64, rear: f64) -> OperatingPoint {
 /// Runs the parsed command.
 pub fn run(cli: Cli) -> Result<ExitCode> {
     match cli.command {
-        Command::Evaluate(args) => evaluate::run(args),
         Command::Bag(args) => bag::run(args),
+        Command::Evaluate(args) => evaluate::run(args),
         Command::Params => {
             print!("{}", Config::default().to_yaml());
             Ok(ExitCode::SUCCESS)
