@@ -440,6 +440,29 @@ fn remapped_topics_are_recorded_and_found_by_type() {
 }
 
 #[test]
+fn changed_parameters_are_recorded_and_carried_into_later_files() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut opts = options(dir.path());
+    opts.max_file_duration_s = 1.0;
+    opts.sync_on_flush = true;
+    let mut log = RunLog::create(&opts, &params(), T0).unwrap();
+    log.write_bump(&bump(0, T0), T0).unwrap();
+    let mut changed = params();
+    changed[0].1 = "changed".to_string();
+    log.set_parameters(&changed).unwrap();
+    assert_eq!(log.flushed_messages(), 1, "the open chunk is written before the metadata");
+    log.write_bump(&bump(1, T0 + 1500 * MS), T0 + 1500 * MS).unwrap();
+    let files = log.finish().unwrap();
+    assert_eq!(files.len(), 2);
+    let first = read_log(&files[0]).unwrap();
+    assert_eq!(first.metadata.len(), 2);
+    assert_eq!(first.parameters().unwrap().get(&changed[0].0), Some(&"changed".to_string()));
+    let second = read_log(&files[1]).unwrap();
+    assert_eq!(second.metadata.len(), 1);
+    assert_eq!(second.parameters().unwrap().get(&changed[0].0), Some(&"changed".to_string()));
+}
+
+#[test]
 fn run_log_can_move_to_another_thread() {
     fn assert_send<T: Send>() {}
     assert_send::<RunLog>();

@@ -89,6 +89,9 @@ pub struct RunLogOptions {
     pub max_file_duration_s: f64,
     /// Topic names of the channels.
     pub topics: LogTopics,
+    /// Also fsync the file at each chunk flush: survives a power cut, not only a killed
+    /// process, at the cost of a disk sync per flush.
+    pub sync_on_flush: bool,
 }
 
 impl Default for RunLogOptions {
@@ -101,6 +104,7 @@ impl Default for RunLogOptions {
             max_file_bytes: 0,
             max_file_duration_s: 0.0,
             topics: LogTopics::default(),
+            sync_on_flush: false,
         }
     }
 }
@@ -154,6 +158,8 @@ pub fn parameters_of(config: &Config) -> Vec<(String, String)> {
 struct Sink {
     file: BufWriter<File>,
     written: Arc<AtomicU64>,
+    /// fsync on each flush.
+    sync: bool,
 }
 
 impl Write for Sink {
@@ -164,7 +170,11 @@ impl Write for Sink {
     }
 
     fn flush(&mut self) -> std::io::Result<()> {
-        self.file.flush()
+        self.file.flush()?;
+        if self.sync {
+            self.file.get_ref().sync_data()?;
+        }
+        Ok(())
     }
 }
 
@@ -203,23 +213,24 @@ struct OpenFile {
 impl OpenFile {
     /// Creates the file and writes header, schemas, channels and parameters, and hands them
     /// to the kernel at once so they survive any later crash.
-    fn create(path: PathBuf, parameters: &[(String, String)], topics: &LogTopics) -> Result<Self, BagError> {
+    fn create(path: PathBuf, parameters: &[(String, String)], options: &RunLogOptions) -> Result<Self, BagError> {
         let file = File::options().write(true).create_new(true).open(&path).map_err(|e| BagError::io(&path, e))?;
         let written = Arc::new(AtomicU64::new(0));
-        let sink = Sink { file: BufWriter::new(file), written: written.clone() };
-        let options = WriteOptions::new()
+        let sink = Sink { file: BufWriter::new(file), written: written.clone(), sync: options.sync_on_flush };
+        let mcap_options = WriteOptions::new()
             .profile(PROFILE)
             .library(concat!("speed-advisor ", env!("CARGO_PKG_VERSION"), " (mcap-rs)"))
             .compression(None)
             // Chunks are cut by this module (time and size), never by the library.
             .chunk_size(None)
             .disable_seeking(true);
-        let mut writer = options.create(sink)?;
+        let mut writer = mcap_options.create(sink)?;
         let mut channels = BTreeMap::new();
-        for (topic, type_name) in topics.channels() {
+        for (topic, type_name) in options.topics.channels() {
             let text = schema::definition(type_name).unwrap_or_default();
             let schema_id = writer.add_schema(type_name, "ros2msg", text.as_bytes())?;
-            // rosbag2 records each topic's QoS here; an empty list means the defaults.
+            // rosbag2 records each topic's QoS here; `ros2 bag play` takes an empty string as
+            // "use the default QoS".
             let metadata = BTreeMap::from([("offered_qos_profiles".to_string(), String::new())]);
             let id = writer.add_channel(schema_id, topic, "cdr", &metadata)?;
             channels.insert(topic.to_string(), id);
@@ -310,7 +321,7 @@ impl RunLog {
             stem = format!("{base}-{n}");
         }
         let path = options.dir.join(format!("{stem}_0.mcap"));
-        let current = OpenFile::create(path, parameters, &options.topics)?;
+        let current = OpenFile::create(path, parameters, options)?;
         Ok(Self {
             options: options.clone(),
             parameters: parameters.to_vec(),
@@ -487,7 +498,7 @@ impl RunLog {
         }
         self.index += 1;
         let path = self.options.dir.join(format!("{}_{}.mcap", self.stem, self.index));
-        self.current = Some(OpenFile::create(path, &self.parameters, &self.options.topics)?);
+        self.current = Some(OpenFile::create(path, &self.parameters, &self.options)?);
         Ok(())
     }
 }
