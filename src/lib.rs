@@ -9,3 +9,4 @@ pub mod msgs;
 pub mod objective;
 pub mod optimiser;
 pub mod params;
+pub mod bag;

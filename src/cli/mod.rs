@@ -1,5 +1,6 @@
 //! Command-line interface: argument definitions and the dispatch to each subcommand.
 
+mod bag;
 mod evaluate;
 mod optimize;
 mod paper;
@@ -24,6 +25,8 @@ pub struct Cli {
 
 #[derive(Debug, Subcommand)]
 enum Command {
+    /// MCAP run logs: `info`, `recover`.
+    Bag(bag::BagArgs),
     /// Simulate one operating point over a bump field and print its metrics and objective.
     Evaluate(evaluate::EvaluateArgs),
     /// Optimise speed and damping over a bump field with the immune algorithm.
@@ -128,6 +131,7 @@ pub fn point_from(speed: f64, front: f64, rear: f64) -> OperatingPoint {
 /// Runs the parsed command.
 pub fn run(cli: Cli) -> Result<ExitCode> {
     match cli.command {
+        Command::Bag(args) => bag::run(args),
         Command::Evaluate(args) => evaluate::run(args),
         Command::Optimize(args) => optimize::run(args),
         Command::Paper(args) => paper::run(args),
