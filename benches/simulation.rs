@@ -2,7 +2,11 @@
 //! Run: `cargo bench --bench simulation` (prints ns per RK4 step and ms per evaluation,
 //! median of the repeats).
 
-use speed_advisor::model::{simulate, simulate_baseline, BumpShape, OperatingPoint, Road, SimulationConfig, Vehicle};
+use speed_advisor::model::batch::LANES;
+use speed_advisor::model::{
+    simulate, simulate_baseline, simulate_batch, BumpShape, OperatingPoint, Road, SimulationConfig,
+    Vehicle,
+};
 use std::time::Instant;
 
 type Sim = fn(
@@ -18,7 +22,10 @@ fn median(mut v: Vec<f64>) -> f64 {
 }
 
 fn main() {
-    let repeats: usize = std::env::var("BENCH_REPEATS").ok().and_then(|s| s.parse().ok()).unwrap_or(9);
+    let repeats: usize = std::env::var("BENCH_REPEATS")
+        .ok()
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(9);
     let vehicle = Vehicle::default();
     let config = SimulationConfig::default();
     let point = OperatingPoint::paper_reference();
@@ -27,7 +34,10 @@ fn main() {
     for shape in BumpShape::ALL {
         let road = Road::new(shape);
         let mut baseline_s = 0.0;
-        for (name, path) in [("baseline (scalar, powf, libm)", simulate_baseline as Sim), ("core", simulate as Sim)] {
+        for (name, path) in [
+            ("baseline (scalar, powf, libm)", simulate_baseline as Sim),
+            ("core", simulate as Sim),
+        ] {
             let mut times = Vec::new();
             let mut steps = 0;
             for _ in 0..repeats {
@@ -48,5 +58,27 @@ fn main() {
                 baseline_s / t
             );
         }
+        // The batch path: LANES points at once; per-antibody figures.
+        let points: Vec<OperatingPoint> = (0..LANES)
+            .map(|l| OperatingPoint {
+                damping_front_ns_per_m: 500.0 + 100.0 * l as f64,
+                ..point
+            })
+            .collect();
+        let mut times = Vec::new();
+        for _ in 0..repeats {
+            let start = Instant::now();
+            let m = simulate_batch(&vehicle, &road, &points, &config);
+            times.push(start.elapsed().as_secs_f64() / LANES as f64);
+            std::hint::black_box(m);
+        }
+        let t = median(times);
+        let steps = config.steps(config.horizon_s);
+        println!(
+            "| {shape} | core, {LANES} lanes (per antibody) | {steps} | {:.1} | {:.2} | {:.2}x |",
+            t * 1e9 / steps as f64,
+            t * 1e3,
+            baseline_s / t
+        );
     }
 }

@@ -11,3 +11,4 @@ pub mod node;
 pub mod objective;
 pub mod optimiser;
 pub mod params;
+pub mod bag;

@@ -1,6 +1,10 @@
 //! Command-line interface: argument definitions and the dispatch to each subcommand.
 
+mod bag;
 mod evaluate;
+mod optimize;
+mod paper;
+mod plot;
 pub mod report;
 mod run;
 
@@ -22,8 +26,14 @@ pub struct Cli {
 
 #[derive(Debug, Subcommand)]
 enum Command {
+    /// MCAP run logs: `info`, `recover`.
+    Bag(bag::BagArgs),
     /// Simulate one operating point over a bump field and print its metrics and objective.
     Evaluate(evaluate::EvaluateArgs),
+    /// Optimise speed and damping over a bump field with the immune algorithm.
+    Optimize(optimize::OptimizeArgs),
+    /// Run the paper's experiment for the three shapes: Table 3 and its figures.
+    Paper(paper::PaperArgs),
     /// Print the default parameter file (ROS 2 layout) with every parameter.
     Params,
     /// Run the ROS 2 node: speed_bump in, speed_advisory out.
@@ -114,13 +124,20 @@ pub fn flag_of(field: &str) -> String {
 
 /// The operating point of the `--speed`, `--damping-front`, `--damping-rear` flags.
 pub fn point_from(speed: f64, front: f64, rear: f64) -> OperatingPoint {
-    OperatingPoint { speed_mps: speed, damping_front_ns_per_m: front, damping_rear_ns_per_m: rear }
+    OperatingPoint {
+        speed_mps: speed,
+        damping_front_ns_per_m: front,
+        damping_rear_ns_per_m: rear,
+    }
 }
 
 /// Runs the parsed command.
 pub fn run(cli: Cli) -> Result<ExitCode> {
     match cli.command {
+        Command::Bag(args) => bag::run(args),
         Command::Evaluate(args) => evaluate::run(args),
+        Command::Optimize(args) => optimize::run(args),
+        Command::Paper(args) => paper::run(args),
         Command::Params => {
             print!("{}", Config::default().to_yaml());
             Ok(ExitCode::SUCCESS)

@@ -21,8 +21,11 @@ pub enum BumpShape {
 
 impl BumpShape {
     /// All shapes, in the order of the ROS message constants.
-    pub const ALL: [BumpShape; 3] =
-        [BumpShape::Trapezoid, BumpShape::HalfSine, BumpShape::Rectangular];
+    pub const ALL: [BumpShape; 3] = [
+        BumpShape::Trapezoid,
+        BumpShape::HalfSine,
+        BumpShape::Rectangular,
+    ];
 
     /// The snake_case name used in JSON, parameters and logs.
     pub fn name(self) -> &'static str {
@@ -110,7 +113,11 @@ impl Road {
 
     /// A flat road: no bumps (height 0) and no unevenness.
     pub fn flat() -> Self {
-        Self { height_m: 0.0, unevenness_amplitude_m: 0.0, ..Road::new(BumpShape::Rectangular) }
+        Self {
+            height_m: 0.0,
+            unevenness_amplitude_m: 0.0,
+            ..Road::new(BumpShape::Rectangular)
+        }
     }
 
     /// The ramp length actually used (m): `ramp_m`, or w/3 when it is 0.
@@ -139,9 +146,24 @@ impl Road {
                 Err(RoadError { field, rule, value })
             }
         };
-        check("height", self.height_m, self.height_m >= 0.0, "a finite number >= 0 m")?;
-        check("width", self.width_m, self.width_m > 0.0, "a finite number > 0 m")?;
-        check("spacing", self.spacing_m, self.spacing_m >= 0.0, "a finite number >= 0 m")?;
+        check(
+            "height",
+            self.height_m,
+            self.height_m >= 0.0,
+            "a finite number >= 0 m",
+        )?;
+        check(
+            "width",
+            self.width_m,
+            self.width_m > 0.0,
+            "a finite number > 0 m",
+        )?;
+        check(
+            "spacing",
+            self.spacing_m,
+            self.spacing_m >= 0.0,
+            "a finite number >= 0 m",
+        )?;
         check(
             "ramp",
             self.ramp_m,
@@ -224,7 +246,10 @@ impl BumpProfile for HalfSineProfile {
     #[inline(always)]
     fn at(&self, p: f64) -> (f64, f64) {
         let (sin, cos) = (self.wavenumber_per_m * p).sin_cos();
-        (self.height_m * sin, self.height_m * self.wavenumber_per_m * cos)
+        (
+            self.height_m * sin,
+            self.height_m * self.wavenumber_per_m * cos,
+        )
     }
 }
 
@@ -269,8 +294,7 @@ impl<B: BumpProfile> RoadSampler<B> {
     /// Bump height and slope at road position s (m).
     #[inline(always)]
     fn bump_at(&self, s_m: f64) -> (f64, f64) {
-        // Truncation is floor for s ≥ 0, and s < 0 has no bump: no libm call needed.
-        let index = (s_m / self.period_m) as u64 as f64;
+        let index = floor_non_negative(s_m / self.period_m);
         let phase = s_m - index * self.period_m;
         if s_m >= 0.0 && index < self.count_limit && phase < self.width_m {
             self.bump.at(phase)
@@ -295,7 +319,14 @@ impl<B: BumpProfile> RoadSampler<B> {
     /// 2π·v·t/λ given (from a [`PhaseRotor`]).
     #[inline(always)]
     pub fn inputs_with_phase(&self, t_s: f64, sin_f: f64, cos_f: f64) -> WheelInputs {
-        let s_front = self.speed_mps * t_s;
+        self.inputs_at_speed(self.speed_mps, t_s, sin_f, cos_f)
+    }
+
+    /// [`RoadSampler::inputs_with_phase`] for a vehicle at `speed_mps` instead of the
+    /// sampler's own: the batch path samples one road at a speed per lane.
+    #[inline(always)]
+    pub fn inputs_at_speed(&self, speed_mps: f64, t_s: f64, sin_f: f64, cos_f: f64) -> WheelInputs {
+        let s_front = speed_mps * t_s;
         let s_rear = s_front - self.wheelbase_m;
         // One sin_cos serves both wheels: the rear phase is the front phase minus a fixed lag.
         let sin_r = sin_f * self.lag_cos - cos_f * self.lag_sin;
@@ -306,99 +337,185 @@ impl<B: BumpProfile> RoadSampler<B> {
         let (bump_r, slope_r) = self.bump_at(s_rear);
         WheelInputs {
             y_front_m: bump_f + a * sin_f,
-            ydot_front_mps: self.speed_mps * (slope_f + ak * cos_f),
+            ydot_front_mps: speed_mps * (slope_f + ak * cos_f),
             y_rear_m: bump_r + a * sin_r,
-            ydot_rear_mps: self.speed_mps * (slope_r + ak * cos_r),
+            ydot_rear_mps: speed_mps * (slope_r + ak * cos_r),
+        }
+    }
+
+    /// The speed this sampler was made for (m/s).
+    pub fn speed(&self) -> f64 {
+        self.speed_mps
+    }
+
+    /// The unevenness wavenumber 2π/λ (rad/m): the phase rate at speed v is v·2π/λ.
+    pub fn wavenumber_per_m(&self) -> f64 {
+        self.wavenumber_per_m
+    }
+}
+
+/// ⌊x⌋ for 0 ≤ x < 2⁵², by the round-to-nearest of adding 2⁵² (branch-free, so it
+/// vectorises, and no libm call on targets without a rounding instruction). Any finite
+/// value for negative x, which the callers never use.
+#[inline(always)]
+fn floor_non_negative(x: f64) -> f64 {
+    const TWO_52: f64 = 4_503_599_627_370_496.0;
+    let rounded = (x + TWO_52) - TWO_52;
+    if rounded > x {
+        rounded - 1.0
+    } else {
+        rounded
+    }
+}
+
+/// sin and cos of a phase ω·k·dt at k = 0, 1, 2, ..., for `N` rates ω at once, by rotation
+/// through ω·dt, with an exact `sin_cos` every [`PhaseRotor::RESYNC`] steps so rounding
+/// cannot accumulate (it stays within a few ulp of `sin_cos(ω·k·dt)`, at a fraction of the
+/// cost). `N` = 1 for one run; the batch path has one rate per lane.
+#[derive(Clone, Copy, Debug)]
+pub struct PhaseRotor<const N: usize = 1> {
+    omega_dt: [f64; N],
+    step_sin: [f64; N],
+    step_cos: [f64; N],
+    k: u64,
+    /// sin of the current phase, per rate.
+    pub sin: [f64; N],
+    /// cos of the current phase, per rate.
+    pub cos: [f64; N],
+}
+
+impl<const N: usize> PhaseRotor<N> {
+    /// Steps between exact re-evaluations.
+    pub const RESYNC: u64 = 64;
+
+    /// Rotors at phase 0, advancing ω·dt (rad) per step, for each ω (rad/s).
+    pub fn for_rates(omega_per_s: [f64; N], dt_s: f64) -> Self {
+        let omega_dt = omega_per_s.map(|w| w * dt_s);
+        Self {
+            omega_dt,
+            step_sin: omega_dt.map(f64::sin),
+            step_cos: omega_dt.map(f64::cos),
+            k: 0,
+            sin: [0.0; N],
+            cos: [1.0; N],
+        }
+    }
+
+    /// Advances every rotor one step; the new phases are in `sin` and `cos`.
+    #[inline(always)]
+    pub fn advance_all(&mut self) {
+        self.k += 1;
+        if self.k.is_multiple_of(Self::RESYNC) {
+            for i in 0..N {
+                (self.sin[i], self.cos[i]) = (self.omega_dt[i] * self.k as f64).sin_cos();
+            }
+        } else {
+            for i in 0..N {
+                let (s, c) = (self.sin[i], self.cos[i]);
+                self.sin[i] = s * self.step_cos[i] + c * self.step_sin[i];
+                self.cos[i] = c * self.step_cos[i] - s * self.step_sin[i];
+            }
         }
     }
 }
 
-/// sin and cos of a phase ω·k·dt at k = 0, 1, 2, ..., by rotation through ω·dt, with an
-/// exact `sin_cos` every [`PhaseRotor::RESYNC`] steps so rounding cannot accumulate
-/// (it stays within a few ulp of `sin_cos(ω·k·dt)`, at a fraction of the cost).
-#[derive(Clone, Copy, Debug)]
-pub struct PhaseRotor {
-    omega_dt: f64,
-    step_sin: f64,
-    step_cos: f64,
-    k: u64,
-    sin: f64,
-    cos: f64,
-}
-
-impl PhaseRotor {
-    /// Steps between exact re-evaluations.
-    pub const RESYNC: u64 = 64;
-
+impl PhaseRotor<1> {
     /// A rotor at phase 0, advancing ω·dt (rad) per step.
     pub fn new(omega_per_s: f64, dt_s: f64) -> Self {
-        let omega_dt = omega_per_s * dt_s;
-        let (step_sin, step_cos) = omega_dt.sin_cos();
-        Self { omega_dt, step_sin, step_cos, k: 0, sin: 0.0, cos: 1.0 }
+        Self::for_rates([omega_per_s], dt_s)
     }
 
     /// Advances one step and returns (sin, cos) of the new phase.
     #[inline(always)]
     pub fn advance(&mut self) -> (f64, f64) {
-        self.k += 1;
-        if self.k % Self::RESYNC == 0 {
-            (self.sin, self.cos) = (self.omega_dt * self.k as f64).sin_cos();
-        } else {
-            let (s, c) = (self.sin, self.cos);
-            self.sin = s * self.step_cos + c * self.step_sin;
-            self.cos = c * self.step_cos - s * self.step_sin;
-        }
-        (self.sin, self.cos)
+        self.advance_all();
+        (self.sin[0], self.cos[0])
     }
 }
 
-/// A road sampler with its bump shape resolved to a concrete [`BumpProfile`] type.
-#[derive(Clone, Copy, Debug)]
-pub enum AnyRoadSampler {
-    /// Trapezoidal bumps.
-    Trapezoid(RoadSampler<TrapezoidProfile>),
-    /// Half-sine bumps.
-    HalfSine(RoadSampler<HalfSineProfile>),
-    /// Rectangular bumps.
-    Rectangular(RoadSampler<RectangularProfile>),
+impl TrapezoidProfile {
+    /// The trapezoid of `road` (its ramp resolved).
+    pub fn of(road: &Road) -> Self {
+        Self {
+            height_m: road.height_m,
+            width_m: road.width_m,
+            ramp_m: road.effective_ramp_m(),
+        }
+    }
 }
 
+impl HalfSineProfile {
+    /// The half-sine of `road`.
+    pub fn of(road: &Road) -> Self {
+        Self {
+            height_m: road.height_m,
+            wavenumber_per_m: PI / road.width_m,
+        }
+    }
+}
+
+impl RectangularProfile {
+    /// The block of `road`.
+    pub fn of(road: &Road) -> Self {
+        Self {
+            height_m: road.height_m,
+        }
+    }
+}
+
+/// Evaluates `$body` with `$bump` bound to the road's bump profile as its concrete type, so
+/// that the code in `$body` is monomorphised per shape.
+macro_rules! with_profile {
+    ($road:expr, |$bump:ident| $body:expr) => {{
+        use $crate::model::road::{
+            BumpShape, HalfSineProfile, RectangularProfile, TrapezoidProfile,
+        };
+        let road: &$crate::model::road::Road = $road;
+        match road.shape {
+            BumpShape::Trapezoid => {
+                let $bump = TrapezoidProfile::of(road);
+                $body
+            }
+            BumpShape::HalfSine => {
+                let $bump = HalfSineProfile::of(road);
+                $body
+            }
+            BumpShape::Rectangular => {
+                let $bump = RectangularProfile::of(road);
+                $body
+            }
+        }
+    }};
+}
+pub(crate) use with_profile;
+
 impl Road {
-    /// The sampler of this road for a vehicle at `speed_mps` with wheelbase `wheelbase_m`.
-    /// The road should have passed [`Road::validate`].
-    pub fn sampler(&self, speed_mps: f64, wheelbase_m: f64) -> AnyRoadSampler {
+    /// The sampler of this road, with bump profile `bump` (see `with_profile!`), for a vehicle
+    /// at `speed_mps` with wheelbase `wheelbase_m`. The road should have passed
+    /// [`Road::validate`].
+    pub fn sampler_with<B: BumpProfile>(
+        &self,
+        bump: B,
+        speed_mps: f64,
+        wheelbase_m: f64,
+    ) -> RoadSampler<B> {
         let wavenumber = 2.0 * PI / self.unevenness_wavelength_m;
         let (lag_sin, lag_cos) = (wavenumber * wheelbase_m).sin_cos();
-        let count_limit = if self.count == 0 { f64::INFINITY } else { f64::from(self.count) };
-        macro_rules! sampler {
-            ($bump:expr) => {
-                RoadSampler {
-                    bump: $bump,
-                    width_m: self.width_m,
-                    period_m: self.period_m(),
-                    count_limit,
-                    amplitude_m: self.unevenness_amplitude_m,
-                    wavenumber_per_m: wavenumber,
-                    speed_mps,
-                    wheelbase_m,
-                    lag_sin,
-                    lag_cos,
-                }
-            };
-        }
-        match self.shape {
-            BumpShape::Trapezoid => AnyRoadSampler::Trapezoid(sampler!(TrapezoidProfile {
-                height_m: self.height_m,
-                width_m: self.width_m,
-                ramp_m: self.effective_ramp_m(),
-            })),
-            BumpShape::HalfSine => AnyRoadSampler::HalfSine(sampler!(HalfSineProfile {
-                height_m: self.height_m,
-                wavenumber_per_m: PI / self.width_m,
-            })),
-            BumpShape::Rectangular => {
-                AnyRoadSampler::Rectangular(sampler!(RectangularProfile { height_m: self.height_m }))
-            }
+        RoadSampler {
+            bump,
+            width_m: self.width_m,
+            period_m: self.period_m(),
+            count_limit: if self.count == 0 {
+                f64::INFINITY
+            } else {
+                f64::from(self.count)
+            },
+            amplitude_m: self.unevenness_amplitude_m,
+            wavenumber_per_m: wavenumber,
+            speed_mps,
+            wheelbase_m,
+            lag_sin,
+            lag_cos,
         }
     }
 
@@ -436,19 +553,22 @@ impl Road {
 mod tests {
     use super::*;
 
+    /// Road inputs of `road` at time t for speed v and wheelbase 2.5 m.
+    fn inputs(road: &Road, speed: f64, t: f64) -> WheelInputs {
+        with_profile!(road, |bump| road.sampler_with(bump, speed, 2.5).inputs(t))
+    }
+
     fn front_height(road: &Road, s: f64) -> f64 {
-        // speed 1 m/s: t = s
-        match road.sampler(1.0, 2.5) {
-            AnyRoadSampler::Trapezoid(r) => r.inputs(s).y_front_m,
-            AnyRoadSampler::HalfSine(r) => r.inputs(s).y_front_m,
-            AnyRoadSampler::Rectangular(r) => r.inputs(s).y_front_m,
-        }
+        inputs(road, 1.0, s).y_front_m
     }
 
     #[test]
     fn sampler_matches_plain_formula() {
         for shape in BumpShape::ALL {
-            let road = Road { count: 3, ..Road::new(shape) };
+            let road = Road {
+                count: 3,
+                ..Road::new(shape)
+            };
             for i in -300..4000 {
                 let s = i as f64 * 0.001 + 0.0003;
                 let a = front_height(&road, s);
@@ -461,10 +581,9 @@ mod tests {
     #[test]
     fn rear_wheel_lags_by_wheelbase() {
         let road = Road::new(BumpShape::HalfSine);
-        let AnyRoadSampler::HalfSine(sampler) = road.sampler(10.0, 2.5) else { panic!() };
         for i in 0..100 {
             let t = i as f64 * 0.0137;
-            let inp = sampler.inputs(t);
+            let inp = inputs(&road, 10.0, t);
             let want = road.height_at_m(10.0 * t - 2.5);
             assert!((inp.y_rear_m - want).abs() < 1e-12);
         }
@@ -473,18 +592,21 @@ mod tests {
     #[test]
     fn slope_is_derivative_of_height() {
         for shape in [BumpShape::Trapezoid, BumpShape::HalfSine] {
-            let road = Road { count: 2, ..Road::new(shape) };
-            let speed = 7.0;
-            let ydot = |t: f64| match road.sampler(speed, 2.5) {
-                AnyRoadSampler::Trapezoid(r) => r.inputs(t).ydot_front_mps,
-                AnyRoadSampler::HalfSine(r) => r.inputs(t).ydot_front_mps,
-                AnyRoadSampler::Rectangular(r) => r.inputs(t).ydot_front_mps,
+            let road = Road {
+                count: 2,
+                ..Road::new(shape)
             };
+            let speed = 7.0;
+            let ydot = |t: f64| inputs(&road, speed, t).ydot_front_mps;
             for t in [0.01, 0.031, 0.07, 0.1] {
                 let h = 1e-7;
                 let fd = (road.height_at_m(speed * (t + h)) - road.height_at_m(speed * (t - h)))
                     / (2.0 * h);
-                assert!((ydot(t) - fd).abs() < 1e-5, "{shape} t={t}: {} vs {fd}", ydot(t));
+                assert!(
+                    (ydot(t) - fd).abs() < 1e-5,
+                    "{shape} t={t}: {} vs {fd}",
+                    ydot(t)
+                );
             }
         }
     }
@@ -495,13 +617,37 @@ mod tests {
         for k in 1..=10_000u64 {
             let (s, c) = rotor.advance();
             let (es, ec) = (2.0 * PI * 11.1 / 2.0 * 0.0005 * k as f64).sin_cos();
-            assert!((s - es).abs() < 1e-13 && (c - ec).abs() < 1e-13, "k={k}: {s} vs {es}");
+            assert!(
+                (s - es).abs() < 1e-13 && (c - ec).abs() < 1e-13,
+                "k={k}: {s} vs {es}"
+            );
+        }
+    }
+
+    #[test]
+    fn floor_matches_std() {
+        for x in [
+            0.0,
+            0.3,
+            0.999_999_999,
+            1.0,
+            1.5,
+            2.0 - 1e-15,
+            7.25,
+            123_456.5,
+            1e9 + 0.75,
+        ] {
+            assert_eq!(floor_non_negative(x), x.floor(), "{x}");
         }
     }
 
     #[test]
     fn counted_field_ends() {
-        let road = Road { count: 2, unevenness_amplitude_m: 0.0, ..Road::new(BumpShape::Rectangular) };
+        let road = Road {
+            count: 2,
+            unevenness_amplitude_m: 0.0,
+            ..Road::new(BumpShape::Rectangular)
+        };
         assert_eq!(road.height_at_m(0.25), 0.015);
         assert_eq!(road.height_at_m(1.25), 0.015);
         assert_eq!(road.height_at_m(2.25), 0.0);
@@ -510,19 +656,37 @@ mod tests {
 
     #[test]
     fn shape_names_parse() {
-        assert_eq!("half-sine".parse::<BumpShape>().unwrap(), BumpShape::HalfSine);
-        assert_eq!("half_sine".parse::<BumpShape>().unwrap(), BumpShape::HalfSine);
-        assert_eq!("Trapezoid".parse::<BumpShape>().unwrap(), BumpShape::Trapezoid);
+        assert_eq!(
+            "half-sine".parse::<BumpShape>().unwrap(),
+            BumpShape::HalfSine
+        );
+        assert_eq!(
+            "half_sine".parse::<BumpShape>().unwrap(),
+            BumpShape::HalfSine
+        );
+        assert_eq!(
+            "Trapezoid".parse::<BumpShape>().unwrap(),
+            BumpShape::Trapezoid
+        );
         assert!("triangle".parse::<BumpShape>().is_err());
     }
 
     #[test]
     fn validation_names_the_field() {
-        let bad = Road { height_m: f64::NAN, ..Road::new(BumpShape::Trapezoid) };
+        let bad = Road {
+            height_m: f64::NAN,
+            ..Road::new(BumpShape::Trapezoid)
+        };
         assert_eq!(bad.validate().unwrap_err().field, "height");
-        let bad = Road { width_m: -1.0, ..Road::new(BumpShape::Trapezoid) };
+        let bad = Road {
+            width_m: -1.0,
+            ..Road::new(BumpShape::Trapezoid)
+        };
         assert_eq!(bad.validate().unwrap_err().field, "width");
-        let bad = Road { ramp_m: 0.4, ..Road::new(BumpShape::Trapezoid) };
+        let bad = Road {
+            ramp_m: 0.4,
+            ..Road::new(BumpShape::Trapezoid)
+        };
         assert_eq!(bad.validate().unwrap_err().field, "ramp");
         assert!(Road::new(BumpShape::HalfSine).validate().is_ok());
     }

@@ -1,53 +1,8 @@
-//! `diagnostic_msgs` types, wire-identical to ROS 2's (field for field, in order), so that
-//! serde's CDR encoding is the ROS 2 wire format. Defined here rather than taken from
-//! ros2-interfaces-jazzy: see the README ("Standard message types").
+//! The node's `/diagnostics` report. The `diagnostic_msgs` types are the run log's
+//! (`crate::bag::diagnostics`), wire-identical to ROS 2's; see the README ("Standard message
+//! types") for why they are not taken from ros2-interfaces-jazzy.
 
-use crate::msgs::Header;
-use serde::{Deserialize, Serialize};
-
-/// `diagnostic_msgs/KeyValue`.
-#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
-pub struct KeyValue {
-    /// Key.
-    pub key: String,
-    /// Value, as text.
-    pub value: String,
-}
-
-/// `diagnostic_msgs/DiagnosticStatus`.
-#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
-pub struct DiagnosticStatus {
-    /// One of the level constants (`OK`, `WARN`, `ERROR`, `STALE`).
-    pub level: u8,
-    /// Name of the component.
-    pub name: String,
-    /// Human-readable summary.
-    pub message: String,
-    /// Hardware id.
-    pub hardware_id: String,
-    /// Details.
-    pub values: Vec<KeyValue>,
-}
-
-impl DiagnosticStatus {
-    /// `OK`.
-    pub const OK: u8 = 0;
-    /// `WARN`.
-    pub const WARN: u8 = 1;
-    /// `ERROR`.
-    pub const ERROR: u8 = 2;
-    /// `STALE`.
-    pub const STALE: u8 = 3;
-}
-
-/// `diagnostic_msgs/DiagnosticArray`.
-#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
-pub struct DiagnosticArray {
-    /// Stamp.
-    pub header: Header,
-    /// One status per component.
-    pub status: Vec<DiagnosticStatus>,
-}
+pub use crate::bag::diagnostics::{DiagnosticArray, DiagnosticStatus, KeyValue};
 
 /// The node's status from the advisor's counters now and at the previous report: WARN when
 /// deadlines were missed or an optimisation failed since then, OK otherwise.

@@ -10,8 +10,8 @@ pub mod diagnostics;
 pub mod ros_args;
 
 use crate::advisor::{Advisor, AdvisorSettings, SettingsError, Stats};
+use crate::bag::{parameters_of, LogTopics, RunLog, RunLogOptions};
 use crate::msgs::{SpeedAdvisory, SpeedBump, Time};
-use crate::optimiser::{Bounds, ImmuneConfig};
 use crate::params::{Config, ParamValue};
 use diagnostics::{advisor_status, DiagnosticArray};
 use futures::StreamExt;
@@ -59,6 +59,9 @@ pub enum NodeError {
     /// The parameters cannot drive the advisor.
     #[error(transparent)]
     Settings(#[from] SettingsError),
+    /// The run log cannot be started.
+    #[error("run log in node.log_directory: {0}")]
+    RunLog(String),
     /// The worker thread failed.
     #[error("worker thread: {0}")]
     Worker(String),
@@ -102,17 +105,10 @@ pub fn from_ros(value: &ParameterValue) -> Result<ParamValue, String> {
     })
 }
 
-/// The optimiser's bounds and settings of a configuration.
-// The optimiser's parameters (`bounds.*`, `optimiser.*`) live in `Config` on main; until
-// this branch has them the paper's values are used.
-fn optimiser_settings(_config: &Config) -> (Bounds, ImmuneConfig) {
-    (Bounds::paper(), ImmuneConfig::default())
-}
 
 /// The advisor's settings of a configuration.
 pub fn settings_of(config: &Config) -> Result<AdvisorSettings, SettingsError> {
-    let (bounds, immune) = optimiser_settings(config);
-    AdvisorSettings::new(config, bounds, immune)
+    AdvisorSettings::new(config, config.bounds, config.optimiser)
 }
 
 /// Checks a runtime parameter change: the whole configuration must stay valid, and the
@@ -171,6 +167,38 @@ fn ros_now() -> Time {
     Time {
         sec: i32::try_from(since.as_secs()).unwrap_or(i32::MAX),
         nanosec: since.subsec_nanos(),
+    }
+}
+
+/// Wall-clock time for the run log (ns since the Unix epoch).
+fn unix_ns() -> u64 {
+    let since = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).unwrap_or_default();
+    u64::try_from(since.as_nanos()).unwrap_or(u64::MAX)
+}
+
+/// The run log, if one is kept: a write error is reported once and ends the log, never the
+/// node.
+struct Recorder {
+    log: Option<RunLog>,
+}
+
+impl Recorder {
+    fn with(&mut self, out: &Log, what: &str, f: impl FnOnce(&mut RunLog) -> Result<(), crate::bag::BagError>) {
+        if let Some(log) = self.log.as_mut() {
+            if let Err(e) = f(log) {
+                out.log(LogLevel::Error, &format!("run log: cannot {what}: {e}; no more logging this run"));
+                self.log = None;
+            }
+        }
+    }
+}
+
+/// Stamps, records and publishes one advisory.
+async fn send_advisory(publisher: &ros2_client::Publisher<SpeedAdvisory>, recorder: &mut Recorder, log: &Log, mut advisory: SpeedAdvisory) {
+    advisory.header.stamp = ros_now();
+    recorder.with(log, "record an advisory", |l| l.write_advisory(&advisory, unix_ns()));
+    if let Err(e) = publisher.async_publish(advisory).await {
+        log.log(LogLevel::Error, &format!("cannot publish advisory: {e:?}"));
     }
 }
 
@@ -319,6 +347,22 @@ pub async fn run(config: Config, args: RosArgs) -> Result<(), NodeError> {
     let dds = |e: ros2_client::CreateError| NodeError::Dds(format!("{e:?}"));
     let input_name = topic_name(&config.node.input_topic, &args, &namespace)?;
     let output_name = topic_name(&config.node.output_topic, &args, &namespace)?;
+    let diagnostics_name = topic_name(&config.node.diagnostics_topic, &args, &namespace)?;
+    let mut recorder = Recorder { log: None };
+    if !config.node.log_directory.is_empty() {
+        let options = RunLogOptions {
+            dir: config.node.log_directory.clone().into(),
+            topics: LogTopics {
+                speed_bump: input_name.to_string(),
+                speed_advisory: output_name.to_string(),
+                diagnostics: diagnostics_name.to_string(),
+                ..LogTopics::default()
+            },
+            ..RunLogOptions::default()
+        };
+        let log = RunLog::create(&options, &parameters_of(&config), unix_ns()).map_err(|e| NodeError::RunLog(e.to_string()))?;
+        recorder.log = Some(log);
+    }
     let input_topic = node
         .create_topic(
             &input_name,
@@ -335,7 +379,7 @@ pub async fn run(config: Config, args: RosArgs) -> Result<(), NodeError> {
         .map_err(dds)?;
     let diagnostics_topic = node
         .create_topic(
-            &topic_name(&config.node.diagnostics_topic, &args, &namespace)?,
+            &diagnostics_name,
             MessageTypeName::new("diagnostic_msgs", "DiagnosticArray"),
             &input_qos,
         )
@@ -378,22 +422,17 @@ pub async fn run(config: Config, args: RosArgs) -> Result<(), NodeError> {
         ),
     );
 
-    let publish = |a: SpeedAdvisory| {
-        let mut a = a;
-        a.header.stamp = ros_now();
-        a
-    };
+    let mut config_version = 0;
     loop {
         tokio::select! {
             item = detections.next() => match item {
                 Some(Ok((bump, _info))) => {
+                    recorder.with(&log, "record a SpeedBump", |l| l.write_bump(&bump, unix_ns()));
                     let rejected = lock(&shared.advisor).on_detection(&bump, shared.now_s());
                     match rejected {
                         Some(a) => {
                             log.log(LogLevel::Warn, &format!("rejected bump {}: {}", bump.id, a.reason));
-                            if let Err(e) = advisory_pub.async_publish(publish(a)).await {
-                                log.log(LogLevel::Error, &format!("cannot publish advisory: {e:?}"));
-                            }
+                            send_advisory(&advisory_pub, &mut recorder, &log, a).await;
                         }
                         None => shared.notify(),
                     }
@@ -408,11 +447,16 @@ pub async fn run(config: Config, args: RosArgs) -> Result<(), NodeError> {
                 if a.status == SpeedAdvisory::STATUS_FALLBACK {
                     log.log(LogLevel::Warn, &format!("bump {}: FALLBACK: {}", a.bump_id, a.reason));
                 }
-                if let Err(e) = advisory_pub.async_publish(publish(a)).await {
-                    log.log(LogLevel::Error, &format!("cannot publish advisory: {e:?}"));
-                }
+                send_advisory(&advisory_pub, &mut recorder, &log, a).await;
             },
             _ = tick.tick() => {
+                let v = shared.config_version.load(Ordering::SeqCst);
+                if v != config_version {
+                    config_version = v;
+                    let parameters = parameters_of(&lock(&shared.config));
+                    recorder.with(&log, "record the parameters", |l| l.set_parameters(&parameters));
+                }
+                recorder.with(&log, "flush", |l| l.flush_if_due(unix_ns()).map(|_| ()));
                 let now_s = shared.now_s();
                 let (fallbacks, diag) = {
                     let mut advisor = lock(&shared.advisor);
@@ -430,14 +474,13 @@ pub async fn run(config: Config, args: RosArgs) -> Result<(), NodeError> {
                 };
                 for a in fallbacks {
                     log.log(LogLevel::Warn, &format!("bump {}: FALLBACK: {}", a.bump_id, a.reason));
-                    if let Err(e) = advisory_pub.async_publish(publish(a)).await {
-                        log.log(LogLevel::Error, &format!("cannot publish advisory: {e:?}"));
-                    }
+                    send_advisory(&advisory_pub, &mut recorder, &log, a).await;
                 }
                 if let Some(status) = diag {
                     next_diagnostics += diagnostics_period;
                     let mut array = DiagnosticArray { status: vec![status], ..DiagnosticArray::default() };
                     array.header.stamp = ros_now();
+                    recorder.with(&log, "record diagnostics", |l| l.write_diagnostics(&array, unix_ns()));
                     if let Err(e) = diagnostics_pub.async_publish(array).await {
                         log.log(LogLevel::Warn, &format!("cannot publish diagnostics: {e:?}"));
                     }
@@ -461,6 +504,12 @@ pub async fn run(config: Config, args: RosArgs) -> Result<(), NodeError> {
     let joined = tokio::task::spawn_blocking(move || worker_thread.join()).await;
     if !matches!(joined, Ok(Ok(()))) {
         log.log(LogLevel::Error, "worker thread ended abnormally");
+    }
+    if let Some(run_log) = recorder.log.take() {
+        match run_log.finish() {
+            Ok(files) => log.log(LogLevel::Info, &format!("run log finished: {}", files.iter().map(|f| f.display().to_string()).collect::<Vec<_>>().join(", "))),
+            Err(e) => log.log(LogLevel::Error, &format!("run log: cannot finish: {e}")),
+        }
     }
     drop(detections);
     drop(subscription);

@@ -47,7 +47,8 @@ def as_dict(a):
 
 
 node = start_node(binary, [
-    "-p", "node.optimisation_budget_s:=2.0",
+    "-p", "node.optimisation_budget_s:=5.0",
+    "-p", "optimiser.generations:=4",
     "-p", "node.provisional_period_s:=0.2",
     "-p", "node.road_speed_limit_mps:=8.0",
     "-p", "node.diagnostics_period_s:=0.5",

@@ -45,10 +45,10 @@ def test_valid_field_gets_bounded_advice(run):
         assert SPEED_MIN_MPS - 1e-9 <= a["speed"] <= SPEED_LIMIT_MPS + 1e-9, a
         assert DAMPING[0] <= a["damping_front"] <= DAMPING[1] and DAMPING[0] <= a["damping_rear"] <= DAMPING[1], a
         assert a["required_deceleration"] >= 0.0, a
-    # Refinement reaches an end: converged, or the optimisation budget spent (said in reason).
+    # Refinement reaches its end (optimiser.generations:=4 in the scenario): OPTIMAL.
     last = got[-1]
-    assert last["status"] == "OPTIMAL" or "refinement stopped" in last["reason"], last
-    assert last["generations"] > 0 and last["evaluations"] > got[0]["evaluations"], (got[0], last)
+    assert last["status"] == "OPTIMAL" and last["reason"] == "", last
+    assert last["generations"] == 4 and last["evaluations"] > got[0]["evaluations"], (got[0], last)
 
 
 @pytest.mark.parametrize("bump_id,field", [(101, "height"), (102, "width"), (103, "shape"), (104, "count")])
