@@ -2,7 +2,7 @@
 DDS "perception" writer publishes SpeedBump samples to the node, Cyclone readers take its
 SpeedAdvisory and DiagnosticArray samples. Prints one JSON object with what it saw.
 
-    usage: scenario_interop.py NODE_BINARY LOG_PATH
+    usage: scenario_interop.py NODE_BINARY LOG_PATH RUN_LOG_DIR
 Every wait is bounded; the node is stopped with SIGTERM at the end (and dies with this
 process in any case)."""
 
@@ -27,7 +27,7 @@ from cyclonedds.sub import DataReader  # noqa: E402
 from cyclonedds.topic import Topic  # noqa: E402
 from cyclonedds.util import duration  # noqa: E402
 
-binary, log_path = sys.argv[1], sys.argv[2]
+binary, log_path, run_log_dir = sys.argv[1], sys.argv[2], sys.argv[3]
 result = {"advisories": [], "late": [], "diagnostics": [], "errors": []}
 
 
@@ -52,6 +52,7 @@ node = start_node(binary, [
     "-p", "node.provisional_period_s:=0.2",
     "-p", "node.road_speed_limit_mps:=8.0",
     "-p", "node.diagnostics_period_s:=0.5",
+    "-p", f"node.log_directory:={run_log_dir}",
 ], log_path)
 
 reliable = Policy.Reliability.Reliable(duration(seconds=1))

@@ -4,6 +4,7 @@ late joiners, diagnostics, clean SIGTERM."""
 
 import json
 import os
+import subprocess
 import sys
 from pathlib import Path
 
@@ -22,13 +23,16 @@ DAMPING = (100.0, 2000.0)  # default damping bounds (N s/m)
 @pytest.fixture(scope="module")
 def run(tmp_path_factory):
     assert Path(BINARY).exists(), f"build the node first: {BINARY} is missing"
-    log = tmp_path_factory.mktemp("dds") / "node.log"
-    proc = in_netns([sys.executable, str(Path(__file__).with_name("scenario_interop.py")), BINARY, str(log)], timeout_s=120)
+    tmp = tmp_path_factory.mktemp("dds")
+    log = tmp / "node.log"
+    run_logs = tmp / "runlog"
+    proc = in_netns([sys.executable, str(Path(__file__).with_name("scenario_interop.py")), BINARY, str(log), str(run_logs)], timeout_s=120)
     node_log = log.read_text() if log.exists() else ""
     assert proc.stdout.strip(), f"scenario printed nothing; stderr:\n{proc.stderr[-3000:]}\nnode log:\n{node_log[-3000:]}"
     result = json.loads(proc.stdout.strip().splitlines()[-1])
     assert not result["errors"], f"{result['errors']}\nnode log:\n{node_log[-3000:]}"
     result["node_log"] = node_log
+    result["run_logs"] = run_logs
     return result
 
 
@@ -82,3 +86,14 @@ def test_diagnostics_published(run):
 
 def test_clean_shutdown_on_sigterm(run):
     assert run["node_exit"] == 0, run["node_exit"]
+
+
+def test_run_log_finished_on_sigterm(run):
+    files = sorted(run["run_logs"].glob("speed_advisor_*.mcap"))
+    assert len(files) == 1, files
+    info = subprocess.run([BINARY, "bag", "info", str(files[0])], capture_output=True, text=True, timeout=30)
+    assert info.returncode == 0, info.stderr
+    # A finished file has its summary: bag info reads the counts from it.
+    for topic in ("/speed_bump", "/speed_advisory", "/diagnostics"):
+        assert topic in info.stdout, info.stdout
+    assert "run log finished" in run["node_log"], run["node_log"][-2000:]
