@@ -461,10 +461,12 @@ impl Job {
                 road,
                 mut search,
                 settings,
-            } => objective_for(road, &settings).map_err(|e| e.to_string()).map(|objective| {
-                search.retarget(objective);
-                search
-            }),
+            } => objective_for(road, &settings)
+                .map_err(|e| e.to_string())
+                .map(|objective| {
+                    search.retarget(objective);
+                    search
+                }),
             JobKind::Step { mut search } => {
                 search.step();
                 Ok(search)

@@ -105,7 +105,6 @@ pub fn from_ros(value: &ParameterValue) -> Result<ParamValue, String> {
     })
 }
 
-
 /// The advisor's settings of a configuration.
 pub fn settings_of(config: &Config) -> Result<AdvisorSettings, SettingsError> {
     AdvisorSettings::new(config, config.bounds, config.optimiser)
@@ -172,7 +171,9 @@ fn ros_now() -> Time {
 
 /// Wall-clock time for the run log (ns since the Unix epoch).
 fn unix_ns() -> u64 {
-    let since = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).unwrap_or_default();
+    let since = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .unwrap_or_default();
     u64::try_from(since.as_nanos()).unwrap_or(u64::MAX)
 }
 
@@ -183,10 +184,18 @@ struct Recorder {
 }
 
 impl Recorder {
-    fn with(&mut self, out: &Log, what: &str, f: impl FnOnce(&mut RunLog) -> Result<(), crate::bag::BagError>) {
+    fn with(
+        &mut self,
+        out: &Log,
+        what: &str,
+        f: impl FnOnce(&mut RunLog) -> Result<(), crate::bag::BagError>,
+    ) {
         if let Some(log) = self.log.as_mut() {
             if let Err(e) = f(log) {
-                out.log(LogLevel::Error, &format!("run log: cannot {what}: {e}; no more logging this run"));
+                out.log(
+                    LogLevel::Error,
+                    &format!("run log: cannot {what}: {e}; no more logging this run"),
+                );
                 self.log = None;
             }
         }
@@ -194,9 +203,16 @@ impl Recorder {
 }
 
 /// Stamps, records and publishes one advisory.
-async fn send_advisory(publisher: &ros2_client::Publisher<SpeedAdvisory>, recorder: &mut Recorder, log: &Log, mut advisory: SpeedAdvisory) {
+async fn send_advisory(
+    publisher: &ros2_client::Publisher<SpeedAdvisory>,
+    recorder: &mut Recorder,
+    log: &Log,
+    mut advisory: SpeedAdvisory,
+) {
     advisory.header.stamp = ros_now();
-    recorder.with(log, "record an advisory", |l| l.write_advisory(&advisory, unix_ns()));
+    recorder.with(log, "record an advisory", |l| {
+        l.write_advisory(&advisory, unix_ns())
+    });
     if let Err(e) = publisher.async_publish(advisory).await {
         log.log(LogLevel::Error, &format!("cannot publish advisory: {e:?}"));
     }
@@ -360,7 +376,8 @@ pub async fn run(config: Config, args: RosArgs) -> Result<(), NodeError> {
             },
             ..RunLogOptions::default()
         };
-        let log = RunLog::create(&options, &parameters_of(&config), unix_ns()).map_err(|e| NodeError::RunLog(e.to_string()))?;
+        let log = RunLog::create(&options, &parameters_of(&config), unix_ns())
+            .map_err(|e| NodeError::RunLog(e.to_string()))?;
         recorder.log = Some(log);
     }
     let input_topic = node
@@ -507,7 +524,17 @@ pub async fn run(config: Config, args: RosArgs) -> Result<(), NodeError> {
     }
     if let Some(run_log) = recorder.log.take() {
         match run_log.finish() {
-            Ok(files) => log.log(LogLevel::Info, &format!("run log finished: {}", files.iter().map(|f| f.display().to_string()).collect::<Vec<_>>().join(", "))),
+            Ok(files) => log.log(
+                LogLevel::Info,
+                &format!(
+                    "run log finished: {}",
+                    files
+                        .iter()
+                        .map(|f| f.display().to_string())
+                        .collect::<Vec<_>>()
+                        .join(", ")
+                ),
+            ),
             Err(e) => log.log(LogLevel::Error, &format!("run log: cannot finish: {e}")),
         }
     }
