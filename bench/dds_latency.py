@@ -2,7 +2,9 @@
 first SpeedAdvisory for it being received by a Cyclone reader, inside a private network
 namespace (loopback only). Cold: warm-start cache off (node.warm_start_cache_size:=0), so
 every bump starts from a random population; warm: the cache on and primed with one solved
-field. Bumps are six-bump trapezoid fields with heights spread over 1.2-1.8 cm.
+field; both with the worker idle when a bump arrives (each bump's refinement is cut at 0.6 of
+the period). Warm, busy: refinement of the earlier bumps never ends, so every new bump
+arrives while a generation of another one is under way. Bumps are six-bump trapezoid fields with heights spread over 1.2-1.8 cm.
 
     usage: .venv/bin/python bench/dds_latency.py [--bumps N] [--bin PATH]
 Re-runs itself under `unshare -n` when started outside a private namespace. Prints a
@@ -53,7 +55,11 @@ def field(bump_id, height):
 
 def measure(mode):
     extra = ["-p", "node.warm_start_cache_size:=0"] if mode == "cold" else []
-    node = start_node(args.bin, ["-p", f"node.optimisation_budget_s:={args.period * 0.6}", *extra], f"/tmp/latency_{mode}.log")
+    # Idle: each bump's refinement ends before the next bump; busy: refinement of earlier
+    # bumps goes on (it never ends within the run), so a new bump waits for the generation
+    # under way before its own start.
+    budget_s = 600.0 if mode == "warm, busy" else args.period * 0.6
+    node = start_node(args.bin, ["-p", f"node.optimisation_budget_s:={budget_s}", *extra], f"/tmp/latency_{mode.replace(', ', '_')}.log")
     try:
         dp = DomainParticipant(0)
         rel = Policy.Reliability.Reliable(duration(seconds=1))
@@ -64,7 +70,7 @@ def measure(mode):
             time.sleep(0.02)
         if not writer.get_publication_matched_status().current_count:
             sys.exit("discovery failed within 15 s")
-        if mode == "warm":
+        if mode.startswith("warm"):
             # Prime the cache with one solved field, as a vehicle that has crossed bumps has.
             writer.write(field(1000, 0.015))
             time.sleep(args.period * 1.5)
@@ -94,7 +100,7 @@ def measure(mode):
 
 
 rows = []
-for mode in ("cold", "warm"):
+for mode in ("cold", "warm", "warm, busy"):
     lat, statuses, warm = measure(mode)
     rows.append(f"| {mode} | {len(lat)} | {percentile(lat, 0.5):.1f} | {percentile(lat, 0.99):.1f} | {max(lat):.1f} | "
                 f"{', '.join(f'{k} {v}' for k, v in sorted(statuses.items()))} | {warm} |")

@@ -392,6 +392,11 @@ struct Track {
     last_objective: f64,
     /// Wall time (same clock as the detections) at which refinement started.
     refine_start_s: f64,
+    /// The warm-start preview (the nearest earlier solution evaluated alone) was run or
+    /// skipped.
+    previewed: bool,
+    /// The objective built by the preview, for the start to reuse.
+    objective: Option<Arc<Objective>>,
 }
 
 /// One piece of CPU work, run without the advisor's state.
@@ -401,9 +406,15 @@ pub struct Job {
 }
 
 enum JobKind {
+    Preview {
+        road: Road,
+        seed: OperatingPoint,
+        settings: Box<AdvisorSettings>,
+    },
     Start {
         road: Road,
         seeds: Vec<OperatingPoint>,
+        objective: Option<Arc<Objective>>,
         settings: Box<AdvisorSettings>,
     },
     Restart {
@@ -424,7 +435,14 @@ enum JobKind {
 /// What a job produced.
 pub struct JobResult {
     id: u32,
-    outcome: Result<Box<ImmuneOptimiser>, String>,
+    outcome: Result<Outcome, String>,
+}
+
+enum Outcome {
+    /// The optimisation, started or advanced.
+    Search(Box<ImmuneOptimiser>),
+    /// The nearest earlier solution evaluated on the new road, and that road's objective.
+    Preview(Arc<Objective>, Box<Evaluation>),
 }
 
 impl Job {
@@ -437,26 +455,41 @@ impl Job {
     /// (its initial population evaluated, in parallel), re-targets it, or steps it one
     /// generation. CPU-heavy: run it off any async runtime.
     pub fn run(self) -> JobResult {
-        let start = |road: Road,
+        let start = |objective: Option<Arc<Objective>>,
+                     road: Road,
                      seeds: &[OperatingPoint],
                      s: &AdvisorSettings|
-         -> Result<Box<ImmuneOptimiser>, String> {
-            let objective = objective_for(road, s).map_err(|e| e.to_string())?;
+         -> Result<Outcome, String> {
+            let objective = match objective {
+                Some(objective) => objective,
+                None => objective_for(road, s).map_err(|e| e.to_string())?,
+            };
             ImmuneOptimiser::new(objective, s.bounds, s.immune, seeds)
-                .map(Box::new)
+                .map(|search| Outcome::Search(Box::new(search)))
                 .map_err(|e| e.to_string())
         };
         let outcome = match self.kind {
+            JobKind::Preview {
+                road,
+                seed,
+                settings,
+            } => objective_for(road, &settings)
+                .and_then(|objective| {
+                    let evaluation = objective.evaluate(&settings.bounds.clamp(&seed))?;
+                    Ok(Outcome::Preview(objective, Box::new(evaluation)))
+                })
+                .map_err(|e| e.to_string()),
             JobKind::Start {
                 road,
                 seeds,
+                objective,
                 settings,
-            }
-            | JobKind::Restart {
+            } => start(objective, road, &seeds, &settings),
+            JobKind::Restart {
                 road,
                 seeds,
                 settings,
-            } => start(road, &seeds, &settings),
+            } => start(None, road, &seeds, &settings),
             JobKind::Retarget {
                 road,
                 mut search,
@@ -465,11 +498,11 @@ impl Job {
                 .map_err(|e| e.to_string())
                 .map(|objective| {
                     search.retarget(objective);
-                    search
+                    Outcome::Search(search)
                 }),
             JobKind::Step { mut search } => {
                 search.step();
-                Ok(search)
+                Ok(Outcome::Search(search))
             }
         };
         JobResult {
@@ -602,6 +635,8 @@ impl Advisor {
                 last_provisional_s: f64::NEG_INFINITY,
                 last_objective: f64::INFINITY,
                 refine_start_s: now_s,
+                previewed: false,
+                objective: None,
             },
         );
         None
@@ -648,6 +683,23 @@ impl Advisor {
         let track = self.tracks.get_mut(&id)?;
         let kind = if !track.started {
             let seeds = self.cache.seeds(&track.road, seeds_n);
+            if !track.previewed {
+                track.previewed = true;
+                if let Some(&seed) = seeds.first() {
+                    // Warm: the nearest earlier solution alone on the new road gives a first
+                    // advice at the cost of one evaluation, before the population's.
+                    track.warm_started = true;
+                    track.busy = true;
+                    return Some(Job {
+                        id,
+                        kind: JobKind::Preview {
+                            road: track.road.clone(),
+                            seed,
+                            settings,
+                        },
+                    });
+                }
+            }
             track.warm_started = !seeds.is_empty();
             if track.warm_started {
                 self.stats.warm_starts += 1;
@@ -657,6 +709,7 @@ impl Advisor {
             JobKind::Start {
                 road: track.road.clone(),
                 seeds,
+                objective: track.objective.take(),
                 settings,
             }
         } else if let Some(search) = track.search.take() {
@@ -716,7 +769,32 @@ impl Advisor {
         track.busy = false;
         track.compute_s += compute_s;
         let search = match result.outcome {
-            Ok(search) => search,
+            Ok(Outcome::Search(search)) => search,
+            Ok(Outcome::Preview(objective, evaluation)) => {
+                track.objective = Some(objective);
+                if !track.advised && now_s - track.first_seen_s > first_budget_s {
+                    self.stats.deadline_misses += 1;
+                }
+                track.last_objective = evaluation.objective;
+                track.last_provisional_s = now_s;
+                track.advised = true;
+                track.fallback_sent = false;
+                let advisory = optimised_advisory(
+                    track,
+                    &self.settings,
+                    (0, 1),
+                    &evaluation,
+                    now_s,
+                    SpeedAdvisory::STATUS_PROVISIONAL,
+                    String::new(),
+                );
+                self.stats.provisional += 1;
+                if advisory.required_deceleration > self.settings.node.comfortable_deceleration_mps2
+                {
+                    self.stats.uncomfortable += 1;
+                }
+                return vec![advisory];
+            }
             Err(e) => {
                 track.finished = true;
                 self.stats.optimiser_failures += 1;
@@ -739,14 +817,16 @@ impl Advisor {
         let out_of_time = now_s - track.refine_start_s > budget_s;
         let improved = best.objective < track.last_objective;
         let mut out = Vec::new();
+        // Every result refreshes this field's cache entry, so that bumps detected while it
+        // is still being refined start from its best so far.
+        let mut points = vec![best.point];
+        points.extend(search.population().into_iter().filter(|p| *p != best.point));
+        self.cache.insert(CacheEntry {
+            road: track.road.clone(),
+            points,
+        });
         if done || out_of_time {
             track.finished = true;
-            let mut points = vec![best.point];
-            points.extend(search.population().into_iter().filter(|p| *p != best.point));
-            self.cache.insert(CacheEntry {
-                road: track.road.clone(),
-                points,
-            });
             let (status, reason) = if done {
                 (SpeedAdvisory::STATUS_OPTIMAL, String::new())
             } else {
@@ -761,7 +841,7 @@ impl Advisor {
             out.push(optimised_advisory(
                 track,
                 &self.settings,
-                &search,
+                (search.generation(), search.evaluations()),
                 &best,
                 now_s,
                 status,
@@ -772,7 +852,7 @@ impl Advisor {
             out.push(optimised_advisory(
                 track,
                 &self.settings,
-                &search,
+                (search.generation(), search.evaluations()),
                 &best,
                 now_s,
                 SpeedAdvisory::STATUS_PROVISIONAL,
@@ -947,7 +1027,7 @@ fn fallback_advisory(
 fn optimised_advisory(
     track: &Track,
     settings: &AdvisorSettings,
-    search: &ImmuneOptimiser,
+    (generations, evaluations): (usize, u64),
     best: &Evaluation,
     now_s: f64,
     status: u8,
@@ -966,7 +1046,7 @@ fn optimised_advisory(
     a.rms_tyre_load_rear_n = finite(rms.tyre_load_rear_n);
     a.rms_body_acceleration_mps2 = finite(rms.body_acceleration_mps2);
     a.wheel_lift = best.metrics.wheel_lift;
-    a.generations = u32::try_from(search.generation()).unwrap_or(u32::MAX);
-    a.evaluations = u32::try_from(search.evaluations()).unwrap_or(u32::MAX);
+    a.generations = u32::try_from(generations).unwrap_or(u32::MAX);
+    a.evaluations = u32::try_from(evaluations).unwrap_or(u32::MAX);
     with_point(a, track, &point, now_s)
 }

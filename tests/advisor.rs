@@ -280,12 +280,36 @@ fn similar_bump_is_warm_started_from_the_nearest_solution() {
     // The seeded population holds the earlier optimum, so the first advice is no worse than
     // that point evaluated on the new (nearly equal) road would be: in particular it exists
     // at once, from the first (initial-population) job.
-    assert_eq!(second[0].generations, 0);
+    assert_eq!(
+        (second[0].generations, second[0].evaluations),
+        (0, 1),
+        "the preview: one evaluation"
+    );
+    assert!(second.len() >= 2 && second.last().unwrap().status == SpeedAdvisory::STATUS_OPTIMAL);
     assert!(
         second[0].objective <= solved.objective * 1.2,
         "{:?} vs {:?}",
         second[0],
         solved
+    );
+    // A field still being refined already seeds the next one: its cache entry is refreshed
+    // by every result.
+    advisor.on_detection(
+        &SpeedBump {
+            height: 0.03,
+            ..bump(8)
+        },
+        now,
+    );
+    for _ in 0..2 {
+        // The preview, then the start (initial population).
+        let r = advisor.next_job(now).unwrap().run();
+        advisor.complete(r, now, 0.01);
+    }
+    assert_eq!(
+        advisor.cache().len(),
+        3,
+        "bumps 1, 2 and 8 (not finished) each have an entry"
     );
     // Another shape has no solution to start from.
     advisor.on_detection(
