@@ -11,7 +11,7 @@
 //! without advice.
 
 use crate::model::{BumpShape, OperatingPoint, Road, SimulationConfig, Vehicle, VehicleError};
-use crate::msgs::{Header, SpeedAdvisory, SpeedBump};
+use crate::msgs::{Header, OptimiserTrace, SpeedAdvisory, SpeedBump};
 use crate::objective::{Evaluation, Objective, ObjectiveConfig, ObjectiveError};
 use crate::optimiser::{Bounds, ImmuneConfig, ImmuneOptimiser, OptimiserError, Range};
 use crate::params::{Config, NodeConfig};
@@ -397,6 +397,8 @@ struct Track {
     previewed: bool,
     /// The objective built by the preview, for the start to reuse.
     objective: Option<Arc<Objective>>,
+    /// Generation of the last trace handed out.
+    traced_generation: Option<usize>,
 }
 
 /// One piece of CPU work, run without the advisor's state.
@@ -533,6 +535,8 @@ pub struct Advisor {
     cache: WarmStartCache,
     tracks: HashMap<u32, Track>,
     stats: Stats,
+    /// One trace per generation completed, until taken.
+    traces: Vec<OptimiserTrace>,
 }
 
 impl Advisor {
@@ -544,6 +548,7 @@ impl Advisor {
             cache,
             tracks: HashMap::new(),
             stats: Stats::default(),
+            traces: Vec::new(),
         }
     }
 
@@ -637,6 +642,7 @@ impl Advisor {
                 refine_start_s: now_s,
                 previewed: false,
                 objective: None,
+                traced_generation: None,
             },
         );
         None
@@ -808,6 +814,25 @@ impl Advisor {
                 return vec![advisory];
             }
         };
+        if let Some(trace) = search.trace().last() {
+            if track.traced_generation != Some(trace.generation) {
+                track.traced_generation = Some(trace.generation);
+                self.traces.push(OptimiserTrace {
+                    header: Header {
+                        stamp: track.bump.header.stamp,
+                        frame_id: track.bump.header.frame_id.clone(),
+                    },
+                    bump_id: result.id,
+                    generation: u32::try_from(trace.generation).unwrap_or(u32::MAX),
+                    best_affinity: trace.best.affinity,
+                    best_speed: trace.best.point.speed_mps,
+                    best_damping_front: trace.best.point.damping_front_ns_per_m,
+                    best_damping_rear: trace.best.point.damping_rear_ns_per_m,
+                    mean_affinity: trace.mean_affinity,
+                    evaluations: u32::try_from(trace.evaluations).unwrap_or(u32::MAX),
+                });
+            }
+        }
         let best = *search.best();
         let done = search.is_done().is_some();
         let first = !track.advised || track.fallback_sent;
@@ -875,6 +900,12 @@ impl Advisor {
             }
         }
         out
+    }
+
+    /// The traces of the generations completed since the last call (one per generation,
+    /// the initial population as generation 0), oldest first.
+    pub fn take_traces(&mut self) -> Vec<OptimiserTrace> {
+        std::mem::take(&mut self.traces)
     }
 
     /// FALLBACK advisories for every bump without advice whose first budget has passed at

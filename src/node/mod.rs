@@ -11,7 +11,7 @@ pub mod ros_args;
 
 use crate::advisor::{Advisor, AdvisorSettings, SettingsError, Stats};
 use crate::bag::{parameters_of, LogTopics, RunLog, RunLogOptions};
-use crate::msgs::{SpeedAdvisory, SpeedBump, Time};
+use crate::msgs::{OptimiserTrace, SpeedAdvisory, SpeedBump, Time};
 use crate::params::{Config, ParamValue};
 use diagnostics::{advisor_status, DiagnosticArray};
 use futures::StreamExt;
@@ -243,8 +243,14 @@ impl Shared {
     }
 }
 
+/// What the worker hands to the tokio side.
+enum Output {
+    Advisory(SpeedAdvisory),
+    Trace(OptimiserTrace),
+}
+
 /// The worker: takes jobs from the advisor, runs them unlocked, hands back the results.
-fn worker(shared: Arc<Shared>, out: mpsc::UnboundedSender<SpeedAdvisory>) {
+fn worker(shared: Arc<Shared>, out: mpsc::UnboundedSender<Output>) {
     let mut version = shared.config_version.load(Ordering::SeqCst);
     while !shared.stop.load(Ordering::SeqCst) {
         let v = shared.config_version.load(Ordering::SeqCst);
@@ -262,9 +268,17 @@ fn worker(shared: Arc<Shared>, out: mpsc::UnboundedSender<SpeedAdvisory>) {
                 let t0 = Instant::now();
                 let result = job.run();
                 let compute_s = t0.elapsed().as_secs_f64();
-                let advisories = lock(&shared.advisor).complete(result, shared.now_s(), compute_s);
-                for a in advisories {
-                    if out.send(a).is_err() {
+                let (advisories, traces) = {
+                    let mut advisor = lock(&shared.advisor);
+                    let advisories = advisor.complete(result, shared.now_s(), compute_s);
+                    (advisories, advisor.take_traces())
+                };
+                let outputs = traces
+                    .into_iter()
+                    .map(Output::Trace)
+                    .chain(advisories.into_iter().map(Output::Advisory));
+                for o in outputs {
+                    if out.send(o).is_err() {
                         return;
                     }
                 }
@@ -364,6 +378,12 @@ pub async fn run(config: Config, args: RosArgs) -> Result<(), NodeError> {
     let input_name = topic_name(&config.node.input_topic, &args, &namespace)?;
     let output_name = topic_name(&config.node.output_topic, &args, &namespace)?;
     let diagnostics_name = topic_name(&config.node.diagnostics_topic, &args, &namespace)?;
+    // `~/trace`: private to the node.
+    let trace_name = topic_name(
+        &format!("{}/{node_name}/trace", namespace.trim_end_matches('/')),
+        &args,
+        &namespace,
+    )?;
     let mut recorder = Recorder { log: None };
     if !config.node.log_directory.is_empty() {
         let options = RunLogOptions {
@@ -372,7 +392,7 @@ pub async fn run(config: Config, args: RosArgs) -> Result<(), NodeError> {
                 speed_bump: input_name.to_string(),
                 speed_advisory: output_name.to_string(),
                 diagnostics: diagnostics_name.to_string(),
-                ..LogTopics::default()
+                trace: trace_name.to_string(),
             },
             ..RunLogOptions::default()
         };
@@ -410,11 +430,21 @@ pub async fn run(config: Config, args: RosArgs) -> Result<(), NodeError> {
     let diagnostics_pub = node
         .create_publisher::<DiagnosticArray>(&diagnostics_topic, None)
         .map_err(dds)?;
+    let trace_topic = node
+        .create_topic(
+            &trace_name,
+            MessageTypeName::new("speed_advisor_msgs", "OptimiserTrace"),
+            &input_qos,
+        )
+        .map_err(dds)?;
+    let trace_pub = node
+        .create_publisher::<OptimiserTrace>(&trace_topic, None)
+        .map_err(dds)?;
 
     let spinner = node.spinner().map_err(dds)?;
     let spin_task = tokio::spawn(spinner.spin());
 
-    let (advice_tx, mut advice_rx) = mpsc::unbounded_channel::<SpeedAdvisory>();
+    let (advice_tx, mut advice_rx) = mpsc::unbounded_channel::<Output>();
     let worker_shared = Arc::clone(&shared);
     let worker_thread = std::thread::Builder::new()
         .name("advisor-worker".into())
@@ -460,11 +490,20 @@ pub async fn run(config: Config, args: RosArgs) -> Result<(), NodeError> {
                     break;
                 }
             },
-            Some(a) = advice_rx.recv() => {
-                if a.status == SpeedAdvisory::STATUS_FALLBACK {
-                    log.log(LogLevel::Warn, &format!("bump {}: FALLBACK: {}", a.bump_id, a.reason));
+            Some(output) = advice_rx.recv() => match output {
+                Output::Advisory(a) => {
+                    if a.status == SpeedAdvisory::STATUS_FALLBACK {
+                        log.log(LogLevel::Warn, &format!("bump {}: FALLBACK: {}", a.bump_id, a.reason));
+                    }
+                    send_advisory(&advisory_pub, &mut recorder, &log, a).await;
                 }
-                send_advisory(&advisory_pub, &mut recorder, &log, a).await;
+                Output::Trace(mut trace) => {
+                    trace.header.stamp = ros_now();
+                    recorder.with(&log, "record a trace", |l| l.write_trace(&trace, unix_ns()));
+                    if let Err(e) = trace_pub.async_publish(trace).await {
+                        log.log(LogLevel::Warn, &format!("cannot publish a trace: {e:?}"));
+                    }
+                }
             },
             _ = tick.tick() => {
                 let v = shared.config_version.load(Ordering::SeqCst);
@@ -542,6 +581,7 @@ pub async fn run(config: Config, args: RosArgs) -> Result<(), NodeError> {
     drop(subscription);
     drop(advisory_pub);
     drop(diagnostics_pub);
+    drop(trace_pub);
     node.stop_spinner();
     let _ = tokio::time::timeout(Duration::from_secs(2), spin_task).await;
     drop(node);

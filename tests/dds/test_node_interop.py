@@ -97,3 +97,7 @@ def test_run_log_finished_on_sigterm(run):
     for topic in ("/speed_bump", "/speed_advisory", "/diagnostics"):
         assert topic in info.stdout, info.stdout
     assert "run log finished" in run["node_log"], run["node_log"][-2000:]
+    # One OptimiserTrace per generation: bumps 1 and 2 each ran generations 0..4.
+    import re
+    count = re.search(r"/speed_advisor/trace\s*\|.*?Count: (\d+)", info.stdout)
+    assert count and int(count.group(1)) >= 10, info.stdout
