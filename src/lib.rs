@@ -4,9 +4,9 @@
 //! The core (`model`, `objective`, `optimiser`) is pure: it knows nothing of ROS, files or
 //! clocks. `params` reads ROS 2 parameter files into typed configuration.
 
+pub mod bag;
 pub mod model;
 pub mod msgs;
 pub mod objective;
 pub mod optimiser;
 pub mod params;
-pub mod bag;
