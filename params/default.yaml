@@ -46,3 +46,4 @@ speed_advisor:
       beta: 1.0
       seed: 1
       convergence_generations: 0
+      abandon_losing_mutants: true

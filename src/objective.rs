@@ -1,8 +1,8 @@
 //! The weighted comfort-and-safety objective of MODEL.md (paper Eq. 19) and its affinity.
 
+use crate::model::batch::{simulate_batch_below, Cutoff};
 use crate::model::{
-    simulate, simulate_batch, Metrics, OperatingPoint, Road, SimulationConfig, SimulationError,
-    Vehicle,
+    simulate, Metrics, OperatingPoint, Road, SimulationConfig, SimulationError, Vehicle,
 };
 use serde::{Deserialize, Serialize};
 use thiserror::Error;
@@ -119,14 +119,12 @@ impl Objective {
     /// F for metrics of a run on this road.
     pub fn score(&self, metrics: &Metrics) -> f64 {
         let reference = self.reference.rms.objective_terms();
-        metrics
-            .rms
-            .objective_terms()
-            .iter()
-            .zip(reference)
-            .zip(self.config.weights)
-            .filter(|(_, w)| *w > 0.0)
-            .map(|((value, r), w)| w * value / r)
+        let weights = self.config.weights;
+        let values = metrics.rms.objective_terms();
+        // Summed in the order of `MetricsAccumulator::objective_lower_bound`, which bounds it.
+        (0..5)
+            .filter(|&i| weights[i] > 0.0)
+            .map(|i| weights[i] * values[i] / reference[i])
             .sum()
     }
 
@@ -142,10 +140,30 @@ impl Objective {
         &self,
         points: &[OperatingPoint],
     ) -> Vec<Result<Evaluation, ObjectiveError>> {
-        simulate_batch(&self.vehicle, &self.road, points, &self.simulation)
+        let none = vec![f64::INFINITY; points.len()];
+        self.evaluate_many_below(points, &none)
+            .into_iter()
+            .map(|r| r.map(|e| e.expect("no cutoff: every run completes")))
+            .collect()
+    }
+
+    /// [`Objective::evaluate_many`], except that a run is abandoned (`Ok(None)`) as soon as its
+    /// partial sums prove that its F will exceed its entry of `thresholds`: an exact shortcut
+    /// for callers that only want points better than a known one.
+    pub fn evaluate_many_below(
+        &self,
+        points: &[OperatingPoint],
+        thresholds: &[f64],
+    ) -> Vec<Result<Option<Evaluation>, ObjectiveError>> {
+        let cutoff = Cutoff {
+            weights: self.config.weights,
+            reference: self.reference.rms.objective_terms(),
+            thresholds,
+        };
+        simulate_batch_below(&self.vehicle, &self.road, points, &self.simulation, &cutoff)
             .into_iter()
             .zip(points)
-            .map(|(m, p)| Ok(self.evaluation(*p, m?)))
+            .map(|(m, p)| Ok(m?.map(|m| self.evaluation(*p, m))))
             .collect()
     }
 

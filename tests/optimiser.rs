@@ -173,6 +173,64 @@ fn convergence_rule_stops_early() {
 }
 
 #[test]
+fn abandoning_losing_mutants_changes_no_result() {
+    for road in [
+        Road {
+            count: 3,
+            ..Road::new(BumpShape::HalfSine)
+        },
+        Road {
+            count: 0,
+            ..Road::new(BumpShape::Trapezoid)
+        },
+    ] {
+        let obj = objective(road);
+        let run = |abandon| {
+            let cfg = ImmuneConfig {
+                abandon_losing_mutants: abandon,
+                ..small(21, 12)
+            };
+            let mut ia = ImmuneOptimiser::new(obj.clone(), bounds(), cfg, &[]).unwrap();
+            ia.run(|_| true);
+            (ia.trace().to_vec(), ia.population())
+        };
+        assert_eq!(run(true), run(false));
+    }
+}
+
+#[test]
+fn a_run_is_abandoned_only_when_it_must_lose() {
+    let obj = objective(Road {
+        count: 0,
+        ..Road::new(BumpShape::Trapezoid)
+    });
+    let points = [
+        OperatingPoint {
+            speed_mps: 9.0,
+            damping_front_ns_per_m: 700.0,
+            damping_rear_ns_per_m: 900.0,
+        },
+        OperatingPoint {
+            speed_mps: 15.0,
+            damping_front_ns_per_m: 300.0,
+            damping_rear_ns_per_m: 300.0,
+        },
+    ];
+    let full: Vec<f64> = obj
+        .evaluate_many(&points)
+        .into_iter()
+        .map(|e| e.unwrap().objective)
+        .collect();
+    // Far below its own F: abandoned. Just above: completes, with the same F.
+    let low: Vec<_> = obj.evaluate_many_below(&points, &[full[0] * 0.5, full[1] * 0.5]);
+    assert!(low.iter().all(|r| matches!(r, Ok(None))));
+    let high = obj.evaluate_many_below(&points, &[full[0] * 1.000001, full[1] * 1.000001]);
+    for (r, f) in high.into_iter().zip(&full) {
+        assert_eq!(r.unwrap().unwrap().objective, *f);
+    }
+}
+
+#[test]
 fn rejects_bad_settings() {
     let obj = objective(Road::new(BumpShape::HalfSine));
     let bad = ImmuneConfig {

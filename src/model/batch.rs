@@ -197,8 +197,53 @@ pub fn simulate_batch(
     points: &[OperatingPoint],
     config: &SimulationConfig,
 ) -> Vec<Result<Metrics, SimulationError>> {
+    let none = vec![f64::INFINITY; points.len()];
+    let cutoff = Cutoff {
+        weights: [0.0; 5],
+        reference: [1.0; 5],
+        thresholds: &none,
+    };
+    simulate_batch_below(vehicle, road, points, config, &cutoff)
+        .into_iter()
+        .map(|r| r.map(|m| m.expect("an infinite threshold never abandons a run")))
+        .collect()
+}
+
+/// When a run may be abandoned: once its objective Σ ω_i · rms_i / ref_i provably exceeds
+/// its threshold (see `MetricsAccumulator::objective_lower_bound`).
+#[derive(Clone, Copy, Debug)]
+pub struct Cutoff<'a> {
+    /// Weights ω of metrics 1–5.
+    pub weights: [f64; 5],
+    /// Reference rms of metrics 1–5.
+    pub reference: [f64; 5],
+    /// One threshold per point; +∞ never abandons.
+    pub thresholds: &'a [f64],
+}
+
+/// Steps between two checks of the cutoff.
+const CUTOFF_CHECK_STEPS: u64 = 512;
+
+/// [`simulate_batch`] with a cutoff: `Ok(None)` for a run abandoned because its objective
+/// would exceed its threshold. Whether a run is abandoned depends on that run alone (the
+/// check falls on the same steps in any batch), so results do not depend on the batching.
+pub fn simulate_batch_below(
+    vehicle: &Vehicle,
+    road: &Road,
+    points: &[OperatingPoint],
+    config: &SimulationConfig,
+    cutoff: &Cutoff,
+) -> Vec<Result<Option<Metrics>, SimulationError>> {
     let mut out = Vec::with_capacity(points.len());
-    for chunk in points.chunks(LANES) {
+    for (index, chunk) in points.chunks(LANES).enumerate() {
+        let thresholds: [f64; LANES] = std::array::from_fn(|l| {
+            cutoff
+                .thresholds
+                .get(index * LANES + l)
+                .copied()
+                .filter(|_| l < chunk.len())
+                .unwrap_or(f64::INFINITY)
+        });
         let checks: Vec<_> = chunk
             .iter()
             .map(|p| check_run(vehicle, road, p, config))
@@ -209,7 +254,7 @@ pub fn simulate_batch(
             .find(|(_, c)| c.is_ok())
             .map(|(p, _)| *p)
         else {
-            out.extend(checks.into_iter().map(|c| c.map(|_| Metrics::default())));
+            out.extend(checks.into_iter().map(|c| c.map(|_| None)));
             continue;
         };
         // Fill empty or invalid lanes with a valid point; their results are dropped.
@@ -228,7 +273,15 @@ pub fn simulate_batch(
                     let samplers: [RoadSampler<_>; LANES] = std::array::from_fn(|l| {
                         road.sampler_with(bump, lane_points[l].speed_mps, vehicle.wheelbase_m)
                     });
-                    run_batch_best(vehicle, &car, &samplers, &windows, config)
+                    run_batch_best(
+                        vehicle,
+                        &car,
+                        &samplers,
+                        &windows,
+                        config,
+                        cutoff,
+                        &thresholds,
+                    )
                 })
             })
         });
@@ -248,13 +301,17 @@ fn run_batch_best<PT: Power, PS: Power, B: BumpProfile>(
     samplers: &[RoadSampler<B>; LANES],
     windows: &[f64; LANES],
     config: &SimulationConfig,
-) -> [Metrics; LANES] {
+    cutoff: &Cutoff,
+    thresholds: &[f64; LANES],
+) -> [Option<Metrics>; LANES] {
     #[cfg(target_arch = "x86_64")]
     if std::arch::is_x86_feature_detected!("avx2") {
         // SAFETY: the processor has just been found to support AVX2.
-        return unsafe { run_batch_avx2(vehicle, car, samplers, windows, config) };
+        return unsafe {
+            run_batch_avx2(vehicle, car, samplers, windows, config, cutoff, thresholds)
+        };
     }
-    run_batch(vehicle, car, samplers, windows, config)
+    run_batch(vehicle, car, samplers, windows, config, cutoff, thresholds)
 }
 
 #[cfg(target_arch = "x86_64")]
@@ -265,8 +322,10 @@ unsafe fn run_batch_avx2<PT: Power, PS: Power, B: BumpProfile>(
     samplers: &[RoadSampler<B>; LANES],
     windows: &[f64; LANES],
     config: &SimulationConfig,
-) -> [Metrics; LANES] {
-    run_batch(vehicle, car, samplers, windows, config)
+    cutoff: &Cutoff,
+    thresholds: &[f64; LANES],
+) -> [Option<Metrics>; LANES] {
+    run_batch(vehicle, car, samplers, windows, config, cutoff, thresholds)
 }
 
 /// The batch integration loop: every lane from rest, each sampled over its own window.
@@ -277,7 +336,9 @@ fn run_batch<PT: Power, PS: Power, B: BumpProfile>(
     samplers: &[RoadSampler<B>; LANES],
     windows: &[f64; LANES],
     config: &SimulationConfig,
-) -> [Metrics; LANES] {
+    cutoff: &Cutoff,
+    thresholds: &[f64; LANES],
+) -> [Option<Metrics>; LANES] {
     let dt = config.dt_s;
     let steps: [u64; LANES] = std::array::from_fn(|l| config.steps(windows[l]));
     let max_steps = steps.iter().copied().max().unwrap_or(0);
@@ -312,6 +373,7 @@ fn run_batch<PT: Power, PS: Power, B: BumpProfile>(
     let static_front = vehicle.static_tyre_load_front_n;
     let static_rear = vehicle.static_tyre_load_rear_n;
     let mut acc = [MetricsAccumulator::default(); LANES];
+    let mut abandoned = [false; LANES];
     let mut x: BatchState = [[0.0; LANES]; 8];
     let (mut k1, _) = car.derivative(&x, &first);
     let half = 0.5 * dt;
@@ -346,6 +408,20 @@ fn run_batch<PT: Power, PS: Power, B: BumpProfile>(
             }
         }
         k1 = derivative;
+        if (step + 1).is_multiple_of(CUTOFF_CHECK_STEPS) {
+            for l in 0..LANES {
+                if !abandoned[l]
+                    && step + 1 < steps[l]
+                    && acc[l].objective_lower_bound(steps[l], &cutoff.weights, &cutoff.reference)
+                        > thresholds[l]
+                {
+                    abandoned[l] = true;
+                }
+            }
+            if (0..LANES).all(|l| abandoned[l] || step + 1 >= steps[l]) {
+                break;
+            }
+        }
     }
-    std::array::from_fn(|l| acc[l].finish(windows[l]))
+    std::array::from_fn(|l| (!abandoned[l]).then(|| acc[l].finish(windows[l])))
 }

@@ -118,6 +118,24 @@ impl Observer for MetricsAccumulator {
 }
 
 impl MetricsAccumulator {
+    /// A lower bound of the objective Σ ω_i · rms_i / ref_i over metrics 1–5 (positive
+    /// weights only, as `Objective::score` sums them) that the run will reach once it has
+    /// taken `total_samples` samples: sums of squares only grow, so the rms over the full
+    /// window is at least √(partial sum / total samples). Exact in floating point too, since
+    /// every operation in it is monotone.
+    pub fn objective_lower_bound(
+        &self,
+        total_samples: u64,
+        weights: &[f64; 5],
+        reference: &[f64; 5],
+    ) -> f64 {
+        let n = total_samples.max(1) as f64;
+        (0..5)
+            .filter(|&i| weights[i] > 0.0)
+            .map(|i| weights[i] * (self.sum_sq[i] / n).sqrt() / reference[i])
+            .sum()
+    }
+
     /// The rms metrics over all samples seen, for a window of `window_s` seconds.
     pub fn finish(&self, window_s: f64) -> Metrics {
         let n = self.count.max(1) as f64;

@@ -41,6 +41,9 @@ pub struct ImmuneConfig {
     pub seed: u64,
     /// Stop once the best affinity has not improved for this many generations; 0 = never.
     pub convergence_generations: usize,
+    /// Abandon a mutant's simulation as soon as it provably scores worse than its parent
+    /// (an exact shortcut: results are identical either way, only faster).
+    pub abandon_losing_mutants: bool,
 }
 
 impl Default for ImmuneConfig {
@@ -56,6 +59,7 @@ impl Default for ImmuneConfig {
             beta: 1.0,
             seed: 1,
             convergence_generations: 0,
+            abandon_losing_mutants: true,
         }
     }
 }
@@ -251,6 +255,8 @@ impl ImmuneOptimiser {
         // Clone and mutate (all random draws here, in order), then refresh the rest.
         let ranges = self.bounds.ranges();
         let mut candidates: Vec<OperatingPoint> = Vec::new();
+        // A mutant survives only if it beats its parent: its run may stop once it cannot.
+        let mut thresholds: Vec<f64> = Vec::new();
         let mut families: Vec<Vec<Option<usize>>> = Vec::with_capacity(parents.len());
         for parent in &parents {
             let mut family = Vec::with_capacity(cfg.clones);
@@ -271,6 +277,11 @@ impl ImmuneOptimiser {
                 if mutated {
                     family.push(Some(candidates.len()));
                     candidates.push(point(x));
+                    thresholds.push(if cfg.abandon_losing_mutants {
+                        parent.objective
+                    } else {
+                        f64::INFINITY
+                    });
                 } else {
                     // An unmutated clone equals its parent: reuse its evaluation (exact).
                     family.push(None);
@@ -282,9 +293,10 @@ impl ImmuneOptimiser {
         let first_random = candidates.len();
         for _ in 0..refresh {
             candidates.push(random_point(&self.bounds, &mut self.rng));
+            thresholds.push(f64::INFINITY); // refreshers join the population whatever they score
         }
 
-        let evaluated = evaluate_all(&self.objective, &candidates);
+        let evaluated = evaluate_below(&self.objective, &candidates, &thresholds);
         self.evaluations += evaluated.len() as u64;
 
         // Clone suppression: the best of each family survives.
@@ -398,20 +410,28 @@ fn random_point(bounds: &Bounds, rng: &mut ChaCha8Rng) -> OperatingPoint {
 
 /// Evaluates every point, results in input order. Points are grouped by speed into batches
 /// of [`LANES`] (lanes of one batch then have similar windows, so little work is wasted on
-/// the shorter ones) and the batches run in parallel. Each lane's result depends only on its
-/// own point, so neither the grouping nor the thread count changes any result.
-fn evaluate_all(objective: &Objective, points: &[OperatingPoint]) -> Vec<Evaluation> {
+/// the shorter ones) and the batches run in parallel. A point's run is abandoned once it
+/// provably scores worse than its threshold (it could not survive selection); it then
+/// counts as the worst. Each lane's result depends only on its own point and threshold, so
+/// neither the grouping nor the thread count changes any result.
+fn evaluate_below(
+    objective: &Objective,
+    points: &[OperatingPoint],
+    thresholds: &[f64],
+) -> Vec<Evaluation> {
     let mut order: Vec<usize> = (0..points.len()).collect();
     order.sort_by(|&a, &b| points[a].speed_mps.total_cmp(&points[b].speed_mps));
     let sorted: Vec<OperatingPoint> = order.iter().map(|&i| points[i]).collect();
+    let sorted_thresholds: Vec<f64> = order.iter().map(|&i| thresholds[i]).collect();
     let evaluated: Vec<Evaluation> = sorted
         .par_chunks(LANES)
-        .flat_map_iter(|chunk| {
+        .zip(sorted_thresholds.par_chunks(LANES))
+        .flat_map_iter(|(chunk, limits)| {
             objective
-                .evaluate_many(chunk)
+                .evaluate_many_below(chunk, limits)
                 .into_iter()
                 .zip(chunk)
-                .map(|(e, p)| e.unwrap_or_else(|_| worst(*p)))
+                .map(|(e, p)| e.ok().flatten().unwrap_or_else(|| worst(*p)))
         })
         .collect();
     let mut out = vec![worst(OperatingPoint::paper_reference()); points.len()];
@@ -419,6 +439,11 @@ fn evaluate_all(objective: &Objective, points: &[OperatingPoint]) -> Vec<Evaluat
         out[i] = e;
     }
     out
+}
+
+/// Evaluates every point to the end (see [`evaluate_below`]).
+fn evaluate_all(objective: &Objective, points: &[OperatingPoint]) -> Vec<Evaluation> {
+    evaluate_below(objective, points, &vec![f64::INFINITY; points.len()])
 }
 
 /// The best of a non-empty population (the first of equals).
