@@ -46,6 +46,7 @@ speed_advisor:
       beta: 1.0
       seed: 1
       convergence_generations: 0
+      abandon_losing_mutants: true
     node:
       input_topic: "speed_bump"
       output_topic: "speed_advisory"
