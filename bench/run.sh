@@ -41,3 +41,7 @@ wall = (int(sys.argv[2]) - int(sys.argv[1])) / 1e9
 print(f"trapezoid: {d['generations']} generations, {d['evaluations']} evaluations, optimiser {d['elapsed_s']:.1f} s, "
       f"process wall {wall:.1f} s, best F {d['objective']:.4f} at {d['speed_mps'] * 3.6:.2f} km/h")
 PY
+echo
+echo "## ROS 2 node latency: SpeedBump published -> first SpeedAdvisory received (bench/dds_latency.py)"
+echo
+"$venv/bin/python" bench/dds_latency.py ${quick:+--bumps 5}
