@@ -401,6 +401,15 @@ struct Track {
     traced_generation: Option<usize>,
 }
 
+/// Which jobs a worker takes.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Lane {
+    /// Only the first advice of new bumps (preview and start).
+    FirstAdvice,
+    /// Anything, most urgent first.
+    Any,
+}
+
 /// One piece of CPU work, run without the advisor's state.
 pub struct Job {
     id: u32,
@@ -657,6 +666,12 @@ impl Advisor {
     /// (oldest detection first), then re-targets, then refinement of the bump the car
     /// reaches first. None when there is nothing to do.
     pub fn next_job(&mut self, now_s: f64) -> Option<Job> {
+        self.next_job_in(now_s, Lane::Any)
+    }
+
+    /// Like [`Advisor::next_job`], restricted to `lane`: a worker on [`Lane::FirstAdvice`]
+    /// is never held up by another bump's refinement.
+    pub fn next_job_in(&mut self, now_s: f64, lane: Lane) -> Option<Job> {
         let budget_s = self.settings.node.optimisation_budget_s;
         let urgency = |t: &Track| {
             let class = if !t.started {
@@ -677,7 +692,7 @@ impl Advisor {
         let id = self
             .tracks
             .iter()
-            .filter(|(_, t)| !t.busy && !t.finished)
+            .filter(|(_, t)| !t.busy && !t.finished && (lane == Lane::Any || !t.started))
             .min_by(|a, b| {
                 let (ca, ka) = urgency(a.1);
                 let (cb, kb) = urgency(b.1);

@@ -422,3 +422,31 @@ fn state_expires_and_is_bounded() {
     advisor.expire(100.0);
     assert_eq!(advisor.tracks(), 0);
 }
+
+#[test]
+fn first_advice_lane_takes_only_new_bumps() {
+    use speed_advisor::advisor::Lane;
+    let c = config();
+    let mut advisor = Advisor::new(settings(&c));
+    advisor.on_detection(&bump(1), 0.0);
+    let start = advisor
+        .next_job_in(0.0, Lane::FirstAdvice)
+        .expect("a new bump's start");
+    advisor.complete(start.run(), 0.01, 0.01);
+    assert!(advisor.has_work(), "refinement is due");
+    assert!(
+        advisor.next_job_in(0.01, Lane::FirstAdvice).is_none(),
+        "refinement is not first advice"
+    );
+    let step = advisor
+        .next_job_in(0.01, Lane::Any)
+        .expect("the refinement step");
+    // While bump 1's generation runs, a new bump can start on the other lane.
+    advisor.on_detection(&bump(2), 0.02);
+    let other = advisor
+        .next_job_in(0.02, Lane::FirstAdvice)
+        .expect("bump 2's start");
+    assert_eq!(other.id(), 2);
+    assert!(!advisor.complete(other.run(), 0.03, 0.01).is_empty());
+    assert!(!advisor.complete(step.run(), 0.04, 0.01).is_empty() || advisor.has_work());
+}

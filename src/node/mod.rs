@@ -9,7 +9,7 @@
 pub mod diagnostics;
 pub mod ros_args;
 
-use crate::advisor::{Advisor, AdvisorSettings, SettingsError, Stats};
+use crate::advisor::{Advisor, AdvisorSettings, Lane, SettingsError, Stats};
 use crate::bag::{parameters_of, LogTopics, RunLog, RunLogOptions};
 use crate::msgs::{OptimiserTrace, SpeedAdvisory, SpeedBump, Time};
 use crate::params::{Config, ParamValue};
@@ -239,7 +239,7 @@ impl Shared {
 
     fn notify(&self) {
         *lock(&self.pending) = true;
-        self.wake.notify_one();
+        self.wake.notify_all();
     }
 }
 
@@ -250,7 +250,7 @@ enum Output {
 }
 
 /// The worker: takes jobs from the advisor, runs them unlocked, hands back the results.
-fn worker(shared: Arc<Shared>, out: mpsc::UnboundedSender<Output>) {
+fn worker(shared: Arc<Shared>, lane: Lane, out: mpsc::UnboundedSender<Output>) {
     let mut version = shared.config_version.load(Ordering::SeqCst);
     while !shared.stop.load(Ordering::SeqCst) {
         let v = shared.config_version.load(Ordering::SeqCst);
@@ -262,7 +262,7 @@ fn worker(shared: Arc<Shared>, out: mpsc::UnboundedSender<Output>) {
                 lock(&shared.advisor).set_settings(settings);
             }
         }
-        let job = lock(&shared.advisor).next_job(shared.now_s());
+        let job = lock(&shared.advisor).next_job_in(shared.now_s(), lane);
         match job {
             Some(job) => {
                 let t0 = Instant::now();
@@ -445,11 +445,22 @@ pub async fn run(config: Config, args: RosArgs) -> Result<(), NodeError> {
     let spin_task = tokio::spawn(spinner.spin());
 
     let (advice_tx, mut advice_rx) = mpsc::unbounded_channel::<Output>();
-    let worker_shared = Arc::clone(&shared);
-    let worker_thread = std::thread::Builder::new()
-        .name("advisor-worker".into())
-        .spawn(move || worker(worker_shared, advice_tx))
-        .map_err(|e| NodeError::Worker(e.to_string()))?;
+    // Two workers: one refines (and takes anything), the other only computes the first
+    // advice of new bumps, so that a new bump never waits for another's generation.
+    let mut workers = Vec::new();
+    for (name, lane) in [
+        ("advisor-refine", Lane::Any),
+        ("advisor-first", Lane::FirstAdvice),
+    ] {
+        let worker_shared = Arc::clone(&shared);
+        let tx = advice_tx.clone();
+        let thread = std::thread::Builder::new()
+            .name(name.into())
+            .spawn(move || worker(worker_shared, lane, tx))
+            .map_err(|e| NodeError::Worker(e.to_string()))?;
+        workers.push(thread);
+    }
+    drop(advice_tx);
 
     let mut sigterm = tokio::signal::unix::signal(tokio::signal::unix::SignalKind::terminate())
         .map_err(|e| NodeError::Worker(e.to_string()))?;
@@ -557,8 +568,9 @@ pub async fn run(config: Config, args: RosArgs) -> Result<(), NodeError> {
     // dropping the DDS entities and the node sends the disposal messages.
     shared.stop.store(true, Ordering::SeqCst);
     shared.notify();
-    let joined = tokio::task::spawn_blocking(move || worker_thread.join()).await;
-    if !matches!(joined, Ok(Ok(()))) {
+    let joined =
+        tokio::task::spawn_blocking(move || workers.into_iter().all(|w| w.join().is_ok())).await;
+    if !matches!(joined, Ok(true)) {
         log.log(LogLevel::Error, "worker thread ended abnormally");
     }
     if let Some(run_log) = recorder.log.take() {
