@@ -7,7 +7,7 @@ use super::SimArgs;
 use anyhow::{Context, Result};
 use clap::Args;
 use plotters::style::RGBColor;
-use speed_advisor::model::metrics::{Observer, Sample};
+use speed_advisor::model::metrics::{MetricsAccumulator, Observer, Sample};
 use speed_advisor::model::{simulate_observed, BumpShape, Road, TimeSeries};
 use speed_advisor::objective::{Evaluation, Objective};
 use std::path::{Path, PathBuf};
@@ -45,38 +45,25 @@ struct ShapeResult {
 /// The running objective F(t): the weighted rms ratios over the samples up to t.
 struct RunningObjective<'a> {
     objective: &'a Objective,
-    sum_sq: [f64; 5],
-    n: f64,
+    sums: MetricsAccumulator,
     stride: u64,
-    seen: u64,
     until_s: f64,
     points: Vec<(f64, f64)>,
 }
 
 impl Observer for RunningObjective<'_> {
     fn observe(&mut self, s: &Sample) {
-        let values = [
-            s.body_displacement_m,
-            s.deflection_front_m,
-            s.deflection_rear_m,
-            s.tyre_load_front_n,
-            s.tyre_load_rear_n,
-        ];
-        for (acc, v) in self.sum_sq.iter_mut().zip(values) {
-            *acc += v * v;
-        }
-        self.n += 1.0;
-        if s.t_s <= self.until_s && self.seen.is_multiple_of(self.stride) {
-            let reference = self.objective.reference.rms.objective_terms();
-            let f: f64 = (0..5)
-                .map(|i| {
-                    self.objective.config.weights[i] * (self.sum_sq[i] / self.n).sqrt()
-                        / reference[i]
-                })
-                .sum();
+        let seen = self.sums.samples();
+        self.sums.observe(s);
+        if s.t_s <= self.until_s && seen.is_multiple_of(self.stride) {
+            // The objective of the samples so far: the bound over n samples is F at n.
+            let f = self.sums.objective_lower_bound(
+                self.sums.samples(),
+                &self.objective.config.weights,
+                &self.objective.reference.rms.objective_terms(),
+            );
             self.points.push((s.t_s, f));
         }
-        self.seen += 1;
     }
 }
 
@@ -93,10 +80,8 @@ fn responses(
     let mut series = TimeSeries::new(stride);
     let mut running = RunningObjective {
         objective,
-        sum_sq: [0.0; 5],
-        n: 0.0,
+        sums: MetricsAccumulator::default(),
         stride,
-        seen: 0,
         until_s,
         points: Vec::new(),
     };

@@ -10,11 +10,14 @@
 // idiom the vectoriser turns into SIMD; iterator chains over zipped arrays obscure it.
 #![allow(clippy::needless_range_loop)]
 
-use super::dynamics::{small_angle_polynomial, small_angle_sin_cos, SMALL_ANGLE_LIMIT_RAD};
+use super::dynamics::{
+    small_angle_polynomial, small_angle_sin_cos, HalfCar, SmallAngleTrig, Suspension,
+    SMALL_ANGLE_LIMIT_RAD,
+};
 use super::metrics::{Metrics, MetricsAccumulator, Observer, Sample};
 use super::road::{with_profile, BumpProfile, PhaseRotor, Road, RoadSampler};
 use super::simulation::{check_run, OperatingPoint, SimulationConfig, SimulationError};
-use super::vehicle::{with_powers, Power, SpringLaw, Vehicle};
+use super::vehicle::{with_powers, Power, Vehicle};
 
 /// Points per batch. Eight f64 lanes fill two AVX2 registers (or one AVX-512 register) and
 /// give enough independent work to hide the latency of the square roots.
@@ -45,22 +48,10 @@ struct BatchForces {
     deflection_rear: Lanes,
 }
 
-/// The half-car with one damper setting per lane.
+/// The half-car with one damper setting per lane: everything but the damping is shared.
 struct BatchCar<PT: Power, PS: Power> {
-    l_f: f64,
-    l_r: f64,
-    inv_body_mass: f64,
-    inv_pitch_inertia: f64,
-    inv_front_wheel_mass: f64,
-    inv_rear_wheel_mass: f64,
-    gravity: f64,
-    springs: (SpringLaw, SpringLaw),
-    spring_powers: (PS, PS),
-    spring_static: (f64, f64),
-    tyres: (SpringLaw, SpringLaw),
-    tyre_powers: (PT, PT),
-    tyre_static: (f64, f64),
-    tyre_damping: (f64, f64),
+    /// The car of lane 0; its dampers are replaced lane by lane.
+    car: HalfCar<PT, PS, SmallAngleTrig>,
     rebound: (Lanes, Lanes),
     compression: (Lanes, Lanes),
 }
@@ -74,26 +65,11 @@ impl<PT: Power, PS: Power> BatchCar<PT, PS> {
         tyre_powers: (PT, PT),
         spring_powers: (PS, PS),
     ) -> Self {
-        let p = &vehicle.params;
-        let s = &vehicle.static_compressions;
-        let rho = p.compression_ratio;
+        let rho = vehicle.params.compression_ratio;
         let front = lanes(|l| points[l].damping_front_ns_per_m);
         let rear = lanes(|l| points[l].damping_rear_ns_per_m);
         Self {
-            l_f: p.cg_to_front_axle_m,
-            l_r: p.cg_to_rear_axle_m,
-            inv_body_mass: 1.0 / p.body_mass_kg,
-            inv_pitch_inertia: 1.0 / p.body_pitch_inertia_kg_m2,
-            inv_front_wheel_mass: 1.0 / p.front_unsprung_mass_kg,
-            inv_rear_wheel_mass: 1.0 / p.rear_unsprung_mass_kg,
-            gravity: p.gravity_mps2,
-            springs: (vehicle.front_spring, vehicle.rear_spring),
-            spring_powers,
-            spring_static: (s.front_spring_m, s.rear_spring_m),
-            tyres: (vehicle.front_tyre, vehicle.rear_tyre),
-            tyre_powers,
-            tyre_static: (s.front_tyre_m, s.rear_tyre_m),
-            tyre_damping: (p.front_tyre_damping_ns_per_m, p.rear_tyre_damping_ns_per_m),
+            car: HalfCar::new(vehicle, front[0], rear[0], tyre_powers, spring_powers),
             rebound: (front, rear),
             compression: (lanes(|l| rho * front[l]), lanes(|l| rho * rear[l])),
         }
@@ -109,7 +85,8 @@ impl<PT: Power, PS: Power> BatchCar<PT, PS> {
             deflection_front: [0.0; LANES],
             deflection_rear: [0.0; LANES],
         };
-        let (l_f, l_r) = (self.l_f, self.l_r);
+        let c = &self.car;
+        let (l_f, l_r) = (c.cg_to_front_m, c.cg_to_rear_m);
         // Pitch trigonometry first, branch-free so that it vectorises; a lane past the
         // polynomial's range (never seen in practice) is redone with libm.
         let mut sin = [0.0; LANES];
@@ -131,49 +108,34 @@ impl<PT: Power, PS: Power> BatchCar<PT, PS> {
             let zdot_bf = v_b - l_f * cos * omega;
             let zdot_br = v_b + l_r * cos * omega;
 
-            let (c_f, r_f) = (x_f - z_bf, v_f - zdot_bf);
-            let damping_f = if r_f > 0.0 {
-                self.compression.0[l]
-            } else {
-                self.rebound.0[l]
+            let front = Suspension {
+                rebound_damping_ns_per_m: self.rebound.0[l],
+                compression_damping_ns_per_m: self.compression.0[l],
+                ..c.front_suspension
             };
-            let f_f2 = self
-                .springs
-                .0
-                .force_with(self.spring_powers.0, self.spring_static.0 + c_f)
-                + damping_f * r_f;
-            let (c_r, r_r) = (x_r - z_br, v_r - zdot_br);
-            let damping_r = if r_r > 0.0 {
-                self.compression.1[l]
-            } else {
-                self.rebound.1[l]
+            let rear = Suspension {
+                rebound_damping_ns_per_m: self.rebound.1[l],
+                compression_damping_ns_per_m: self.compression.1[l],
+                ..c.rear_suspension
             };
-            let f_r2 = self
-                .springs
-                .1
-                .force_with(self.spring_powers.1, self.spring_static.1 + c_r)
-                + damping_r * r_r;
+            let f_f2 = front.force_n(x_f - z_bf, v_f - zdot_bf);
+            let f_r2 = rear.force_n(x_r - z_br, v_r - zdot_br);
+            let f_f1 = c
+                .front_tyre
+                .force_n(road.y_front[l] - x_f, road.ydot_front[l] - v_f);
+            let f_r1 = c
+                .rear_tyre
+                .force_n(road.y_rear[l] - x_r, road.ydot_rear[l] - v_r);
 
-            let total_f = self.tyre_static.0 + (road.y_front[l] - x_f);
-            let push_f = (self.tyres.0.force_with(self.tyre_powers.0, total_f)
-                + self.tyre_damping.0 * (road.ydot_front[l] - v_f))
-                .max(0.0);
-            let f_f1 = if total_f > 0.0 { push_f } else { 0.0 };
-            let total_r = self.tyre_static.1 + (road.y_rear[l] - x_r);
-            let push_r = (self.tyres.1.force_with(self.tyre_powers.1, total_r)
-                + self.tyre_damping.1 * (road.ydot_rear[l] - v_r))
-                .max(0.0);
-            let f_r1 = if total_r > 0.0 { push_r } else { 0.0 };
-
-            let g = self.gravity;
+            let g = c.gravity_mps2;
             d[0][l] = v_b;
-            d[1][l] = (f_f2 + f_r2) * self.inv_body_mass - g;
+            d[1][l] = (f_f2 + f_r2) * c.inv_body_mass - g;
             d[2][l] = omega;
-            d[3][l] = cos * (l_r * f_r2 - l_f * f_f2) * self.inv_pitch_inertia;
+            d[3][l] = cos * (l_r * f_r2 - l_f * f_f2) * c.inv_pitch_inertia;
             d[4][l] = v_f;
-            d[5][l] = (f_f1 - f_f2) * self.inv_front_wheel_mass - g;
+            d[5][l] = (f_f1 - f_f2) * c.inv_front_wheel_mass - g;
             d[6][l] = v_r;
-            d[7][l] = (f_r1 - f_r2) * self.inv_rear_wheel_mass - g;
+            d[7][l] = (f_r1 - f_r2) * c.inv_rear_wheel_mass - g;
             forces.tyre_front[l] = f_f1;
             forces.tyre_rear[l] = f_r1;
             forces.deflection_front[l] = z_bf - x_f;

@@ -94,18 +94,18 @@ pub fn small_angle_polynomial(x: f64) -> (f64, f64) {
 
 /// One axle's spring and damper between body and wheel.
 #[derive(Clone, Copy, Debug)]
-struct Suspension<P: Power> {
-    spring: SpringLaw,
-    power: P,
-    static_compression_m: f64,
-    rebound_damping_ns_per_m: f64,
-    compression_damping_ns_per_m: f64,
+pub(crate) struct Suspension<P: Power> {
+    pub(crate) spring: SpringLaw,
+    pub(crate) power: P,
+    pub(crate) static_compression_m: f64,
+    pub(crate) rebound_damping_ns_per_m: f64,
+    pub(crate) compression_damping_ns_per_m: f64,
 }
 
 impl<P: Power> Suspension<P> {
     /// Force on the body (N, up positive) at compression δ (m) and rate δ̇ (m/s).
     #[inline(always)]
-    fn force_n(&self, compression_m: f64, rate_mps: f64) -> f64 {
+    pub(crate) fn force_n(&self, compression_m: f64, rate_mps: f64) -> f64 {
         let damping = if rate_mps > 0.0 {
             self.compression_damping_ns_per_m
         } else {
@@ -119,7 +119,7 @@ impl<P: Power> Suspension<P> {
 
 /// One tyre: a spring-damper that can push but never pull.
 #[derive(Clone, Copy, Debug)]
-struct Tyre<P: Power> {
+pub(crate) struct Tyre<P: Power> {
     spring: SpringLaw,
     power: P,
     static_compression_m: f64,
@@ -129,7 +129,7 @@ struct Tyre<P: Power> {
 impl<P: Power> Tyre<P> {
     /// Force on the wheel (N, up positive) at compression δ = y − x_w (m) and rate (m/s).
     #[inline(always)]
-    fn force_n(&self, compression_m: f64, rate_mps: f64) -> f64 {
+    pub(crate) fn force_n(&self, compression_m: f64, rate_mps: f64) -> f64 {
         let total = self.static_compression_m + compression_m;
         if total > 0.0 {
             (self.spring.force_with(self.power, total) + self.damping_ns_per_m * rate_mps).max(0.0)
@@ -144,18 +144,18 @@ impl<P: Power> Tyre<P> {
 /// derivative has no branch on them.
 #[derive(Clone, Copy, Debug)]
 pub struct HalfCar<PT: Power, PS: Power, T: PitchTrig = SmallAngleTrig> {
-    cg_to_front_m: f64,
-    cg_to_rear_m: f64,
-    inv_body_mass: f64,
-    inv_pitch_inertia: f64,
-    inv_front_wheel_mass: f64,
-    inv_rear_wheel_mass: f64,
-    gravity_mps2: f64,
-    front_suspension: Suspension<PS>,
-    rear_suspension: Suspension<PS>,
-    front_tyre: Tyre<PT>,
-    rear_tyre: Tyre<PT>,
-    trig: PhantomData<T>,
+    pub(crate) cg_to_front_m: f64,
+    pub(crate) cg_to_rear_m: f64,
+    pub(crate) inv_body_mass: f64,
+    pub(crate) inv_pitch_inertia: f64,
+    pub(crate) inv_front_wheel_mass: f64,
+    pub(crate) inv_rear_wheel_mass: f64,
+    pub(crate) gravity_mps2: f64,
+    pub(crate) front_suspension: Suspension<PS>,
+    pub(crate) rear_suspension: Suspension<PS>,
+    pub(crate) front_tyre: Tyre<PT>,
+    pub(crate) rear_tyre: Tyre<PT>,
+    pub(crate) trig: PhantomData<T>,
 }
 
 impl<PT: Power, PS: Power, T: PitchTrig> HalfCar<PT, PS, T> {

@@ -122,7 +122,8 @@ impl MetricsAccumulator {
     /// weights only, as `Objective::score` sums them) that the run will reach once it has
     /// taken `total_samples` samples: sums of squares only grow, so the rms over the full
     /// window is at least √(partial sum / total samples). Exact in floating point too, since
-    /// every operation in it is monotone.
+    /// every operation in it is monotone. With `total_samples` = [`Self::samples`] it is the
+    /// objective of the samples so far.
     pub fn objective_lower_bound(
         &self,
         total_samples: u64,
@@ -134,6 +135,11 @@ impl MetricsAccumulator {
             .filter(|&i| weights[i] > 0.0)
             .map(|i| weights[i] * (self.sum_sq[i] / n).sqrt() / reference[i])
             .sum()
+    }
+
+    /// Number of samples seen.
+    pub fn samples(&self) -> u64 {
+        self.count
     }
 
     /// The rms metrics over all samples seen, for a window of `window_s` seconds.
