@@ -470,6 +470,24 @@ impl Config {
         Ok(config)
     }
 
+    /// Every parameter as a Markdown table row: name, type, value, rule, description.
+    pub fn to_markdown(&self) -> String {
+        let mut out = String::from(
+            "| name | type | default | range | description |\n|---|---|---|---|---|\n",
+        );
+        for spec in PARAMETERS {
+            let value = self
+                .get(spec.name)
+                .map(|v| v.to_string())
+                .unwrap_or_default();
+            out += &format!(
+                "| `{}` | {} | `{}` | {} | {} |\n",
+                spec.name, spec.type_name, value, spec.rule, spec.description
+            );
+        }
+        out
+    }
+
     /// The configuration as a ROS 2 parameter file for [`NODE_NAME`].
     pub fn to_yaml(&self) -> String {
         let mut out = format!("{NODE_NAME}:\n  ros__parameters:\n");

@@ -239,3 +239,16 @@ fn bad_arguments_get_one_line_naming_them() {
         assert!(err.contains(name), "{args:?}: '{err}' does not name {name}");
     }
 }
+
+#[test]
+fn readme_documents_every_parameter() {
+    let readme =
+        std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("README.md")).unwrap();
+    for spec in speed_advisor::params::PARAMETERS {
+        assert!(
+            readme.contains(&format!("`{}`", spec.name)),
+            "README.md does not document parameter {} (paste `speed-advisor params --markdown`)",
+            spec.name
+        );
+    }
+}

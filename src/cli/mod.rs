@@ -34,7 +34,11 @@ enum Command {
     /// Run the paper's experiment for the three shapes: Table 3 and its figures.
     Paper(paper::PaperArgs),
     /// Print the default parameter file (ROS 2 layout) with every parameter.
-    Params,
+    Params {
+        /// Print a Markdown table (name, type, default, rule, description) instead.
+        #[arg(long)]
+        markdown: bool,
+    },
 }
 
 /// The bump field and road unevenness (MODEL.md "Road"); defaults are MODEL.md's.
@@ -135,8 +139,16 @@ pub fn run(cli: Cli) -> Result<ExitCode> {
         Command::Evaluate(args) => evaluate::run(args),
         Command::Optimize(args) => optimize::run(args),
         Command::Paper(args) => paper::run(args),
-        Command::Params => {
-            print!("{}", Config::default().to_yaml());
+        Command::Params { markdown } => {
+            let config = Config::default();
+            print!(
+                "{}",
+                if markdown {
+                    config.to_markdown()
+                } else {
+                    config.to_yaml()
+                }
+            );
             Ok(ExitCode::SUCCESS)
         }
     }
