@@ -29,7 +29,7 @@ speed_advisor:
       reference_damping_front_ns_per_m: 500.0
       reference_damping_rear_ns_per_m: 500.0
     bounds:
-      speed_min_mps: 0.2777777777777778
+      speed_min_mps: 2.7777777777777777
       speed_max_mps: 16.666666666666668
       damping_front_min_ns_per_m: 100.0
       damping_front_max_ns_per_m: 2000.0

@@ -333,7 +333,13 @@ impl Default for Config {
             vehicle: VehicleParams::default(),
             simulation: SimulationConfig::default(),
             objective: ObjectiveConfig::default(),
-            bounds: Bounds::paper(),
+            // The paper's box, but with a 10 km/h floor: on this model the objective keeps
+            // falling down to a crawl (it has no travel-time term), and advice to cross at
+            // 1 km/h serves no driver. params/paper-bounds.yaml restores the paper's box.
+            bounds: Bounds {
+                speed_mps: crate::optimiser::Range::new(10.0 / 3.6, 60.0 / 3.6),
+                ..Bounds::paper()
+            },
             optimiser: ImmuneConfig::default(),
             node: NodeConfig::default(),
         }

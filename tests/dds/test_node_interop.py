@@ -15,7 +15,7 @@ from rosdds import in_netns  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[2]
 BINARY = os.environ.get("SPEED_ADVISOR_BIN", str(ROOT / "target" / "release" / "speed-advisor"))
-SPEED_MIN_MPS = 1.0 / 3.6  # bounds.speed_min_mps default (paper box closed at 1 km/h)
+SPEED_MIN_MPS = 10.0 / 3.6  # bounds.speed_min_mps default (10 km/h floor)
 SPEED_LIMIT_MPS = 8.0  # the scenario's node.road_speed_limit_mps
 DAMPING = (100.0, 2000.0)  # default damping bounds (N s/m)
 
