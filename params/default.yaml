@@ -65,6 +65,7 @@ speed_advisor:
       max_height_m: 0.3
       max_length_m: 50.0
       max_count: 100
+      max_field_length_m: 200.0
       max_distance_m: 2000.0
       track_expiry_s: 60.0
       max_tracks: 64

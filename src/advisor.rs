@@ -22,6 +22,10 @@ use thiserror::Error;
 /// Highest plausible ego speed (m/s, 360 km/h): anything above is a sensor fault.
 pub const MAX_EGO_SPEED_MPS: f64 = 100.0;
 
+/// Longest `header.frame_id` accepted (bytes): the advisory echoes it, so an absurd one from
+/// the wire would be copied into every advisory and run-log record of that bump.
+pub const MAX_FRAME_ID_BYTES: usize = 256;
+
 /// Why a detection was rejected: the message field at fault and the rule it breaks.
 #[derive(Debug, Clone, PartialEq, Error)]
 #[error("{field}: {reason}")]
@@ -49,6 +53,22 @@ pub fn shape_of(code: u8) -> Option<BumpShape> {
 /// Validates a detection against the plausibility limits of `node` and maps it to the road
 /// the objective simulates (unevenness from the parameters).
 pub fn validate(bump: &SpeedBump, node: &NodeConfig) -> Result<Road, Rejection> {
+    // builtin_interfaces/Time keeps nanosec below one second; more is a broken stamp.
+    if bump.header.stamp.nanosec >= 1_000_000_000 {
+        return Err(reject(
+            "header.stamp.nanosec",
+            format!("must be below 1e9 ns, got {}", bump.header.stamp.nanosec),
+        ));
+    }
+    if bump.header.frame_id.len() > MAX_FRAME_ID_BYTES {
+        return Err(reject(
+            "header.frame_id",
+            format!(
+                "must be at most {MAX_FRAME_ID_BYTES} bytes, got {}",
+                bump.header.frame_id.len()
+            ),
+        ));
+    }
     let shape = shape_of(bump.shape).ok_or_else(|| {
         reject(
             "shape",
@@ -101,6 +121,20 @@ pub fn validate(bump: &SpeedBump, node: &NodeConfig) -> Result<Road, Rejection> 
                 node.max_count, bump.count
             ),
         ));
+    }
+    if bump.count > 0 {
+        // The simulated window grows with the field's length (over speed): a long counted
+        // field would make every evaluation, and so every job, take minutes.
+        let length_m = f64::from(bump.count - 1) * (bump.width + bump.spacing) + bump.width;
+        if length_m > node.max_field_length_m {
+            return Err(reject(
+                "count",
+                format!(
+                    "field of {} bumps is {length_m} m long (count x (width + spacing)), over node.max_field_length_m ({} m)",
+                    bump.count, node.max_field_length_m
+                ),
+            ));
+        }
     }
     finite("distance", bump.distance)?;
     if bump.distance < 0.0 {
@@ -534,6 +568,14 @@ impl Advisor {
     /// The warm-start cache.
     pub fn cache(&self) -> &WarmStartCache {
         &self.cache
+    }
+
+    /// Fills the warm-start cache with earlier solutions (e.g. from the previous run's log,
+    /// see [`crate::node::warm`]), oldest first; the cache's capacity still holds.
+    pub fn warm_cache(&mut self, entries: impl IntoIterator<Item = CacheEntry>) {
+        for entry in entries {
+            self.cache.insert(entry);
+        }
     }
 
     /// Number of bump ids tracked.

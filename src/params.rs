@@ -380,6 +380,8 @@ pub struct NodeConfig {
     pub max_length_m: f64,
     /// Most bumps a field may have; more are rejected.
     pub max_count: u32,
+    /// Longest plausible counted field, first bump's start to last bump's end (m).
+    pub max_field_length_m: f64,
     /// Farthest plausible distance to a bump (m).
     pub max_distance_m: f64,
     /// Time after a bump id's last detection when its state is dropped (s).
@@ -413,6 +415,7 @@ impl Default for NodeConfig {
             max_height_m: 0.3,
             max_length_m: 50.0,
             max_count: 100,
+            max_field_length_m: 200.0,
             max_distance_m: 2000.0,
             track_expiry_s: 60.0,
             max_tracks: 64,
@@ -515,6 +518,7 @@ parameters! {
     "node.max_height_m" => node.max_height_m: f64, Rule::Positive, "highest plausible bump height; higher detections are rejected (m)";
     "node.max_length_m" => node.max_length_m: f64, Rule::Positive, "longest plausible bump width, spacing or ramp (m)";
     "node.max_count" => node.max_count: u32, Rule::Between(1.0, 1_000_000.0), "most bumps a detected field may have";
+    "node.max_field_length_m" => node.max_field_length_m: f64, Rule::Positive, "longest plausible counted bump field, start of the first to end of the last bump (m)";
     "node.max_distance_m" => node.max_distance_m: f64, Rule::Positive, "farthest plausible distance to a bump field (m)";
     "node.track_expiry_s" => node.track_expiry_s: f64, Rule::Positive, "time after a bump id's last detection when its state is dropped (s)";
     "node.max_tracks" => node.max_tracks: usize, Rule::Between(1.0, 100_000.0), "most bump ids tracked at once (the oldest is dropped first)";
@@ -542,10 +546,24 @@ impl Config {
         for (name, value) in &values.values {
             next.set_field(name, value)?;
         }
-        next.validate().map_err(|reason| ParamError::OutOfRange {
-            name: values.values.keys().next().cloned().unwrap_or_default(),
-            reason,
-        })?;
+        if let Err(reason) = next.validate() {
+            // Name the value at fault: the first one that is refused on its own, else (a pair
+            // such as a bound's min above its max) all of them.
+            let alone = values.values.iter().find(|(name, value)| {
+                let mut one = self.clone();
+                one.set(name, value).is_err()
+            });
+            let name = match alone {
+                Some((name, _)) => name.clone(),
+                None => values
+                    .values
+                    .keys()
+                    .map(String::as_str)
+                    .collect::<Vec<_>>()
+                    .join("', '"),
+            };
+            return Err(ParamError::OutOfRange { name, reason });
+        }
         *self = next;
         Ok(())
     }

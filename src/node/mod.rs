@@ -7,10 +7,13 @@
 //! advisor's state sits behind a mutex that is only held for bookkeeping, never during a job.
 
 pub mod diagnostics;
+pub mod recorder;
 pub mod ros_args;
+pub mod warm;
+pub mod wire;
 
 use crate::advisor::{Advisor, AdvisorSettings, SettingsError, Stats};
-use crate::bag::{parameters_of, LogTopics, RunLog, RunLogOptions};
+use crate::bag::{parameters_of, LogTopics, RunLogOptions};
 use crate::msgs::{SpeedAdvisory, SpeedBump, Time};
 use crate::params::{Config, ParamValue};
 use diagnostics::{advisor_status, DiagnosticArray};
@@ -177,42 +180,34 @@ fn unix_ns() -> u64 {
     u64::try_from(since.as_nanos()).unwrap_or(u64::MAX)
 }
 
-/// The run log, if one is kept: a write error is reported once and ends the log, never the
-/// node.
-struct Recorder {
-    log: Option<RunLog>,
-}
-
-impl Recorder {
-    fn with(
-        &mut self,
-        out: &Log,
-        what: &str,
-        f: impl FnOnce(&mut RunLog) -> Result<(), crate::bag::BagError>,
-    ) {
-        if let Some(log) = self.log.as_mut() {
-            if let Err(e) = f(log) {
-                out.log(
-                    LogLevel::Error,
-                    &format!("run log: cannot {what}: {e}; no more logging this run"),
-                );
-                self.log = None;
-            }
-        }
+/// Says on rosout what the run log's recorder reports.
+fn report(log: &Log, event: Option<recorder::Event>) {
+    match event {
+        Some(recorder::Event::Failed(cause)) => log.log(
+            LogLevel::Error,
+            &format!("run log: {cause}; advice goes on, retrying"),
+        ),
+        Some(recorder::Event::Resumed(path)) => log.log(
+            LogLevel::Info,
+            &format!("run log: logging to {}", path.display()),
+        ),
+        None => {}
     }
 }
 
 /// Stamps, records and publishes one advisory.
 async fn send_advisory(
     publisher: &ros2_client::Publisher<SpeedAdvisory>,
-    recorder: &mut Recorder,
+    recorder: &mut recorder::Recorder,
     log: &Log,
     mut advisory: SpeedAdvisory,
 ) {
     advisory.header.stamp = ros_now();
-    recorder.with(log, "record an advisory", |l| {
-        l.write_advisory(&advisory, unix_ns())
+    let now_ns = unix_ns();
+    let event = recorder.record(now_ns, "record an advisory", |l| {
+        l.write_advisory(&advisory, now_ns)
     });
+    report(log, event);
     if let Err(e) = publisher.async_publish(advisory).await {
         log.log(LogLevel::Error, &format!("cannot publish advisory: {e:?}"));
     }
@@ -364,22 +359,35 @@ pub async fn run(config: Config, args: RosArgs) -> Result<(), NodeError> {
     let input_name = topic_name(&config.node.input_topic, &args, &namespace)?;
     let output_name = topic_name(&config.node.output_topic, &args, &namespace)?;
     let diagnostics_name = topic_name(&config.node.diagnostics_topic, &args, &namespace)?;
-    let mut recorder = Recorder { log: None };
-    if !config.node.log_directory.is_empty() {
-        let options = RunLogOptions {
-            dir: config.node.log_directory.clone().into(),
-            topics: LogTopics {
-                speed_bump: input_name.to_string(),
-                speed_advisory: output_name.to_string(),
-                diagnostics: diagnostics_name.to_string(),
-                ..LogTopics::default()
-            },
-            ..RunLogOptions::default()
-        };
-        let log = RunLog::create(&options, &parameters_of(&config), unix_ns())
-            .map_err(|e| NodeError::RunLog(e.to_string()))?;
-        recorder.log = Some(log);
+    let log_options = (!config.node.log_directory.is_empty()).then(|| RunLogOptions {
+        dir: config.node.log_directory.clone().into(),
+        topics: LogTopics {
+            speed_bump: input_name.to_string(),
+            speed_advisory: output_name.to_string(),
+            diagnostics: diagnostics_name.to_string(),
+            ..LogTopics::default()
+        },
+        ..RunLogOptions::default()
+    });
+    if let Some(options) = &log_options {
+        // Before this run's file exists: the newest run in the directory is the previous one.
+        let files = warm::newest_run_files(&options.dir, &options.prefix);
+        let entries = warm::cache_from_run_logs(&files, &config.node);
+        if !entries.is_empty() {
+            log.log(
+                LogLevel::Info,
+                &format!(
+                    "warm-start cache: {} solution(s) from the previous run's log",
+                    entries.len()
+                ),
+            );
+            lock(&shared.advisor).warm_cache(entries);
+        }
     }
+    // A log directory that cannot be written is reported and retried, never fatal.
+    let (mut recorder, event) =
+        recorder::Recorder::new(log_options, parameters_of(&config), unix_ns());
+    report(&log, event);
     let input_topic = node
         .create_topic(
             &input_name,
@@ -444,7 +452,8 @@ pub async fn run(config: Config, args: RosArgs) -> Result<(), NodeError> {
         tokio::select! {
             item = detections.next() => match item {
                 Some(Ok((bump, _info))) => {
-                    recorder.with(&log, "record a SpeedBump", |l| l.write_bump(&bump, unix_ns()));
+                    let now_ns = unix_ns();
+                    report(&log, recorder.record(now_ns, "record a SpeedBump", |l| l.write_bump(&bump, now_ns)));
                     let rejected = lock(&shared.advisor).on_detection(&bump, shared.now_s());
                     match rejected {
                         Some(a) => {
@@ -471,9 +480,9 @@ pub async fn run(config: Config, args: RosArgs) -> Result<(), NodeError> {
                 if v != config_version {
                     config_version = v;
                     let parameters = parameters_of(&lock(&shared.config));
-                    recorder.with(&log, "record the parameters", |l| l.set_parameters(&parameters));
+                    report(&log, recorder.set_parameters(parameters, unix_ns()));
                 }
-                recorder.with(&log, "flush", |l| l.flush_if_due(unix_ns()).map(|_| ()));
+                report(&log, recorder.tick(unix_ns()));
                 let now_s = shared.now_s();
                 let (fallbacks, diag) = {
                     let mut advisor = lock(&shared.advisor);
@@ -495,9 +504,10 @@ pub async fn run(config: Config, args: RosArgs) -> Result<(), NodeError> {
                 }
                 if let Some(status) = diag {
                     next_diagnostics += diagnostics_period;
-                    let mut array = DiagnosticArray { status: vec![status], ..DiagnosticArray::default() };
+                    let mut array = DiagnosticArray { status: vec![status, recorder.status()], ..DiagnosticArray::default() };
                     array.header.stamp = ros_now();
-                    recorder.with(&log, "record diagnostics", |l| l.write_diagnostics(&array, unix_ns()));
+                    let now_ns = unix_ns();
+                    report(&log, recorder.record(now_ns, "record diagnostics", |l| l.write_diagnostics(&array, now_ns)));
                     if let Err(e) = diagnostics_pub.async_publish(array).await {
                         log.log(LogLevel::Warn, &format!("cannot publish diagnostics: {e:?}"));
                     }
@@ -522,8 +532,8 @@ pub async fn run(config: Config, args: RosArgs) -> Result<(), NodeError> {
     if !matches!(joined, Ok(Ok(()))) {
         log.log(LogLevel::Error, "worker thread ended abnormally");
     }
-    if let Some(run_log) = recorder.log.take() {
-        match run_log.finish() {
+    if recorder.is_logging() {
+        match recorder.finish() {
             Ok(files) => log.log(
                 LogLevel::Info,
                 &format!(
