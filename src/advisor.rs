@@ -11,7 +11,7 @@
 //! without advice.
 
 use crate::model::{BumpShape, OperatingPoint, Road, SimulationConfig, Vehicle, VehicleError};
-use crate::msgs::{Header, SpeedAdvisory, SpeedBump};
+use crate::msgs::{Header, OptimiserTrace, SpeedAdvisory, SpeedBump};
 use crate::objective::{Evaluation, Objective, ObjectiveConfig, ObjectiveError};
 use crate::optimiser::{Bounds, ImmuneConfig, ImmuneOptimiser, OptimiserError, Range};
 use crate::params::{Config, NodeConfig};
@@ -426,6 +426,22 @@ struct Track {
     last_objective: f64,
     /// Wall time (same clock as the detections) at which refinement started.
     refine_start_s: f64,
+    /// The warm-start preview (the nearest earlier solution evaluated alone) was run or
+    /// skipped.
+    previewed: bool,
+    /// The objective built by the preview, for the start to reuse.
+    objective: Option<Arc<Objective>>,
+    /// Generation of the last trace handed out.
+    traced_generation: Option<usize>,
+}
+
+/// Which jobs a worker takes.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Lane {
+    /// Only the first advice of new bumps (preview and start).
+    FirstAdvice,
+    /// Anything, most urgent first.
+    Any,
 }
 
 /// One piece of CPU work, run without the advisor's state.
@@ -435,9 +451,15 @@ pub struct Job {
 }
 
 enum JobKind {
+    Preview {
+        road: Road,
+        seed: OperatingPoint,
+        settings: Box<AdvisorSettings>,
+    },
     Start {
         road: Road,
         seeds: Vec<OperatingPoint>,
+        objective: Option<Arc<Objective>>,
         settings: Box<AdvisorSettings>,
     },
     Restart {
@@ -458,7 +480,14 @@ enum JobKind {
 /// What a job produced.
 pub struct JobResult {
     id: u32,
-    outcome: Result<Box<ImmuneOptimiser>, String>,
+    outcome: Result<Outcome, String>,
+}
+
+enum Outcome {
+    /// The optimisation, started or advanced.
+    Search(Box<ImmuneOptimiser>),
+    /// The nearest earlier solution evaluated on the new road, and that road's objective.
+    Preview(Arc<Objective>, Box<Evaluation>),
 }
 
 impl Job {
@@ -471,26 +500,41 @@ impl Job {
     /// (its initial population evaluated, in parallel), re-targets it, or steps it one
     /// generation. CPU-heavy: run it off any async runtime.
     pub fn run(self) -> JobResult {
-        let start = |road: Road,
+        let start = |objective: Option<Arc<Objective>>,
+                     road: Road,
                      seeds: &[OperatingPoint],
                      s: &AdvisorSettings|
-         -> Result<Box<ImmuneOptimiser>, String> {
-            let objective = objective_for(road, s).map_err(|e| e.to_string())?;
+         -> Result<Outcome, String> {
+            let objective = match objective {
+                Some(objective) => objective,
+                None => objective_for(road, s).map_err(|e| e.to_string())?,
+            };
             ImmuneOptimiser::new(objective, s.bounds, s.immune, seeds)
-                .map(Box::new)
+                .map(|search| Outcome::Search(Box::new(search)))
                 .map_err(|e| e.to_string())
         };
         let outcome = match self.kind {
+            JobKind::Preview {
+                road,
+                seed,
+                settings,
+            } => objective_for(road, &settings)
+                .and_then(|objective| {
+                    let evaluation = objective.evaluate(&settings.bounds.clamp(&seed))?;
+                    Ok(Outcome::Preview(objective, Box::new(evaluation)))
+                })
+                .map_err(|e| e.to_string()),
             JobKind::Start {
                 road,
                 seeds,
+                objective,
                 settings,
-            }
-            | JobKind::Restart {
+            } => start(objective, road, &seeds, &settings),
+            JobKind::Restart {
                 road,
                 seeds,
                 settings,
-            } => start(road, &seeds, &settings),
+            } => start(None, road, &seeds, &settings),
             JobKind::Retarget {
                 road,
                 mut search,
@@ -499,11 +543,11 @@ impl Job {
                 .map_err(|e| e.to_string())
                 .map(|objective| {
                     search.retarget(objective);
-                    search
+                    Outcome::Search(search)
                 }),
             JobKind::Step { mut search } => {
                 search.step();
-                Ok(search)
+                Ok(Outcome::Search(search))
             }
         };
         JobResult {
@@ -534,6 +578,8 @@ pub struct Advisor {
     cache: WarmStartCache,
     tracks: HashMap<u32, Track>,
     stats: Stats,
+    /// One trace per generation completed, until taken.
+    traces: Vec<OptimiserTrace>,
 }
 
 impl Advisor {
@@ -545,6 +591,7 @@ impl Advisor {
             cache,
             tracks: HashMap::new(),
             stats: Stats::default(),
+            traces: Vec::new(),
         }
     }
 
@@ -644,6 +691,9 @@ impl Advisor {
                 last_provisional_s: f64::NEG_INFINITY,
                 last_objective: f64::INFINITY,
                 refine_start_s: now_s,
+                previewed: false,
+                objective: None,
+                traced_generation: None,
             },
         );
         None
@@ -658,6 +708,12 @@ impl Advisor {
     /// (oldest detection first), then re-targets, then refinement of the bump the car
     /// reaches first. None when there is nothing to do.
     pub fn next_job(&mut self, now_s: f64) -> Option<Job> {
+        self.next_job_in(now_s, Lane::Any)
+    }
+
+    /// Like [`Advisor::next_job`], restricted to `lane`: a worker on [`Lane::FirstAdvice`]
+    /// is never held up by another bump's refinement.
+    pub fn next_job_in(&mut self, now_s: f64, lane: Lane) -> Option<Job> {
         let budget_s = self.settings.node.optimisation_budget_s;
         let urgency = |t: &Track| {
             let class = if !t.started {
@@ -678,7 +734,7 @@ impl Advisor {
         let id = self
             .tracks
             .iter()
-            .filter(|(_, t)| !t.busy && !t.finished)
+            .filter(|(_, t)| !t.busy && !t.finished && (lane == Lane::Any || !t.started))
             .min_by(|a, b| {
                 let (ca, ka) = urgency(a.1);
                 let (cb, kb) = urgency(b.1);
@@ -690,6 +746,23 @@ impl Advisor {
         let track = self.tracks.get_mut(&id)?;
         let kind = if !track.started {
             let seeds = self.cache.seeds(&track.road, seeds_n);
+            if !track.previewed {
+                track.previewed = true;
+                if let Some(&seed) = seeds.first() {
+                    // Warm: the nearest earlier solution alone on the new road gives a first
+                    // advice at the cost of one evaluation, before the population's.
+                    track.warm_started = true;
+                    track.busy = true;
+                    return Some(Job {
+                        id,
+                        kind: JobKind::Preview {
+                            road: track.road.clone(),
+                            seed,
+                            settings,
+                        },
+                    });
+                }
+            }
             track.warm_started = !seeds.is_empty();
             if track.warm_started {
                 self.stats.warm_starts += 1;
@@ -699,6 +772,7 @@ impl Advisor {
             JobKind::Start {
                 road: track.road.clone(),
                 seeds,
+                objective: track.objective.take(),
                 settings,
             }
         } else if let Some(search) = track.search.take() {
@@ -758,7 +832,32 @@ impl Advisor {
         track.busy = false;
         track.compute_s += compute_s;
         let search = match result.outcome {
-            Ok(search) => search,
+            Ok(Outcome::Search(search)) => search,
+            Ok(Outcome::Preview(objective, evaluation)) => {
+                track.objective = Some(objective);
+                if !track.advised && now_s - track.first_seen_s > first_budget_s {
+                    self.stats.deadline_misses += 1;
+                }
+                track.last_objective = evaluation.objective;
+                track.last_provisional_s = now_s;
+                track.advised = true;
+                track.fallback_sent = false;
+                let advisory = optimised_advisory(
+                    track,
+                    &self.settings,
+                    (0, 1),
+                    &evaluation,
+                    now_s,
+                    SpeedAdvisory::STATUS_PROVISIONAL,
+                    String::new(),
+                );
+                self.stats.provisional += 1;
+                if advisory.required_deceleration > self.settings.node.comfortable_deceleration_mps2
+                {
+                    self.stats.uncomfortable += 1;
+                }
+                return vec![advisory];
+            }
             Err(e) => {
                 track.finished = true;
                 self.stats.optimiser_failures += 1;
@@ -772,6 +871,25 @@ impl Advisor {
                 return vec![advisory];
             }
         };
+        if let Some(trace) = search.trace().last() {
+            if track.traced_generation != Some(trace.generation) {
+                track.traced_generation = Some(trace.generation);
+                self.traces.push(OptimiserTrace {
+                    header: Header {
+                        stamp: track.bump.header.stamp,
+                        frame_id: track.bump.header.frame_id.clone(),
+                    },
+                    bump_id: result.id,
+                    generation: u32::try_from(trace.generation).unwrap_or(u32::MAX),
+                    best_affinity: trace.best.affinity,
+                    best_speed: trace.best.point.speed_mps,
+                    best_damping_front: trace.best.point.damping_front_ns_per_m,
+                    best_damping_rear: trace.best.point.damping_rear_ns_per_m,
+                    mean_affinity: trace.mean_affinity,
+                    evaluations: u32::try_from(trace.evaluations).unwrap_or(u32::MAX),
+                });
+            }
+        }
         let best = *search.best();
         let done = search.is_done().is_some();
         let first = !track.advised || track.fallback_sent;
@@ -781,14 +899,16 @@ impl Advisor {
         let out_of_time = now_s - track.refine_start_s > budget_s;
         let improved = best.objective < track.last_objective;
         let mut out = Vec::new();
+        // Every result refreshes this field's cache entry, so that bumps detected while it
+        // is still being refined start from its best so far.
+        let mut points = vec![best.point];
+        points.extend(search.population().into_iter().filter(|p| *p != best.point));
+        self.cache.insert(CacheEntry {
+            road: track.road.clone(),
+            points,
+        });
         if done || out_of_time {
             track.finished = true;
-            let mut points = vec![best.point];
-            points.extend(search.population().into_iter().filter(|p| *p != best.point));
-            self.cache.insert(CacheEntry {
-                road: track.road.clone(),
-                points,
-            });
             let (status, reason) = if done {
                 (SpeedAdvisory::STATUS_OPTIMAL, String::new())
             } else {
@@ -803,7 +923,7 @@ impl Advisor {
             out.push(optimised_advisory(
                 track,
                 &self.settings,
-                &search,
+                (search.generation(), search.evaluations()),
                 &best,
                 now_s,
                 status,
@@ -814,7 +934,7 @@ impl Advisor {
             out.push(optimised_advisory(
                 track,
                 &self.settings,
-                &search,
+                (search.generation(), search.evaluations()),
                 &best,
                 now_s,
                 SpeedAdvisory::STATUS_PROVISIONAL,
@@ -837,6 +957,12 @@ impl Advisor {
             }
         }
         out
+    }
+
+    /// The traces of the generations completed since the last call (one per generation,
+    /// the initial population as generation 0), oldest first.
+    pub fn take_traces(&mut self) -> Vec<OptimiserTrace> {
+        std::mem::take(&mut self.traces)
     }
 
     /// FALLBACK advisories for every bump without advice whose first budget has passed at
@@ -989,7 +1115,7 @@ fn fallback_advisory(
 fn optimised_advisory(
     track: &Track,
     settings: &AdvisorSettings,
-    search: &ImmuneOptimiser,
+    (generations, evaluations): (usize, u64),
     best: &Evaluation,
     now_s: f64,
     status: u8,
@@ -1008,7 +1134,7 @@ fn optimised_advisory(
     a.rms_tyre_load_rear_n = finite(rms.tyre_load_rear_n);
     a.rms_body_acceleration_mps2 = finite(rms.body_acceleration_mps2);
     a.wheel_lift = best.metrics.wheel_lift;
-    a.generations = u32::try_from(search.generation()).unwrap_or(u32::MAX);
-    a.evaluations = u32::try_from(search.evaluations()).unwrap_or(u32::MAX);
+    a.generations = u32::try_from(generations).unwrap_or(u32::MAX);
+    a.evaluations = u32::try_from(evaluations).unwrap_or(u32::MAX);
     with_point(a, track, &point, now_s)
 }

@@ -280,12 +280,36 @@ fn similar_bump_is_warm_started_from_the_nearest_solution() {
     // The seeded population holds the earlier optimum, so the first advice is no worse than
     // that point evaluated on the new (nearly equal) road would be: in particular it exists
     // at once, from the first (initial-population) job.
-    assert_eq!(second[0].generations, 0);
+    assert_eq!(
+        (second[0].generations, second[0].evaluations),
+        (0, 1),
+        "the preview: one evaluation"
+    );
+    assert!(second.len() >= 2 && second.last().unwrap().status == SpeedAdvisory::STATUS_OPTIMAL);
     assert!(
         second[0].objective <= solved.objective * 1.2,
         "{:?} vs {:?}",
         second[0],
         solved
+    );
+    // A field still being refined already seeds the next one: its cache entry is refreshed
+    // by every result.
+    advisor.on_detection(
+        &SpeedBump {
+            height: 0.03,
+            ..bump(8)
+        },
+        now,
+    );
+    for _ in 0..2 {
+        // The preview, then the start (initial population).
+        let r = advisor.next_job(now).unwrap().run();
+        advisor.complete(r, now, 0.01);
+    }
+    assert_eq!(
+        advisor.cache().len(),
+        3,
+        "bumps 1, 2 and 8 (not finished) each have an entry"
     );
     // Another shape has no solution to start from.
     advisor.on_detection(
@@ -397,4 +421,32 @@ fn state_expires_and_is_bounded() {
     assert_eq!(advisor.tracks(), 1);
     advisor.expire(100.0);
     assert_eq!(advisor.tracks(), 0);
+}
+
+#[test]
+fn first_advice_lane_takes_only_new_bumps() {
+    use speed_advisor::advisor::Lane;
+    let c = config();
+    let mut advisor = Advisor::new(settings(&c));
+    advisor.on_detection(&bump(1), 0.0);
+    let start = advisor
+        .next_job_in(0.0, Lane::FirstAdvice)
+        .expect("a new bump's start");
+    advisor.complete(start.run(), 0.01, 0.01);
+    assert!(advisor.has_work(), "refinement is due");
+    assert!(
+        advisor.next_job_in(0.01, Lane::FirstAdvice).is_none(),
+        "refinement is not first advice"
+    );
+    let step = advisor
+        .next_job_in(0.01, Lane::Any)
+        .expect("the refinement step");
+    // While bump 1's generation runs, a new bump can start on the other lane.
+    advisor.on_detection(&bump(2), 0.02);
+    let other = advisor
+        .next_job_in(0.02, Lane::FirstAdvice)
+        .expect("bump 2's start");
+    assert_eq!(other.id(), 2);
+    assert!(!advisor.complete(other.run(), 0.03, 0.01).is_empty());
+    assert!(!advisor.complete(step.run(), 0.04, 0.01).is_empty() || advisor.has_work());
 }

@@ -12,9 +12,9 @@ pub mod ros_args;
 pub mod warm;
 pub mod wire;
 
-use crate::advisor::{Advisor, AdvisorSettings, SettingsError, Stats};
+use crate::advisor::{Advisor, AdvisorSettings, Lane, SettingsError, Stats};
 use crate::bag::{parameters_of, LogTopics, RunLogOptions};
-use crate::msgs::{SpeedAdvisory, SpeedBump, Time};
+use crate::msgs::{OptimiserTrace, SpeedAdvisory, SpeedBump, Time};
 use crate::params::{Config, ParamValue};
 use diagnostics::{advisor_status, DiagnosticArray};
 use futures::StreamExt;
@@ -234,12 +234,18 @@ impl Shared {
 
     fn notify(&self) {
         *lock(&self.pending) = true;
-        self.wake.notify_one();
+        self.wake.notify_all();
     }
 }
 
+/// What the worker hands to the tokio side.
+enum Output {
+    Advisory(SpeedAdvisory),
+    Trace(OptimiserTrace),
+}
+
 /// The worker: takes jobs from the advisor, runs them unlocked, hands back the results.
-fn worker(shared: Arc<Shared>, out: mpsc::UnboundedSender<SpeedAdvisory>) {
+fn worker(shared: Arc<Shared>, lane: Lane, out: mpsc::UnboundedSender<Output>) {
     let mut version = shared.config_version.load(Ordering::SeqCst);
     while !shared.stop.load(Ordering::SeqCst) {
         let v = shared.config_version.load(Ordering::SeqCst);
@@ -251,15 +257,23 @@ fn worker(shared: Arc<Shared>, out: mpsc::UnboundedSender<SpeedAdvisory>) {
                 lock(&shared.advisor).set_settings(settings);
             }
         }
-        let job = lock(&shared.advisor).next_job(shared.now_s());
+        let job = lock(&shared.advisor).next_job_in(shared.now_s(), lane);
         match job {
             Some(job) => {
                 let t0 = Instant::now();
                 let result = job.run();
                 let compute_s = t0.elapsed().as_secs_f64();
-                let advisories = lock(&shared.advisor).complete(result, shared.now_s(), compute_s);
-                for a in advisories {
-                    if out.send(a).is_err() {
+                let (advisories, traces) = {
+                    let mut advisor = lock(&shared.advisor);
+                    let advisories = advisor.complete(result, shared.now_s(), compute_s);
+                    (advisories, advisor.take_traces())
+                };
+                let outputs = traces
+                    .into_iter()
+                    .map(Output::Trace)
+                    .chain(advisories.into_iter().map(Output::Advisory));
+                for o in outputs {
+                    if out.send(o).is_err() {
                         return;
                     }
                 }
@@ -359,13 +373,19 @@ pub async fn run(config: Config, args: RosArgs) -> Result<(), NodeError> {
     let input_name = topic_name(&config.node.input_topic, &args, &namespace)?;
     let output_name = topic_name(&config.node.output_topic, &args, &namespace)?;
     let diagnostics_name = topic_name(&config.node.diagnostics_topic, &args, &namespace)?;
+    // `~/trace`: private to the node.
+    let trace_name = topic_name(
+        &format!("{}/{node_name}/trace", namespace.trim_end_matches('/')),
+        &args,
+        &namespace,
+    )?;
     let log_options = (!config.node.log_directory.is_empty()).then(|| RunLogOptions {
         dir: config.node.log_directory.clone().into(),
         topics: LogTopics {
             speed_bump: input_name.to_string(),
             speed_advisory: output_name.to_string(),
             diagnostics: diagnostics_name.to_string(),
-            ..LogTopics::default()
+            trace: trace_name.to_string(),
         },
         ..RunLogOptions::default()
     });
@@ -418,16 +438,37 @@ pub async fn run(config: Config, args: RosArgs) -> Result<(), NodeError> {
     let diagnostics_pub = node
         .create_publisher::<DiagnosticArray>(&diagnostics_topic, None)
         .map_err(dds)?;
+    let trace_topic = node
+        .create_topic(
+            &trace_name,
+            MessageTypeName::new("speed_advisor_msgs", "OptimiserTrace"),
+            &input_qos,
+        )
+        .map_err(dds)?;
+    let trace_pub = node
+        .create_publisher::<OptimiserTrace>(&trace_topic, None)
+        .map_err(dds)?;
 
     let spinner = node.spinner().map_err(dds)?;
     let spin_task = tokio::spawn(spinner.spin());
 
-    let (advice_tx, mut advice_rx) = mpsc::unbounded_channel::<SpeedAdvisory>();
-    let worker_shared = Arc::clone(&shared);
-    let worker_thread = std::thread::Builder::new()
-        .name("advisor-worker".into())
-        .spawn(move || worker(worker_shared, advice_tx))
-        .map_err(|e| NodeError::Worker(e.to_string()))?;
+    let (advice_tx, mut advice_rx) = mpsc::unbounded_channel::<Output>();
+    // Two workers: one refines (and takes anything), the other only computes the first
+    // advice of new bumps, so that a new bump never waits for another's generation.
+    let mut workers = Vec::new();
+    for (name, lane) in [
+        ("advisor-refine", Lane::Any),
+        ("advisor-first", Lane::FirstAdvice),
+    ] {
+        let worker_shared = Arc::clone(&shared);
+        let tx = advice_tx.clone();
+        let thread = std::thread::Builder::new()
+            .name(name.into())
+            .spawn(move || worker(worker_shared, lane, tx))
+            .map_err(|e| NodeError::Worker(e.to_string()))?;
+        workers.push(thread);
+    }
+    drop(advice_tx);
 
     let mut sigterm = tokio::signal::unix::signal(tokio::signal::unix::SignalKind::terminate())
         .map_err(|e| NodeError::Worker(e.to_string()))?;
@@ -469,11 +510,21 @@ pub async fn run(config: Config, args: RosArgs) -> Result<(), NodeError> {
                     break;
                 }
             },
-            Some(a) = advice_rx.recv() => {
-                if a.status == SpeedAdvisory::STATUS_FALLBACK {
-                    log.log(LogLevel::Warn, &format!("bump {}: FALLBACK: {}", a.bump_id, a.reason));
+            Some(output) = advice_rx.recv() => match output {
+                Output::Advisory(a) => {
+                    if a.status == SpeedAdvisory::STATUS_FALLBACK {
+                        log.log(LogLevel::Warn, &format!("bump {}: FALLBACK: {}", a.bump_id, a.reason));
+                    }
+                    send_advisory(&advisory_pub, &mut recorder, &log, a).await;
                 }
-                send_advisory(&advisory_pub, &mut recorder, &log, a).await;
+                Output::Trace(mut trace) => {
+                    trace.header.stamp = ros_now();
+                    let now_ns = unix_ns();
+                    report(&log, recorder.record(now_ns, "record a trace", |l| l.write_trace(&trace, now_ns)));
+                    if let Err(e) = trace_pub.async_publish(trace).await {
+                        log.log(LogLevel::Warn, &format!("cannot publish a trace: {e:?}"));
+                    }
+                }
             },
             _ = tick.tick() => {
                 let v = shared.config_version.load(Ordering::SeqCst);
@@ -528,8 +579,9 @@ pub async fn run(config: Config, args: RosArgs) -> Result<(), NodeError> {
     // dropping the DDS entities and the node sends the disposal messages.
     shared.stop.store(true, Ordering::SeqCst);
     shared.notify();
-    let joined = tokio::task::spawn_blocking(move || worker_thread.join()).await;
-    if !matches!(joined, Ok(Ok(()))) {
+    let joined =
+        tokio::task::spawn_blocking(move || workers.into_iter().all(|w| w.join().is_ok())).await;
+    if !matches!(joined, Ok(true)) {
         log.log(LogLevel::Error, "worker thread ended abnormally");
     }
     if recorder.is_logging() {
@@ -552,6 +604,7 @@ pub async fn run(config: Config, args: RosArgs) -> Result<(), NodeError> {
     drop(subscription);
     drop(advisory_pub);
     drop(diagnostics_pub);
+    drop(trace_pub);
     node.stop_spinner();
     let _ = tokio::time::timeout(Duration::from_secs(2), spin_task).await;
     drop(node);
