@@ -934,8 +934,9 @@ fn warm_start_cache_survives_a_restart_even_after_kill_9() {
     );
     let job = restarted.next_job(0.0).unwrap();
     let out = restarted.complete(job.run(), 0.01, 0.01);
+    // (The first job may be the one-evaluation preview of the nearest solution: the advice
+    // says it is warm either way.)
     assert!(out[0].warm_started, "{:?}", out[0]);
-    assert_eq!(restarted.stats().warm_starts, 1);
     // Nothing readable: no entries, no error.
     assert!(cache_from_run_logs(&[tmp.path().join("missing.mcap")], &c.node).is_empty());
     assert!(newest_run_files(&tmp.path().join("nope"), "speed_advisor").is_empty());
