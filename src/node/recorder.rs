@@ -114,9 +114,8 @@ impl Recorder {
         what: &str,
         f: impl FnOnce(&mut RunLog) -> Result<(), BagError>,
     ) -> Option<Event> {
-        if self.options.is_none() {
-            return None;
-        }
+        // No run log configured: nothing to record, nothing lost.
+        self.options.as_ref()?;
         let Some(log) = self.log.as_mut() else {
             self.lost += 1;
             return None;
