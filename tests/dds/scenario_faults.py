@@ -3,6 +3,7 @@ one JSON object with what it saw.
 
     usage: scenario_faults.py NODE_BINARY LOG_PATH malformed LOG_DIR
            scenario_faults.py NODE_BINARY LOG_PATH soak LOG_DIR RATE_HZ DURATION_S
+           scenario_faults.py NODE_BINARY LOG_PATH restart LOG_DIR
 
 malformed: Cyclone writers with the right topic and type name but a wrong layout (too short,
   strings where numbers belong) send garbage; then a valid detection must still get advice.
@@ -11,6 +12,8 @@ malformed: Cyclone writers with the right topic and type name but a wrong layout
 soak: detections across 100 bump ids at RATE_HZ for DURATION_S; then a new bump must still be
   answered, the node's RSS is sampled from /proc, and the node's own received counter (from
   /diagnostics) is reported for comparison with its run log.
+restart: a bump solved, the node killed with SIGKILL, restarted on the same LOG_DIR; a similar
+  bump must be warm-started from the killed run's log.
 Every wait is bounded; the node is stopped with SIGTERM at the end."""
 
 import json
@@ -98,7 +101,7 @@ def pump(until, stop=lambda: False):
 def take():
     for s in reader.take(200):
         result["advisories"].append({"bump_id": s.bump_id, "status": STATUS.get(s.status, s.status),
-                                     "speed": s.speed, "reason": s.reason, "t": time.monotonic()})
+                                     "speed": s.speed, "reason": s.reason, "warm_started": s.warm_started, "t": time.monotonic()})
     for d in diag_reader.take(10):
         for st in d.status:
             result["diagnostics"].append({"name": st.name, "level": st.level, "message": st.message,
@@ -171,6 +174,21 @@ elif mode == "soak":
     # Let two diagnostics periods pass with no input, so the last report counts every sample.
     pump(time.monotonic() + 1.5)
     result["rss_kb"].append(rss_kb())
+
+elif mode == "restart":
+    writer.write(SpeedBump_(id=1, **field))
+    pump(time.monotonic() + 20.0, lambda: any(a["status"] == "OPTIMAL" for a in of(1)))
+    # Past the chunk flush interval (1 s), so the solution is on disk; then kill -9.
+    pump(time.monotonic() + 1.5)
+    result["solved_before_kill"] = any(a["status"] == "OPTIMAL" for a in of(1))
+    node.kill()
+    node.wait(timeout=10)
+    node = start_node(binary, args, log_path + ".2")
+    wait_match(writer, "the SpeedBump writer (after the restart)")
+    writer.write(SpeedBump_(id=2, **dict(field, height=0.016)))
+    pump(time.monotonic() + 15.0, lambda: bool(of(2)))
+    with open(log_path + ".2") as f:
+        result["restart_log"] = f.read()[-3000:]
 
 result["alive"] = node.poll() is None
 node.send_signal(signal.SIGTERM)

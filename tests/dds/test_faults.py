@@ -116,3 +116,18 @@ def test_soak_run_log_holds_every_received_sample(soak):
                 logged += channel.topic == "/speed_bump"
     assert soak["run_logs"], "no run log"
     assert logged == received, (logged, received, soak["sent"])
+
+
+@pytest.fixture(scope="module")
+def restart(tmp_path_factory):
+    tmp = tmp_path_factory.mktemp("restart")
+    return scenario(tmp, "restart", str(tmp / "runlogs"), timeout_s=120)
+
+
+def test_restart_after_kill_9_warm_starts_from_the_previous_log(restart):
+    assert restart["solved_before_kill"], restart["node_log"][-2000:]
+    assert "warm-start cache: 1 solution(s) from the previous run's log" in restart["restart_log"], restart["restart_log"]
+    got = [a for a in restart["advisories"] if a["bump_id"] == 2]
+    assert got and got[0]["status"] != "REJECTED", (got, restart["restart_log"])
+    assert got[0].get("warm_started"), (got[0], restart["restart_log"])
+    assert restart["node_exit"] == 0, restart["node_exit"]
