@@ -649,9 +649,9 @@ fn bad_parameters_stop_the_start_naming_the_parameter() {
             vec![
                 "--ros-args",
                 "-p",
-                "bounds.speed_min_mps:=1.0",
+                "bounds.speed_min_mps:=3.0",
                 "-p",
-                "bounds.speed_max_mps:=0.5",
+                "bounds.speed_max_mps:=2.9",
             ],
             "'bounds.speed_max_mps', 'bounds.speed_min_mps'",
         ),
