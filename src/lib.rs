@@ -5,10 +5,11 @@
 //! clocks. `params` reads ROS 2 parameter files into typed configuration.
 
 pub mod advisor;
+pub mod bag;
 pub mod model;
 pub mod msgs;
 pub mod node;
 pub mod objective;
 pub mod optimiser;
 pub mod params;
-pub mod bag;
+pub mod replay;

@@ -5,6 +5,7 @@ mod evaluate;
 mod optimize;
 mod paper;
 mod plot;
+mod replay;
 pub mod report;
 mod run;
 
@@ -36,6 +37,9 @@ enum Command {
     Paper(paper::PaperArgs),
     /// Print the default parameter file (ROS 2 layout) with every parameter.
     Params,
+    /// Replay a recorded run (MCAP) through the advisor: table of advisories, --check against
+    /// the recorded ones, or --publish the SpeedBumps onto DDS.
+    Replay(replay::ReplayArgs),
     /// Run the ROS 2 node: speed_bump in, speed_advisory out.
     Run(run::RunArgs),
 }
@@ -142,6 +146,7 @@ pub fn run(cli: Cli) -> Result<ExitCode> {
             print!("{}", Config::default().to_yaml());
             Ok(ExitCode::SUCCESS)
         }
+        Command::Replay(args) => replay::run(args),
         Command::Run(args) => run::run(args),
     }
 }

@@ -7,6 +7,7 @@
 //! advisor's state sits behind a mutex that is only held for bookkeeping, never during a job.
 
 pub mod diagnostics;
+pub mod play;
 pub mod ros_args;
 
 use crate::advisor::{Advisor, AdvisorSettings, SettingsError, Stats};
@@ -284,10 +285,36 @@ fn worker(shared: Arc<Shared>, out: mpsc::UnboundedSender<SpeedAdvisory>) {
     }
 }
 
+/// QoS of the SpeedBump input (and of the diagnostics output): reliable, volatile, keep
+/// last 10, the ROS default, so that default publishers and subscribers match.
+pub fn input_qos() -> QosProfile {
+    QosProfile::publisher_default()
+        .reliability_reliable(WhenFull::DEFAULT)
+        .durability(Durability::Volatile)
+        .history(History::KeepLast { depth: 10 })
+}
+
+/// QoS of the SpeedAdvisory output: reliable, transient local (a late reader still gets the
+/// last advice), keep last 10.
+pub fn output_qos() -> QosProfile {
+    QosProfile::publisher_default()
+        .reliability_reliable(WhenFull::DEFAULT)
+        .durability(Durability::TransientLocal)
+        .history(History::KeepLast { depth: 10 })
+}
+
+/// The ros2-client context on the domain `ROS_DOMAIN_ID` names (unset = 0).
+pub fn context_from_env() -> Result<(Context, u16), NodeError> {
+    let domain_id = domain_id_from_env(std::env::var("ROS_DOMAIN_ID").ok().as_deref())?;
+    let context = Context::with_options(ContextOptions::new().domain_id(domain_id))
+        .map_err(|e| NodeError::Dds(format!("{e:?}")))?;
+    Ok((context, domain_id))
+}
+
 /// The absolute topic name of `raw` after remapping, resolved in `namespace`.
 // Always absolute: ros2-client 0.12 turns a relative name in the root namespace into
 // `rt//name`, which no other DDS participant would match.
-fn topic_name(raw: &str, args: &RosArgs, namespace: &str) -> Result<Name, NodeError> {
+pub fn topic_name(raw: &str, args: &RosArgs, namespace: &str) -> Result<Name, NodeError> {
     let full = ros_args::resolve_name(&args.remap_topic(raw, namespace), namespace);
     Name::parse(&full).map_err(|e| NodeError::Name {
         name: full.clone(),
@@ -352,14 +379,8 @@ pub async fn run(config: Config, args: RosArgs) -> Result<(), NodeError> {
         name: node_name.clone(),
     };
 
-    let input_qos = QosProfile::publisher_default()
-        .reliability_reliable(WhenFull::DEFAULT)
-        .durability(Durability::Volatile)
-        .history(History::KeepLast { depth: 10 });
-    let output_qos = QosProfile::publisher_default()
-        .reliability_reliable(WhenFull::DEFAULT)
-        .durability(Durability::TransientLocal)
-        .history(History::KeepLast { depth: 10 });
+    let input_qos = input_qos();
+    let output_qos = output_qos();
     let dds = |e: ros2_client::CreateError| NodeError::Dds(format!("{e:?}"));
     let input_name = topic_name(&config.node.input_topic, &args, &namespace)?;
     let output_name = topic_name(&config.node.output_topic, &args, &namespace)?;

@@ -1,0 +1,192 @@
+//! `speed-advisor replay FILE.mcap`: a recorded run through the advisor on a simulated clock
+//! (table of advisories; `--check` against the recorded ones), or `--publish`ed onto DDS.
+
+use anyhow::{bail, Context as _, Result};
+use clap::Args;
+use speed_advisor::bag::read_log;
+use speed_advisor::msgs::SpeedAdvisory;
+use speed_advisor::node::play::{self, PlayOptions, PLAYER_NODE_NAME};
+use speed_advisor::node::{self, ros_args::RosArgs, DEFAULT_NODE_NAME};
+use speed_advisor::params::{Config, ParamSet};
+use speed_advisor::replay::{self, ReplayOptions};
+use std::io::Write;
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+const AFTER_HELP: &str = "\
+Parameters: those recorded in the file (MCAP metadata speed_advisor.parameters), so that a
+replay reproduces the run; then --params-file; then the ROS arguments (-p, --params-file).
+
+Simulated clock: time 0 is the first SpeedBump's log time; each detection happens at its
+log time; the worker runs one job at a time, each taking --job-time simulated seconds
+(default 0: every detection's work is done before the next detection). Deterministic: the
+same file and parameters always give the same advisories.
+
+--check rule, per bump id (the live node's timing cannot be reproduced, so only what must
+agree is compared):
+  - REJECTED advisories: the same number, with the same reasons;
+  - if either side has optimised advice (OPTIMAL/PROVISIONAL), both have; the final one's
+    objective F agrees within --tolerance (relative, %); speed and dampings of both are inside
+    the bounds (speed capped at node.road_speed_limit_mps); when the two F agree to 1e-6
+    (the same optimum), wheel_lift is equal.
+FALLBACK advisories, compute times and the final status are not compared. Exit 1 and one
+line per mismatch when they disagree.";
+
+/// Arguments of `replay`.
+#[derive(Debug, Args, Clone)]
+#[command(after_long_help = AFTER_HELP)]
+pub struct ReplayArgs {
+    /// The MCAP run log (as the node writes into node.log_directory).
+    pub file: PathBuf,
+    /// ROS 2 parameter file applied over the recorded parameters.
+    #[arg(long)]
+    pub params_file: Option<PathBuf>,
+    /// Compare the replayed advisories with the recorded ones (rule: see --help); exit 1 on a
+    /// mismatch.
+    #[arg(long, conflicts_with = "publish")]
+    pub check: bool,
+    /// Relative tolerance on the final objective F for --check (%).
+    #[arg(long, default_value_t = 100.0 * replay::DEFAULT_TOLERANCE, value_name = "PERCENT")]
+    pub tolerance: f64,
+    /// Simulated time each optimiser job takes (s).
+    #[arg(long, default_value_t = 0.0, value_name = "S")]
+    pub job_time: f64,
+    /// Instead of replaying: publish the SpeedBump messages onto DDS at the recorded rate (as
+    /// `ros2 bag play`), on node.input_topic after the ROS arguments' remaps; ROS_DOMAIN_ID
+    /// is honoured.
+    #[arg(long)]
+    pub publish: bool,
+    /// With --publish: playback speed (1 = recorded rate).
+    #[arg(long, default_value_t = 1.0, requires = "publish")]
+    pub rate: f64,
+    /// With --publish: longest wait for a subscriber before playing (s).
+    #[arg(long, default_value_t = 10.0, value_name = "S", requires = "publish")]
+    pub wait_for_subscriber: f64,
+    /// ROS arguments, as for `run`: --ros-args [-p name:=value] [--params-file FILE] [-r from:=to] ...
+    #[arg(
+        trailing_var_arg = true,
+        allow_hyphen_values = true,
+        value_name = "ROS_ARGS"
+    )]
+    pub ros_args: Vec<String>,
+}
+
+/// Runs `replay`.
+pub fn run(args: ReplayArgs) -> Result<ExitCode> {
+    if !(args.tolerance.is_finite() && args.tolerance >= 0.0) {
+        bail!(
+            "--tolerance: must be a finite number >= 0 %, got {}",
+            args.tolerance
+        );
+    }
+    let ros = RosArgs::parse(&args.ros_args, DEFAULT_NODE_NAME)?;
+    let contents =
+        read_log(&args.file).with_context(|| format!("reading {}", args.file.display()))?;
+    let bumps = contents
+        .speed_bumps()
+        .with_context(|| format!("{}: SpeedBump messages", args.file.display()))?;
+    if bumps.is_empty() {
+        bail!("{}: no SpeedBump messages to replay", args.file.display());
+    }
+
+    if args.publish {
+        // The player's topic is the node's input topic as the parameters and remaps give it.
+        let node_name = ros.node_name(DEFAULT_NODE_NAME).to_string();
+        let config = config_of(&args, &contents, &ros, &node_name)?;
+        let options = PlayOptions {
+            rate: args.rate,
+            wait_for_subscriber_s: args.wait_for_subscriber,
+            ..PlayOptions::default()
+        };
+        let runtime = tokio::runtime::Builder::new_multi_thread()
+            .enable_all()
+            .build()
+            .context("cannot start the tokio runtime")?;
+        let report =
+            runtime.block_on(play::play(&bumps, &config.node.input_topic, &ros, &options))?;
+        runtime.shutdown_timeout(std::time::Duration::from_secs(1));
+        if !report.matched {
+            eprintln!(
+                "warning: no subscriber on {} matched within {} s; played anyway",
+                report.topic, args.wait_for_subscriber
+            );
+        }
+        println!(
+            "published {} SpeedBump messages on {} (domain {}, node {PLAYER_NODE_NAME})",
+            report.published, report.topic, report.domain_id
+        );
+        return Ok(ExitCode::SUCCESS);
+    }
+
+    let node_name = ros.node_name(DEFAULT_NODE_NAME).to_string();
+    let config = config_of(&args, &contents, &ros, &node_name)?;
+    let settings = node::settings_of(&config)?;
+    let bounds = settings.bounds;
+    let result = replay::replay(
+        &bumps,
+        settings,
+        ReplayOptions {
+            job_time_s: args.job_time,
+        },
+    )?;
+    let mut out = std::io::stdout().lock();
+    let text = replay::table(&result.advisories);
+    match out.write_all(text.as_bytes()) {
+        Err(e) if e.kind() == std::io::ErrorKind::BrokenPipe => return Ok(ExitCode::SUCCESS),
+        other => other.context("writing to stdout")?,
+    }
+    if !args.check {
+        return Ok(ExitCode::SUCCESS);
+    }
+    let recorded: Vec<SpeedAdvisory> = contents
+        .advisories()
+        .with_context(|| format!("{}: SpeedAdvisory messages", args.file.display()))?
+        .into_iter()
+        .map(|(_, a)| a)
+        .collect();
+    let replayed: Vec<SpeedAdvisory> = result
+        .advisories
+        .iter()
+        .map(|t| t.advisory.clone())
+        .collect();
+    let mismatches = replay::check(&recorded, &replayed, &bounds, args.tolerance / 100.0);
+    if mismatches.is_empty() {
+        println!(
+            "check: OK: {} recorded and {} replayed advisories agree (tolerance {} % on F)",
+            recorded.len(),
+            replayed.len(),
+            args.tolerance
+        );
+        return Ok(ExitCode::SUCCESS);
+    }
+    for m in &mismatches {
+        eprintln!("mismatch: {m}");
+    }
+    eprintln!(
+        "check: FAILED: {} mismatches between the recorded and the replayed advisories",
+        mismatches.len()
+    );
+    Ok(ExitCode::from(1))
+}
+
+/// The configuration: recorded parameters, then --params-file, then the ROS arguments.
+fn config_of(
+    args: &ReplayArgs,
+    contents: &speed_advisor::bag::LogContents,
+    ros: &RosArgs,
+    node_name: &str,
+) -> Result<Config> {
+    let (mut config, unknown) = replay::recorded_config(contents, &Config::default())
+        .with_context(|| format!("{}: recorded parameters", args.file.display()))?;
+    if !unknown.is_empty() {
+        eprintln!(
+            "warning: {}: recorded parameters unknown to this build, ignored: {}",
+            args.file.display(),
+            unknown.join(", ")
+        );
+    }
+    if let Some(path) = &args.params_file {
+        config.apply(&ParamSet::from_file(path, node_name)?)?;
+    }
+    Ok(ros.apply(&config, node_name)?)
+}

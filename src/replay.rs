@@ -1,0 +1,649 @@
+//! Replay of a recorded run: the [`Advisor`] driven over the SpeedBump messages of a run log,
+//! in recorded order, on a simulated clock taken from the recorded log times; and the check
+//! of the replayed advisories against the recorded ones.
+//!
+//! Pure: no DDS, no wall clock, no threads of its own. The same messages and the same
+//! settings always give the same advisories (the optimiser is seeded, see
+//! [`crate::optimiser`]).
+//!
+//! # The simulated clock
+//!
+//! Time 0 is the log time of the first SpeedBump; a detection happens at its log time. The
+//! worker is simulated: one job at a time, each taking [`ReplayOptions::job_time_s`] of
+//! simulated time (0 by default: an infinitely fast worker, so every detection's work is done
+//! before the next detection). Detections due at or before a moment are taken before the work
+//! of that moment; first-advice deadlines ([`Advisor::overdue`]) and track expiry are checked
+//! at every event. After the last detection the work goes on until nothing is left.
+//!
+//! # The check ([`check`])
+//!
+//! The live node's timing (compute times, the generation at which an advice went out, which
+//! detections arrived while a job ran, FALLBACKs for missed deadlines) cannot be reproduced by
+//! a simulated clock. What must agree, per bump id:
+//! - the REJECTED advisories: the same number, with the same reasons;
+//! - if either side has optimised advice (OPTIMAL or PROVISIONAL), both have, and the final
+//!   one's objective F agrees within a relative tolerance (default 2 %); the speed and
+//!   dampings of both are inside the bounds (speed capped at the road limit); and when the two
+//!   F agree closely (relative difference ≤ [`SAME_OPTIMUM`]: the same optimum), wheel_lift
+//!   is equal.
+//!
+//! FALLBACK advisories and the status of the final advice (OPTIMAL, or PROVISIONAL when the
+//! live node's wall-time budget ran out) are not compared.
+
+use crate::advisor::{Advisor, AdvisorSettings, SettingsError};
+use crate::bag::{BagError, LogContents};
+use crate::msgs::{SpeedAdvisory, SpeedBump, Time};
+use crate::optimiser::Bounds;
+use crate::params::{Config, ParamError, ParamSet, ParamValue};
+use std::collections::BTreeMap;
+use thiserror::Error;
+
+/// Relative difference of F under which two advisories are taken for the same optimum, and
+/// their `wheel_lift` must be equal (-).
+pub const SAME_OPTIMUM: f64 = 1e-6;
+
+/// Default relative tolerance on the final objective F in [`check`] (-, 2 %).
+pub const DEFAULT_TOLERANCE: f64 = 0.02;
+
+/// Most jobs one replay may run: a guard against a configuration that never finishes.
+const MAX_JOBS: usize = 1_000_000;
+
+/// Why a run cannot be replayed.
+#[derive(Debug, Error)]
+pub enum ReplayError {
+    /// The run log cannot be read or decoded.
+    #[error(transparent)]
+    Bag(#[from] BagError),
+    /// A recorded or given parameter is invalid.
+    #[error(transparent)]
+    Param(#[from] ParamError),
+    /// The parameters cannot drive the advisor.
+    #[error(transparent)]
+    Settings(#[from] SettingsError),
+    /// The replay options make no sense.
+    #[error("invalid replay option: {0}")]
+    Option(String),
+    /// The work did not end.
+    #[error("the replay ran {0} jobs without finishing (optimiser.generations too high?)")]
+    Runaway(usize),
+}
+
+/// How the replay simulates the worker.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ReplayOptions {
+    /// Simulated time each job (one optimiser start, re-target or generation) takes (s, ≥ 0).
+    pub job_time_s: f64,
+}
+
+impl Default for ReplayOptions {
+    fn default() -> Self {
+        Self { job_time_s: 0.0 }
+    }
+}
+
+/// One advisory of a replay (or of a recording, see [`recorded`]).
+#[derive(Clone, Debug, PartialEq)]
+pub struct TimedAdvisory {
+    /// When it was issued (ns since the Unix epoch, on the recorded clock).
+    pub log_time_ns: u64,
+    /// When it was issued (s since the first SpeedBump).
+    pub time_s: f64,
+    /// Shape code of the bump's last detection before it (`SpeedBump::SHAPE_*`).
+    pub shape: u8,
+    /// The advisory.
+    pub advisory: SpeedAdvisory,
+}
+
+/// What a replay produced.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Replay {
+    /// Log time of the first SpeedBump: time 0 (ns since the Unix epoch).
+    pub start_ns: u64,
+    /// Detections replayed.
+    pub detections: usize,
+    /// The advisories, in issue order.
+    pub advisories: Vec<TimedAdvisory>,
+}
+
+/// The configuration a run log was recorded with: `base` with every parameter recorded in
+/// the file's last `speed_advisor.parameters` metadata record. Names this build does not
+/// know are skipped and returned (a log of another version); a known name with a bad value is
+/// an error naming it.
+pub fn recorded_config(
+    contents: &LogContents,
+    base: &Config,
+) -> Result<(Config, Vec<String>), ReplayError> {
+    let mut set = ParamSet::default();
+    let mut unknown = Vec::new();
+    if let Some(recorded) = contents.parameters() {
+        for (name, text) in recorded {
+            if base.get(name).is_none() {
+                unknown.push(name.clone());
+                continue;
+            }
+            let value = ParamValue::parse(text)?;
+            set.values.insert(name.clone(), value);
+        }
+    }
+    let mut config = base.clone();
+    config.apply(&set)?;
+    Ok((config, unknown))
+}
+
+fn secs_to_ns(seconds: f64) -> u64 {
+    (seconds * 1e9).round().clamp(0.0, u64::MAX as f64) as u64
+}
+
+fn stamp_of(log_time_ns: u64) -> Time {
+    Time {
+        sec: i32::try_from(log_time_ns / 1_000_000_000).unwrap_or(i32::MAX),
+        nanosec: (log_time_ns % 1_000_000_000) as u32,
+    }
+}
+
+/// The simulation's state: the advisor, the clock and what it issued.
+struct Sim<'a> {
+    bumps: &'a [(u64, SpeedBump)],
+    /// Index of the next detection.
+    next: usize,
+    start_ns: u64,
+    advisor: Advisor,
+    shapes: BTreeMap<u32, u8>,
+    out: Vec<TimedAdvisory>,
+}
+
+impl Sim<'_> {
+    fn seconds(&self, ns: u64) -> f64 {
+        ns.saturating_sub(self.start_ns) as f64 * 1e-9
+    }
+
+    fn emit(&mut self, advisories: Vec<SpeedAdvisory>, now_ns: u64) {
+        for mut advisory in advisories {
+            advisory.header.stamp = stamp_of(now_ns);
+            self.out.push(TimedAdvisory {
+                log_time_ns: now_ns,
+                time_s: self.seconds(now_ns),
+                shape: self
+                    .shapes
+                    .get(&advisory.bump_id)
+                    .copied()
+                    .unwrap_or(u8::MAX),
+                advisory,
+            });
+        }
+    }
+
+    /// Log time of the next detection, if any.
+    fn next_detection_ns(&self) -> Option<u64> {
+        self.bumps.get(self.next).map(|(t, _)| *t)
+    }
+
+    /// When the next first-advice deadline falls (ns), if any.
+    fn next_deadline_ns(&self) -> Option<u64> {
+        // 1 µs late, so that `overdue` at that time surely sees the budget passed.
+        self.advisor
+            .next_deadline_s()
+            .map(|s| self.start_ns.saturating_add(secs_to_ns(s) + 1_000))
+    }
+
+    /// Takes the next detection at `now_ns` (its log time, or later if the clock has passed
+    /// it).
+    fn detect(&mut self, now_ns: u64) {
+        let (_, bump) = &self.bumps[self.next];
+        self.next += 1;
+        self.shapes.insert(bump.id, bump.shape);
+        let now_s = self.seconds(now_ns);
+        if let Some(rejected) = self.advisor.on_detection(bump, now_s) {
+            self.emit(vec![rejected], now_ns);
+        }
+    }
+
+    /// Deadlines and expiry at `now_ns`.
+    fn timers(&mut self, now_ns: u64) {
+        let now_s = self.seconds(now_ns);
+        self.advisor.expire(now_s);
+        let fallbacks = self.advisor.overdue(now_s);
+        self.emit(fallbacks, now_ns);
+    }
+
+    /// Every detection and deadline after `from_ns` and before `until_ns`, in time order
+    /// (detections first at a tie).
+    fn events_until(&mut self, from_ns: u64, until_ns: u64) {
+        loop {
+            let detection = self.next_detection_ns().filter(|t| *t < until_ns);
+            let deadline = self
+                .next_deadline_ns()
+                .filter(|t| *t > from_ns && *t < until_ns);
+            match (detection, deadline) {
+                (Some(d), Some(l)) if l < d => self.timers(l),
+                (Some(d), _) => {
+                    let at = d.max(from_ns);
+                    self.detect(at);
+                }
+                (None, Some(l)) => self.timers(l),
+                (None, None) => break,
+            }
+        }
+    }
+}
+
+/// Replays `bumps` (log time in ns, message), in the given order, through a fresh advisor
+/// with `settings`. Advisories are stamped with their simulated issue time.
+pub fn replay(
+    bumps: &[(u64, SpeedBump)],
+    settings: AdvisorSettings,
+    options: ReplayOptions,
+) -> Result<Replay, ReplayError> {
+    if !(options.job_time_s.is_finite() && options.job_time_s >= 0.0) {
+        return Err(ReplayError::Option(format!(
+            "job time must be a finite number >= 0 s, got {}",
+            options.job_time_s
+        )));
+    }
+    let job_ns = secs_to_ns(options.job_time_s);
+    let start_ns = bumps.first().map_or(0, |(t, _)| *t);
+    let mut sim = Sim {
+        bumps,
+        next: 0,
+        start_ns,
+        advisor: Advisor::new(settings),
+        shapes: BTreeMap::new(),
+        out: Vec::new(),
+    };
+    let mut clock_ns = start_ns;
+    let mut jobs = 0usize;
+    loop {
+        // Detections due now (recorded order; a log time before the clock counts as now).
+        while sim.next_detection_ns().is_some_and(|t| t <= clock_ns) {
+            sim.detect(clock_ns);
+        }
+        sim.timers(clock_ns);
+        if sim.advisor.has_work() {
+            let now_s = sim.seconds(clock_ns);
+            if let Some(job) = sim.advisor.next_job(now_s) {
+                jobs += 1;
+                if jobs > MAX_JOBS {
+                    return Err(ReplayError::Runaway(jobs));
+                }
+                let result = job.run();
+                // What happens while the job runs reaches the advisor before its result.
+                let done_ns = clock_ns.saturating_add(job_ns);
+                sim.events_until(clock_ns, done_ns);
+                clock_ns = done_ns;
+                let done_s = sim.seconds(clock_ns);
+                let advisories = sim.advisor.complete(result, done_s, options.job_time_s);
+                sim.emit(advisories, clock_ns);
+            }
+            // Without a job, next_job marked a track finished: look again at this moment.
+            continue;
+        }
+        // Idle: on to the next detection or deadline.
+        let deadline = sim.next_deadline_ns().filter(|t| *t > clock_ns);
+        clock_ns = match (sim.next_detection_ns(), deadline) {
+            (None, None) => break,
+            (Some(a), Some(b)) => a.min(b).max(clock_ns),
+            (Some(a), None) | (None, Some(a)) => a.max(clock_ns),
+        };
+    }
+    Ok(Replay {
+        start_ns,
+        detections: bumps.len(),
+        advisories: sim.out,
+    })
+}
+
+/// The recorded advisories of a run log, timed as a replay's (time 0 = the first
+/// SpeedBump's log time); the shape is that of the bump's last detection recorded before.
+pub fn recorded(contents: &LogContents) -> Result<Vec<TimedAdvisory>, BagError> {
+    let bumps = contents.speed_bumps()?;
+    let start_ns = bumps.first().map_or(0, |(t, _)| *t);
+    let mut shapes: BTreeMap<u32, u8> = BTreeMap::new();
+    let mut bump_iter = bumps.iter().peekable();
+    let mut out = Vec::new();
+    for (t, advisory) in contents.advisories()? {
+        while let Some((tb, b)) = bump_iter.peek() {
+            if *tb > t {
+                break;
+            }
+            shapes.insert(b.id, b.shape);
+            bump_iter.next();
+        }
+        out.push(TimedAdvisory {
+            log_time_ns: t,
+            time_s: (t as f64 - start_ns as f64) * 1e-9,
+            shape: shapes.get(&advisory.bump_id).copied().unwrap_or(u8::MAX),
+            advisory,
+        });
+    }
+    Ok(out)
+}
+
+/// One disagreement found by [`check`].
+#[derive(Clone, Debug, PartialEq, Error)]
+#[error("bump {bump_id}: {what}")]
+pub struct Mismatch {
+    /// The bump id.
+    pub bump_id: u32,
+    /// What differs.
+    pub what: String,
+}
+
+/// Per bump id: REJECTED reasons (sorted), and the last optimised advisory.
+#[derive(Default)]
+struct Summary<'a> {
+    rejected: Vec<&'a str>,
+    last_optimised: Option<&'a SpeedAdvisory>,
+}
+
+fn summarise<'a>(
+    advisories: impl Iterator<Item = &'a SpeedAdvisory>,
+) -> BTreeMap<u32, Summary<'a>> {
+    let mut map: BTreeMap<u32, Summary<'a>> = BTreeMap::new();
+    for a in advisories {
+        let s = map.entry(a.bump_id).or_default();
+        match a.status {
+            SpeedAdvisory::STATUS_REJECTED => s.rejected.push(&a.reason),
+            SpeedAdvisory::STATUS_OPTIMAL | SpeedAdvisory::STATUS_PROVISIONAL => {
+                s.last_optimised = Some(a)
+            }
+            _ => {}
+        }
+    }
+    for s in map.values_mut() {
+        s.rejected.sort_unstable();
+    }
+    map
+}
+
+fn outside_bounds(a: &SpeedAdvisory, bounds: &Bounds) -> Option<String> {
+    let slack = 1e-9;
+    let inside = |x: f64, r: crate::optimiser::Range| {
+        x.is_finite() && x >= r.min - slack * r.min.abs() && x <= r.max + slack * r.max.abs()
+    };
+    let mut out = Vec::new();
+    if !inside(a.speed, bounds.speed_mps) {
+        out.push(format!(
+            "speed {} m/s outside [{}, {}]",
+            a.speed, bounds.speed_mps.min, bounds.speed_mps.max
+        ));
+    }
+    if !inside(a.damping_front, bounds.damping_front_ns_per_m) {
+        out.push(format!(
+            "damping_front {} N s/m outside [{}, {}]",
+            a.damping_front, bounds.damping_front_ns_per_m.min, bounds.damping_front_ns_per_m.max
+        ));
+    }
+    if !inside(a.damping_rear, bounds.damping_rear_ns_per_m) {
+        out.push(format!(
+            "damping_rear {} N s/m outside [{}, {}]",
+            a.damping_rear, bounds.damping_rear_ns_per_m.min, bounds.damping_rear_ns_per_m.max
+        ));
+    }
+    (!out.is_empty()).then(|| out.join(", "))
+}
+
+/// Compares `replayed` with `recorded` advisories by the rule in the [module
+/// documentation](self): `bounds` is the search box (speed already capped at the road limit,
+/// as in [`AdvisorSettings::bounds`]), `tolerance` the relative tolerance on the final F (-).
+/// Returns every mismatch, by bump id; empty when they agree.
+pub fn check(
+    recorded: &[SpeedAdvisory],
+    replayed: &[SpeedAdvisory],
+    bounds: &Bounds,
+    tolerance: f64,
+) -> Vec<Mismatch> {
+    let rec = summarise(recorded.iter());
+    let rep = summarise(replayed.iter());
+    let empty = Summary::default();
+    let mut ids: Vec<u32> = rec.keys().chain(rep.keys()).copied().collect();
+    ids.sort_unstable();
+    ids.dedup();
+    let mut out = Vec::new();
+    for id in ids {
+        let mismatch = |what: String| Mismatch { bump_id: id, what };
+        let a = rec.get(&id).unwrap_or(&empty);
+        let b = rep.get(&id).unwrap_or(&empty);
+        if a.rejected != b.rejected {
+            out.push(mismatch(format!(
+                "REJECTED advisories differ: recorded {:?}, replayed {:?}",
+                a.rejected, b.rejected
+            )));
+        }
+        match (a.last_optimised, b.last_optimised) {
+            (None, None) => {}
+            (Some(_), None) => out.push(mismatch(
+                "recorded optimised advice, the replay gave none".to_string(),
+            )),
+            (None, Some(_)) => out.push(mismatch(
+                "the replay gave optimised advice, the recording has none".to_string(),
+            )),
+            (Some(x), Some(y)) => {
+                for (side, adv) in [("recorded", x), ("replayed", y)] {
+                    if let Some(why) = outside_bounds(adv, bounds) {
+                        out.push(mismatch(format!("{side} final advice: {why}")));
+                    }
+                }
+                let scale = x.objective.abs().max(y.objective.abs()).max(1e-12);
+                let rel = (x.objective - y.objective).abs() / scale;
+                if !(rel <= tolerance) {
+                    out.push(mismatch(format!(
+                        "final objective F differs by {:.3} % (recorded {:.6}, replayed {:.6}; tolerance {} %)",
+                        rel * 100.0,
+                        x.objective,
+                        y.objective,
+                        tolerance * 100.0
+                    )));
+                } else if rel <= SAME_OPTIMUM && x.wheel_lift != y.wheel_lift {
+                    out.push(mismatch(format!(
+                        "same optimum (F {:.6}) but wheel_lift recorded {}, replayed {}",
+                        x.objective, x.wheel_lift, y.wheel_lift
+                    )));
+                }
+            }
+        }
+    }
+    out
+}
+
+/// Name of a shape code, as the table prints it.
+pub fn shape_name(code: u8) -> String {
+    match crate::advisor::shape_of(code) {
+        Some(shape) => shape.to_string(),
+        None => format!("code {code}"),
+    }
+}
+
+/// Name of a status code.
+pub fn status_name(code: u8) -> &'static str {
+    match code {
+        SpeedAdvisory::STATUS_OPTIMAL => "OPTIMAL",
+        SpeedAdvisory::STATUS_PROVISIONAL => "PROVISIONAL",
+        SpeedAdvisory::STATUS_FALLBACK => "FALLBACK",
+        SpeedAdvisory::STATUS_REJECTED => "REJECTED",
+        _ => "?",
+    }
+}
+
+/// The advisories as a text table: time (s since the first SpeedBump), bump id, shape,
+/// status, speed (km/h), front and rear damping (N s/m), F, improvement (1 − F, %), and the
+/// reason where there is one.
+pub fn table(advisories: &[TimedAdvisory]) -> String {
+    let mut out = format!(
+        "{:>8}  {:>5}  {:<11}  {:<11}  {:>6}  {:>7}  {:>7}  {:>7}  {:>7}  {}\n",
+        "time_s", "bump", "shape", "status", "km/h", "c_f", "c_r", "F", "improv", "reason"
+    );
+    out.push_str(&format!(
+        "{:>8}  {:>5}  {:<11}  {:<11}  {:>6}  {:>7}  {:>7}  {:>7}  {:>7}\n",
+        "", "", "", "", "", "N s/m", "N s/m", "", "%"
+    ));
+    for t in advisories {
+        let a = &t.advisory;
+        let (speed, cf, cr, f, imp) = match a.status {
+            SpeedAdvisory::STATUS_REJECTED => {
+                ("-".into(), "-".into(), "-".into(), "-".into(), "-".into())
+            }
+            SpeedAdvisory::STATUS_FALLBACK => (
+                format!("{:.2}", a.speed * 3.6),
+                format!("{:.0}", a.damping_front),
+                format!("{:.0}", a.damping_rear),
+                "-".into(),
+                "-".into(),
+            ),
+            _ => (
+                format!("{:.2}", a.speed * 3.6),
+                format!("{:.0}", a.damping_front),
+                format!("{:.0}", a.damping_rear),
+                format!("{:.4}", a.objective),
+                format!("{:.1}", a.improvement * 100.0),
+            ),
+        };
+        out.push_str(&format!(
+            "{:>8.3}  {:>5}  {:<11}  {:<11}  {:>6}  {:>7}  {:>7}  {:>7}  {:>7}  {}\n",
+            t.time_s,
+            a.bump_id,
+            shape_name(t.shape),
+            status_name(a.status),
+            speed,
+            cf,
+            cr,
+            f,
+            imp,
+            a.reason
+        ));
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::node::settings_of;
+
+    fn fast_config() -> Config {
+        let mut c = Config::default();
+        c.optimiser.population = 6;
+        c.optimiser.generations = 2;
+        c.optimiser.clones = 2;
+        c.simulation.dt_s = 0.005;
+        c
+    }
+
+    fn bump(id: u32, height: f64) -> SpeedBump {
+        SpeedBump {
+            id,
+            shape: SpeedBump::SHAPE_HALF_SINE,
+            height,
+            width: 0.5,
+            spacing: 0.5,
+            count: 2,
+            distance: 50.0,
+            ego_speed: 10.0,
+            confidence: 0.9,
+            ..SpeedBump::default()
+        }
+    }
+
+    fn stream() -> Vec<(u64, SpeedBump)> {
+        let t0 = 1_700_000_000_000_000_000u64;
+        vec![
+            (t0, bump(1, 0.015)),
+            (t0 + 100_000_000, bump(1, 0.0152)),
+            (t0 + 200_000_000, bump(9, f64::NAN)),
+            (t0 + 300_000_000, bump(2, 0.03)),
+        ]
+    }
+
+    #[test]
+    fn replay_is_deterministic_and_checks_against_itself() {
+        let settings = settings_of(&fast_config()).unwrap();
+        let bounds = settings.bounds;
+        let a = replay(&stream(), settings.clone(), ReplayOptions::default()).unwrap();
+        let b = replay(&stream(), settings, ReplayOptions::default()).unwrap();
+        assert_eq!(a, b);
+        assert_eq!(a.detections, 4);
+        let ads: Vec<SpeedAdvisory> = a.advisories.iter().map(|t| t.advisory.clone()).collect();
+        assert!(check(&ads, &ads, &bounds, DEFAULT_TOLERANCE).is_empty());
+        // Every valid id ends OPTIMAL; the invalid one is REJECTED at its detection time.
+        for id in [1, 2] {
+            let last = ads.iter().rev().find(|x| x.bump_id == id).unwrap();
+            assert_eq!(last.status, SpeedAdvisory::STATUS_OPTIMAL, "{last:?}");
+        }
+        let rejected = a
+            .advisories
+            .iter()
+            .find(|t| t.advisory.bump_id == 9)
+            .unwrap();
+        assert_eq!(rejected.advisory.status, SpeedAdvisory::STATUS_REJECTED);
+        assert!((rejected.time_s - 0.2).abs() < 1e-9);
+        assert!(table(&a.advisories).contains("REJECTED"));
+    }
+
+    #[test]
+    fn check_reports_each_kind_of_mismatch() {
+        let settings = settings_of(&fast_config()).unwrap();
+        let bounds = settings.bounds;
+        let r = replay(&stream(), settings, ReplayOptions::default()).unwrap();
+        let ads: Vec<SpeedAdvisory> = r.advisories.iter().map(|t| t.advisory.clone()).collect();
+        let mut other = ads.clone();
+        for a in other.iter_mut() {
+            if a.bump_id == 1 && a.status == SpeedAdvisory::STATUS_OPTIMAL {
+                a.objective *= 1.1;
+            }
+            if a.bump_id == 9 {
+                a.reason = "invalid input: something else".into();
+            }
+            if a.bump_id == 2 && a.status == SpeedAdvisory::STATUS_OPTIMAL {
+                a.speed = 1000.0;
+            }
+        }
+        let m = check(&other, &ads, &bounds, DEFAULT_TOLERANCE);
+        let text: Vec<String> = m.iter().map(|m| m.to_string()).collect();
+        assert!(
+            text.iter()
+                .any(|t| t.starts_with("bump 1: final objective F differs")),
+            "{text:?}"
+        );
+        assert!(
+            text.iter().any(|t| t.starts_with("bump 9: REJECTED")),
+            "{text:?}"
+        );
+        assert!(
+            text.iter()
+                .any(|t| t.starts_with("bump 2: recorded final advice: speed")),
+            "{text:?}"
+        );
+        // Within the tolerance: accepted.
+        assert!(check(&other, &ads, &bounds, 0.2)
+            .iter()
+            .all(|m| m.bump_id != 1));
+        // A missing side.
+        let only_rejected: Vec<SpeedAdvisory> =
+            ads.iter().filter(|a| a.bump_id != 2).cloned().collect();
+        let m = check(&only_rejected, &ads, &bounds, DEFAULT_TOLERANCE);
+        assert!(
+            m.iter()
+                .any(|m| m.bump_id == 2 && m.what.contains("recording has none")),
+            "{m:?}"
+        );
+    }
+
+    #[test]
+    fn a_slow_worker_gets_fallbacks_and_stays_deterministic() {
+        let mut c = fast_config();
+        c.node.first_advice_budget_s = 0.05;
+        let settings = settings_of(&c).unwrap();
+        let options = ReplayOptions { job_time_s: 0.2 };
+        let a = replay(&stream(), settings.clone(), options).unwrap();
+        assert_eq!(a, replay(&stream(), settings, options).unwrap());
+        // Bump 2 arrives while bump 1's work runs: its first budget passes first.
+        assert!(a.advisories.iter().any(
+            |t| t.advisory.bump_id == 2 && t.advisory.status == SpeedAdvisory::STATUS_FALLBACK
+        ));
+        let bad = replay(
+            &stream(),
+            settings_of(&c).unwrap(),
+            ReplayOptions { job_time_s: -1.0 },
+        );
+        assert!(matches!(bad, Err(ReplayError::Option(_))));
+    }
+}
