@@ -422,6 +422,7 @@ impl Default for NodeConfig {
     }
 }
 
+
 macro_rules! parameters {
     ($( $name:literal => $($field:ident).+ : $ty:ty, $rule:expr, $doc:literal; )*) => {
         /// Every parameter, in the order of the default parameter file.

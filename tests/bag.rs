@@ -4,8 +4,7 @@
 use speed_advisor::bag::diagnostics::{DiagnosticArray, DiagnosticStatus, KeyValue};
 use speed_advisor::bag::schema::{self, DELIMITER, TOPICS};
 use speed_advisor::bag::{
-    cdr, info, parameters_of, read_log, recover, BagError, RunLog, RunLogOptions,
-    PARAMETERS_METADATA,
+    cdr, info, parameters_of, read_log, recover, BagError, RunLog, RunLogOptions, PARAMETERS_METADATA,
 };
 use speed_advisor::msgs::{Header, OptimiserTrace, SpeedAdvisory, SpeedBump, Time};
 use speed_advisor::params::Config;
@@ -17,10 +16,7 @@ const MS: u64 = 1_000_000;
 
 fn header(t_ns: u64) -> Header {
     Header {
-        stamp: Time {
-            sec: (t_ns / 1_000_000_000) as i32,
-            nanosec: (t_ns % 1_000_000_000) as u32,
-        },
+        stamp: Time { sec: (t_ns / 1_000_000_000) as i32, nanosec: (t_ns % 1_000_000_000) as u32 },
         frame_id: "base_link".to_string(),
     }
 }
@@ -93,30 +89,17 @@ fn diagnostics(i: u32, t_ns: u64) -> DiagnosticArray {
                 message: format!("late {i}"),
                 hardware_id: String::new(),
                 values: vec![
-                    KeyValue {
-                        key: "a".into(),
-                        value: "1".into(),
-                    },
-                    KeyValue {
-                        key: "bb".into(),
-                        value: i.to_string(),
-                    },
+                    KeyValue { key: "a".into(), value: "1".into() },
+                    KeyValue { key: "bb".into(), value: i.to_string() },
                 ],
             },
-            DiagnosticStatus {
-                level: DiagnosticStatus::OK,
-                name: "io".into(),
-                ..Default::default()
-            },
+            DiagnosticStatus { level: DiagnosticStatus::OK, name: "io".into(), ..Default::default() },
         ],
     }
 }
 
 fn options(dir: &Path) -> RunLogOptions {
-    RunLogOptions {
-        dir: dir.to_path_buf(),
-        ..RunLogOptions::default()
-    }
+    RunLogOptions { dir: dir.to_path_buf(), ..RunLogOptions::default() }
 }
 
 fn params() -> Vec<(String, String)> {
@@ -129,13 +112,7 @@ fn params() -> Vec<(String, String)> {
 #[test]
 fn cdr_bytes_of_a_speed_bump_match_the_hand_layout() {
     let msg = SpeedBump {
-        header: Header {
-            stamp: Time {
-                sec: 1_700_000_000,
-                nanosec: 123_456_789,
-            },
-            frame_id: "base_link".into(),
-        },
+        header: Header { stamp: Time { sec: 1_700_000_000, nanosec: 123_456_789 }, frame_id: "base_link".into() },
         id: 7,
         shape: SpeedBump::SHAPE_HALF_SINE,
         height: 0.015,
@@ -174,10 +151,7 @@ fn cdr_bytes_of_a_speed_bump_match_the_hand_layout() {
 #[test]
 fn cdr_bytes_of_a_speed_advisory_tail_match_the_hand_layout() {
     let msg = SpeedAdvisory {
-        header: Header {
-            stamp: Time { sec: 1, nanosec: 2 },
-            frame_id: String::new(),
-        },
+        header: Header { stamp: Time { sec: 1, nanosec: 2 }, frame_id: String::new() },
         warm_started: true,
         reason: "ab".into(),
         compute_time: 0.25,
@@ -201,26 +175,17 @@ fn cdr_bytes_of_a_speed_advisory_tail_match_the_hand_layout() {
 #[test]
 fn schema_text_is_rosbag2_layout() {
     let text = schema::definition(SpeedBump::TYPE_NAME).unwrap();
-    let root =
-        std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("msg/SpeedBump.msg"))
-            .unwrap();
+    let root = std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("msg/SpeedBump.msg")).unwrap();
     assert!(text.starts_with(&root), "root text first");
     assert_eq!(DELIMITER, "=".repeat(80));
-    let header_at = text
-        .find(&format!("\n{DELIMITER}\nMSG: std_msgs/Header\n"))
-        .expect("Header dependency");
-    let time_at = text
-        .find(&format!("\n{DELIMITER}\nMSG: builtin_interfaces/Time\n"))
-        .expect("Time dependency");
+    let header_at = text.find(&format!("\n{DELIMITER}\nMSG: std_msgs/Header\n")).expect("Header dependency");
+    let time_at = text.find(&format!("\n{DELIMITER}\nMSG: builtin_interfaces/Time\n")).expect("Time dependency");
     assert!(root.len() <= header_at && header_at < time_at);
     assert_eq!(text.matches(DELIMITER).count(), 2, "each dependency once");
     let diag = schema::definition(schema::DIAGNOSTIC_ARRAY).unwrap();
-    for dep in [
-        "std_msgs/Header",
-        "builtin_interfaces/Time",
-        "diagnostic_msgs/DiagnosticStatus",
-        "diagnostic_msgs/KeyValue",
-    ] {
+    for dep in
+        ["std_msgs/Header", "builtin_interfaces/Time", "diagnostic_msgs/DiagnosticStatus", "diagnostic_msgs/KeyValue"]
+    {
         assert_eq!(diag.matches(&format!("MSG: {dep}\n")).count(), 1, "{dep}");
     }
     for (_, ty) in TOPICS {
@@ -241,12 +206,10 @@ fn round_trip_keeps_every_field() {
         traces.push((t + 2 * MS, trace(i, t)));
         log.write_bump(&bumps.last().unwrap().1, t).unwrap();
         log.write_advisory(&advs.last().unwrap().1, t + MS).unwrap();
-        log.write_trace(&traces.last().unwrap().1, t + 2 * MS)
-            .unwrap();
+        log.write_trace(&traces.last().unwrap().1, t + 2 * MS).unwrap();
         if i % 8 == 0 {
             diags.push((t + 3 * MS, diagnostics(i, t)));
-            log.write_diagnostics(&diags.last().unwrap().1, t + 3 * MS)
-                .unwrap();
+            log.write_diagnostics(&diags.last().unwrap().1, t + 3 * MS).unwrap();
         }
     }
     let files = log.finish().unwrap();
@@ -261,12 +224,7 @@ fn round_trip_keeps_every_field() {
     assert_eq!(contents.speed_bumps().unwrap(), bumps);
     assert_eq!(contents.advisories().unwrap(), advs);
     assert_eq!(contents.traces().unwrap(), traces);
-    assert_eq!(
-        contents
-            .decode_topic::<DiagnosticArray>(schema::TOPIC_DIAGNOSTICS)
-            .unwrap(),
-        diags
-    );
+    assert_eq!(contents.decode_topic::<DiagnosticArray>(schema::TOPIC_DIAGNOSTICS).unwrap(), diags);
     // Schemas and channels as rosbag2 writes them.
     for (topic, ty) in TOPICS {
         let channel = contents.channel(topic).unwrap_or_else(|| panic!("{topic}"));
@@ -283,29 +241,15 @@ fn round_trip_keeps_every_field() {
         assert_eq!(recorded.get(&name), Some(&value), "{name}");
     }
     // A type mismatch is refused, not misdecoded.
-    assert!(matches!(
-        contents.decode_topic::<SpeedBump>(schema::TOPIC_TRACE),
-        Err(BagError::WrongType { .. })
-    ));
+    assert!(matches!(contents.decode_topic::<SpeedBump>(schema::TOPIC_TRACE), Err(BagError::WrongType { .. })));
     // Sequence numbers count per channel from 1.
-    let seqs: Vec<u32> = contents
-        .messages
-        .iter()
-        .filter(|m| m.topic == "/speed_bump")
-        .map(|m| m.sequence)
-        .collect();
+    let seqs: Vec<u32> = contents.messages.iter().filter(|m| m.topic == "/speed_bump").map(|m| m.sequence).collect();
     assert_eq!(seqs, (1..=n).collect::<Vec<_>>());
 
     let summary = info(&files[0]).unwrap();
     assert_eq!(summary.messages, u64::from(3 * n) + diags.len() as u64);
-    assert_eq!(
-        summary.topics.iter().map(|t| t.count).collect::<Vec<_>>(),
-        vec![40, 40, 5, 40]
-    );
-    assert!(
-        (summary.duration_s() - 3.902).abs() < 1e-9,
-        "last trace at 3.9 s + 2 ms"
-    );
+    assert_eq!(summary.topics.iter().map(|t| t.count).collect::<Vec<_>>(), vec![40, 40, 5, 40]);
+    assert!((summary.duration_s() - 3.902).abs() < 1e-9, "last trace at 3.9 s + 2 ms");
     let text = summary.to_string();
     assert!(text.contains("Topic: /speed_bump"), "{text}");
     assert!(text.contains("Count: 40"), "{text}");
@@ -366,11 +310,7 @@ fn recover_keeps_all_complete_chunks_of_a_truncated_file() {
     // survives is what was flushed before the cut.
     for window in marks.windows(2) {
         let ((size_a, flushed_a), (size_b, flushed_b)) = (window[0], window[1]);
-        for (cut, want) in [
-            (size_a + (size_b - size_a) / 2, flushed_a),
-            (size_b, flushed_b),
-            (size_b - 1, flushed_b),
-        ] {
+        for (cut, want) in [(size_a + (size_b - size_a) / 2, flushed_a), (size_b, flushed_b), (size_b - 1, flushed_b)] {
             let cut_path = dir.path().join(format!("cut_{cut}.mcap"));
             std::fs::write(&cut_path, &whole[..cut as usize]).unwrap();
             let damaged = read_log(&cut_path).unwrap();
@@ -398,17 +338,13 @@ fn recover_keeps_all_complete_chunks_of_a_truncated_file() {
     let full_dir = tempfile::tempdir().unwrap();
     let mut log = RunLog::create(&options(full_dir.path()), &params(), T0).unwrap();
     for i in 0..10u32 {
-        log.write_bump(&bump(i, T0 + u64::from(i)), T0 + u64::from(i))
-            .unwrap();
+        log.write_bump(&bump(i, T0 + u64::from(i)), T0 + u64::from(i)).unwrap();
     }
     let file = log.finish().unwrap().remove(0);
     let out = full_dir.path().join("copy.mcap");
     let report = recover(&file, &out).unwrap();
     assert!(report.input_was_complete);
-    assert_eq!(
-        read_log(&out).unwrap().messages,
-        read_log(&file).unwrap().messages
-    );
+    assert_eq!(read_log(&out).unwrap().messages, read_log(&file).unwrap().messages);
     // Refuses to overwrite its input.
     assert!(recover(&file, &file).is_err());
 }
@@ -428,29 +364,14 @@ fn rotation_by_size() {
     assert!(files.len() >= 3, "{files:?}");
     let mut all = Vec::new();
     for (k, file) in files.iter().enumerate() {
-        assert!(
-            file.to_string_lossy().ends_with(&format!("_{k}.mcap")),
-            "{}",
-            file.display()
-        );
+        assert!(file.to_string_lossy().ends_with(&format!("_{k}.mcap")), "{}", file.display());
         let contents = read_log(file).unwrap();
         assert!(contents.complete);
-        assert!(
-            contents.parameters().is_some(),
-            "every file has the parameters"
-        );
+        assert!(contents.parameters().is_some(), "every file has the parameters");
         assert_eq!(contents.schemas.len(), TOPICS.len());
         // The limit holds for the data; the summary repeats the schemas (a few kB).
-        let data_bytes: u64 = contents
-            .messages
-            .iter()
-            .map(|m| m.data.len() as u64 + 47)
-            .sum();
-        assert!(
-            data_bytes <= opts.max_file_bytes,
-            "{}: {data_bytes}",
-            file.display()
-        );
+        let data_bytes: u64 = contents.messages.iter().map(|m| m.data.len() as u64 + 47).sum();
+        assert!(data_bytes <= opts.max_file_bytes, "{}: {data_bytes}", file.display());
         assert!(std::fs::metadata(file).unwrap().len() <= opts.max_file_bytes + 16_384);
         all.extend(contents.speed_bumps().unwrap());
     }
@@ -472,10 +393,7 @@ fn rotation_by_duration() {
     }
     let files = log.finish().unwrap();
     assert_eq!(files.len(), 4, "3.4 s of messages in 1 s files");
-    let counts: Vec<usize> = files
-        .iter()
-        .map(|f| read_log(f).unwrap().messages.len())
-        .collect();
+    let counts: Vec<usize> = files.iter().map(|f| read_log(f).unwrap().messages.len()).collect();
     assert_eq!(counts, vec![10, 10, 10, 5]);
     for f in &files {
         assert!(info(f).unwrap().duration_s() < 1.0);
@@ -491,10 +409,7 @@ fn flush_if_due_follows_the_callers_clock() {
     assert_eq!(log.flushed_messages(), 0);
     assert!(log.flush_if_due(T0 + 1000 * MS).unwrap());
     assert_eq!(log.flushed_messages(), 1);
-    assert!(
-        !log.flush_if_due(T0 + 5000 * MS).unwrap(),
-        "nothing pending"
-    );
+    assert!(!log.flush_if_due(T0 + 5000 * MS).unwrap(), "nothing pending");
     // The flushed message is readable while the log is still open.
     let path = log.current_path().unwrap().to_path_buf();
     assert_eq!(read_log(&path).unwrap().speed_bumps().unwrap().len(), 1);
@@ -511,29 +426,17 @@ fn remapped_topics_are_recorded_and_found_by_type() {
     log.write_bump(&bump(3, T0), T0).unwrap();
     log.write_advisory(&advisory(3, T0), T0).unwrap();
     assert!(matches!(
-        log.write_cdr(
-            schema::TOPIC_SPEED_BUMP,
-            &cdr::encode(&bump(1, T0)).unwrap(),
-            T0
-        ),
+        log.write_cdr(schema::TOPIC_SPEED_BUMP, &cdr::encode(&bump(1, T0)).unwrap(), T0),
         Err(BagError::UnknownTopic(_))
     ));
     let file = log.finish().unwrap().remove(0);
     let contents = read_log(&file).unwrap();
     assert_eq!(contents.messages[0].topic, "/perception/bumps");
     assert_eq!(contents.speed_bumps().unwrap(), vec![(T0, bump(3, T0))]);
-    assert_eq!(
-        contents
-            .decode_topic::<SpeedAdvisory>("/planning/advice")
-            .unwrap(),
-        vec![(T0, advisory(3, T0))]
-    );
+    assert_eq!(contents.decode_topic::<SpeedAdvisory>("/planning/advice").unwrap(), vec![(T0, advisory(3, T0))]);
     // Two types on one topic is refused.
     opts.topics.trace = "/planning/advice".into();
-    assert!(matches!(
-        RunLog::create(&opts, &params(), T0),
-        Err(BagError::InvalidOption(_))
-    ));
+    assert!(matches!(RunLog::create(&opts, &params(), T0), Err(BagError::InvalidOption(_))));
 }
 
 #[test]
@@ -547,27 +450,16 @@ fn changed_parameters_are_recorded_and_carried_into_later_files() {
     let mut changed = params();
     changed[0].1 = "changed".to_string();
     log.set_parameters(&changed).unwrap();
-    assert_eq!(
-        log.flushed_messages(),
-        1,
-        "the open chunk is written before the metadata"
-    );
-    log.write_bump(&bump(1, T0 + 1500 * MS), T0 + 1500 * MS)
-        .unwrap();
+    assert_eq!(log.flushed_messages(), 1, "the open chunk is written before the metadata");
+    log.write_bump(&bump(1, T0 + 1500 * MS), T0 + 1500 * MS).unwrap();
     let files = log.finish().unwrap();
     assert_eq!(files.len(), 2);
     let first = read_log(&files[0]).unwrap();
     assert_eq!(first.metadata.len(), 2);
-    assert_eq!(
-        first.parameters().unwrap().get(&changed[0].0),
-        Some(&"changed".to_string())
-    );
+    assert_eq!(first.parameters().unwrap().get(&changed[0].0), Some(&"changed".to_string()));
     let second = read_log(&files[1]).unwrap();
     assert_eq!(second.metadata.len(), 1);
-    assert_eq!(
-        second.parameters().unwrap().get(&changed[0].0),
-        Some(&"changed".to_string())
-    );
+    assert_eq!(second.parameters().unwrap().get(&changed[0].0), Some(&"changed".to_string()));
 }
 
 #[test]
@@ -582,37 +474,16 @@ fn bad_input_is_an_error_not_a_panic() {
     let junk = dir.path().join("junk.mcap");
     std::fs::write(&junk, b"not an mcap file").unwrap();
     assert!(matches!(read_log(&junk), Err(BagError::NotMcap { .. })));
-    assert!(matches!(
-        read_log(&dir.path().join("missing.mcap")),
-        Err(BagError::Io { .. })
-    ));
+    assert!(matches!(read_log(&dir.path().join("missing.mcap")), Err(BagError::Io { .. })));
     let mut opts = options(dir.path());
     opts.chunk_flush_interval_s = 0.0;
-    assert!(matches!(
-        RunLog::create(&opts, &params(), T0),
-        Err(BagError::InvalidOption(_))
-    ));
+    assert!(matches!(RunLog::create(&opts, &params(), T0), Err(BagError::InvalidOption(_))));
     let mut log = RunLog::create(&options(dir.path()), &params(), T0).unwrap();
-    assert!(matches!(
-        log.write_cdr("/nope", &[0, 1, 0, 0], T0),
-        Err(BagError::UnknownTopic(_))
-    ));
+    assert!(matches!(log.write_cdr("/nope", &[0, 1, 0, 0], T0), Err(BagError::UnknownTopic(_))));
     // CDR without its encapsulation header is refused.
-    assert!(matches!(
-        log.write_diagnostics_cdr(&[7, 0, 0, 0, 0], T0),
-        Err(BagError::Cdr(_))
-    ));
-    assert!(matches!(
-        log.write_diagnostics_cdr(&[0, 1], T0),
-        Err(BagError::Cdr(_))
-    ));
-    assert!(
-        matches!(
-            cdr::decode::<SpeedBump>(&[0, 1, 0, 0, 1]),
-            Err(BagError::Cdr(_))
-        ),
-        "short body"
-    );
+    assert!(matches!(log.write_diagnostics_cdr(&[7, 0, 0, 0, 0], T0), Err(BagError::Cdr(_))));
+    assert!(matches!(log.write_diagnostics_cdr(&[0, 1], T0), Err(BagError::Cdr(_))));
+    assert!(matches!(cdr::decode::<SpeedBump>(&[0, 1, 0, 0, 1]), Err(BagError::Cdr(_))), "short body");
     // A second run in the same second gets its own file.
     let other = RunLog::create(&options(dir.path()), &params(), T0).unwrap();
     assert_ne!(other.current_path(), log.current_path());

@@ -16,8 +16,7 @@ pub const CDR_LE_HEADER: [u8; 4] = [0x00, 0x01, 0x00, 0x00];
 
 /// The CDR serialization (header + body) of `message`.
 pub fn encode<M: Serialize>(message: &M) -> Result<Vec<u8>, BagError> {
-    let body = cdr_encoding::to_vec::<M, LittleEndian>(message)
-        .map_err(|e| BagError::Cdr(e.to_string()))?;
+    let body = cdr_encoding::to_vec::<M, LittleEndian>(message).map_err(|e| BagError::Cdr(e.to_string()))?;
     let mut out = Vec::with_capacity(body.len() + 4);
     out.extend_from_slice(&CDR_LE_HEADER);
     out.extend_from_slice(&body);
@@ -28,13 +27,10 @@ pub fn encode<M: Serialize>(message: &M) -> Result<Vec<u8>, BagError> {
 pub fn check_header(data: &[u8]) -> Result<(), BagError> {
     match data {
         [0x00, 0x00 | 0x01, _, _, ..] => Ok(()),
-        [a, b, _, _, ..] => Err(BagError::Cdr(format!(
-            "unsupported encapsulation {a:02x} {b:02x} (want 00 01: CDR_LE)"
-        ))),
-        _ => Err(BagError::Cdr(format!(
-            "{} bytes: shorter than the encapsulation header",
-            data.len()
-        ))),
+        [a, b, _, _, ..] => {
+            Err(BagError::Cdr(format!("unsupported encapsulation {a:02x} {b:02x} (want 00 01: CDR_LE)")))
+        }
+        _ => Err(BagError::Cdr(format!("{} bytes: shorter than the encapsulation header", data.len()))),
     }
 }
 
@@ -48,7 +44,5 @@ pub fn decode<M: DeserializeOwned>(data: &[u8]) -> Result<M, BagError> {
     } else {
         cdr_encoding::from_bytes::<M, byteorder::BigEndian>(body)
     };
-    decoded
-        .map(|(m, _)| m)
-        .map_err(|e| BagError::Cdr(e.to_string()))
+    decoded.map(|(m, _)| m).map_err(|e| BagError::Cdr(e.to_string()))
 }

@@ -58,9 +58,7 @@ impl UtcTime {
 
     /// `Mon DD YYYY HH:MM:SS.mmm`, as `ros2 bag info` prints a time.
     pub fn human(&self) -> String {
-        const MONTHS: [&str; 12] = [
-            "Jan", "Feb", "Mar", "Apr", "May", "Jun", "Jul", "Aug", "Sep", "Oct", "Nov", "Dec",
-        ];
+        const MONTHS: [&str; 12] = ["Jan", "Feb", "Mar", "Apr", "May", "Jun", "Jul", "Aug", "Sep", "Oct", "Nov", "Dec"];
         format!(
             "{} {:>2} {} {:02}:{:02}:{:02}.{:03}",
             MONTHS[(self.month as usize).clamp(1, 12) - 1],

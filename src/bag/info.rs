@@ -46,32 +46,22 @@ pub struct BagInfo {
 impl BagInfo {
     /// Duration from first to last message (s).
     pub fn duration_s(&self) -> f64 {
-        self.start_end_ns
-            .map_or(0.0, |(a, b)| (b - a) as f64 * 1e-9)
+        self.start_end_ns.map_or(0.0, |(a, b)| (b - a) as f64 * 1e-9)
     }
 }
 
 /// The summary of the run log at `path`, from a full scan (so also of a truncated file).
 pub fn info(path: &Path) -> Result<BagInfo, BagError> {
-    let size_bytes = std::fs::metadata(path)
-        .map_err(|e| BagError::io(path, e))?
-        .len();
+    let size_bytes = std::fs::metadata(path).map_err(|e| BagError::io(path, e))?.len();
     let contents = read_log(path)?;
     let topics = contents
         .channels
         .iter()
         .map(|c| TopicInfo {
             topic: c.topic.clone(),
-            type_name: contents
-                .schema_of(c)
-                .map(|s| s.name.clone())
-                .unwrap_or_default(),
+            type_name: contents.schema_of(c).map(|s| s.name.clone()).unwrap_or_default(),
             serialization_format: c.message_encoding.clone(),
-            count: contents
-                .messages
-                .iter()
-                .filter(|m| m.channel_id == c.id)
-                .count() as u64,
+            count: contents.messages.iter().filter(|m| m.channel_id == c.id).count() as u64,
         })
         .collect();
     let start = contents.messages.iter().map(|m| m.log_time_ns).min();
@@ -107,23 +97,14 @@ fn human_size(bytes: u64) -> String {
 
 /// A time as `Mon DD YYYY HH:MM:SS.mmm (SECONDS.mmm)`, UTC.
 fn human_time(ns: u64) -> String {
-    format!(
-        "{} ({}.{:03})",
-        UtcTime::from_unix_ns(ns).human(),
-        ns / 1_000_000_000,
-        ns % 1_000_000_000 / 1_000_000
-    )
+    format!("{} ({}.{:03})", UtcTime::from_unix_ns(ns).human(), ns / 1_000_000_000, ns % 1_000_000_000 / 1_000_000)
 }
 
 impl fmt::Display for BagInfo {
     /// The layout of `ros2 bag info` (times in UTC), plus the file's state when it is not
     /// complete.
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        let name = self
-            .path
-            .file_name()
-            .map(|n| n.to_string_lossy().into_owned())
-            .unwrap_or_default();
+        let name = self.path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
         writeln!(f)?;
         writeln!(f, "Files:             {name}")?;
         writeln!(f, "Bag size:          {}", human_size(self.size_bytes))?;
@@ -136,24 +117,10 @@ impl fmt::Display for BagInfo {
         }
         writeln!(f, "Messages:          {}", self.messages)?;
         let width = self.topics.iter().map(|t| t.topic.len()).max().unwrap_or(0);
-        let type_width = self
-            .topics
-            .iter()
-            .map(|t| t.type_name.len())
-            .max()
-            .unwrap_or(0);
-        let count_width = self
-            .topics
-            .iter()
-            .map(|t| t.count.to_string().len())
-            .max()
-            .unwrap_or(0);
+        let type_width = self.topics.iter().map(|t| t.type_name.len()).max().unwrap_or(0);
+        let count_width = self.topics.iter().map(|t| t.count.to_string().len()).max().unwrap_or(0);
         for (i, t) in self.topics.iter().enumerate() {
-            let lead = if i == 0 {
-                "Topic information: "
-            } else {
-                "                   "
-            };
+            let lead = if i == 0 { "Topic information: " } else { "                   " };
             writeln!(
                 f,
                 "{lead}Topic: {:<width$} | Type: {:<type_width$} | Count: {:<count_width$} | Serialization Format: {}",

@@ -99,9 +99,6 @@ pub enum BagError {
 impl BagError {
     /// An I/O error on `path`.
     pub(crate) fn io(path: impl Into<PathBuf>, cause: std::io::Error) -> Self {
-        BagError::Io {
-            path: path.into(),
-            cause,
-        }
+        BagError::Io { path: path.into(), cause }
     }
 }

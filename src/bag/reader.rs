@@ -126,11 +126,7 @@ impl LogContents {
 
     /// The last parameters recorded (name -> value), if any survive.
     pub fn parameters(&self) -> Option<&BTreeMap<String, String>> {
-        self.metadata
-            .iter()
-            .rev()
-            .find(|m| m.name == PARAMETERS_METADATA)
-            .map(|m| &m.metadata)
+        self.metadata.iter().rev().find(|m| m.name == PARAMETERS_METADATA).map(|m| &m.metadata)
     }
 
     /// Every message on `topic`, decoded as `M`, with its log time (ns), in file order. Fails
@@ -139,10 +135,7 @@ impl LogContents {
         let Some(channel) = self.channel(topic) else {
             return Ok(Vec::new());
         };
-        let actual = self
-            .schema_of(channel)
-            .map(|s| s.name.as_str())
-            .unwrap_or("");
+        let actual = self.schema_of(channel).map(|s| s.name.as_str()).unwrap_or("");
         if actual != M::ROS_TYPE {
             return Err(BagError::WrongType {
                 topic: topic.to_string(),
@@ -201,12 +194,8 @@ impl LogContents {
     }
 
     fn add_message(&mut self, header: mcap::records::MessageHeader, data: &[u8]) {
-        let topic = self
-            .channels
-            .iter()
-            .find(|c| c.id == header.channel_id)
-            .map(|c| c.topic.clone())
-            .unwrap_or_default();
+        let topic =
+            self.channels.iter().find(|c| c.id == header.channel_id).map(|c| c.topic.clone()).unwrap_or_default();
         self.messages.push(RecordedMessage {
             channel_id: header.channel_id,
             topic,
@@ -237,10 +226,7 @@ impl LogContents {
                 message_encoding: c.message_encoding,
                 metadata: c.metadata,
             }),
-            Record::Metadata(m) => self.metadata.push(MetadataRecord {
-                name: m.name,
-                metadata: m.metadata,
-            }),
+            Record::Metadata(m) => self.metadata.push(MetadataRecord { name: m.name, metadata: m.metadata }),
             Record::Message { header, data } => self.add_message(header, &data),
             Record::Chunk { header, data } => {
                 // A chunk counts only whole: parse all of it before keeping any of it.
@@ -264,10 +250,7 @@ impl LogContents {
 /// Reads what survives of the run log at `path` (see [`read_log_bytes`]).
 pub fn read_log(path: &Path) -> Result<LogContents, BagError> {
     let bytes = std::fs::read(path).map_err(|e| BagError::io(path, e))?;
-    read_log_bytes(&bytes).map_err(|reason| BagError::NotMcap {
-        path: path.to_path_buf(),
-        reason,
-    })
+    read_log_bytes(&bytes).map_err(|reason| BagError::NotMcap { path: path.to_path_buf(), reason })
 }
 
 /// Reads what survives of a run log in memory: all records up to the data end record or up
@@ -278,8 +261,7 @@ pub fn read_log_bytes(bytes: &[u8]) -> Result<LogContents, String> {
         return Err("no MCAP magic at the start".to_string());
     }
     let mut contents = LogContents::default();
-    let reader = LinearReader::new_with_options(bytes, Options::IgnoreEndMagic.into())
-        .map_err(|e| e.to_string())?;
+    let reader = LinearReader::new_with_options(bytes, Options::IgnoreEndMagic.into()).map_err(|e| e.to_string())?;
     let mut seen_header = false;
     let mut reached_end = false;
     for record in reader {
@@ -304,9 +286,7 @@ pub fn read_log_bytes(bytes: &[u8]) -> Result<LogContents, String> {
         }
     }
     if !seen_header {
-        return Err(contents
-            .damage
-            .unwrap_or_else(|| "no header record".to_string()));
+        return Err(contents.damage.unwrap_or_else(|| "no header record".to_string()));
     }
     if !reached_end && contents.damage.is_none() {
         contents.damage = Some("the file ends before its data end record".to_string());

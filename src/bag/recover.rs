@@ -27,10 +27,7 @@ pub struct RecoverReport {
 
 /// The default output of recovering `input`: `NAME.recovered.mcap` beside it.
 pub fn default_output(input: &Path) -> PathBuf {
-    let stem = input
-        .file_stem()
-        .map(|s| s.to_string_lossy().into_owned())
-        .unwrap_or_else(|| "log".into());
+    let stem = input.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_else(|| "log".into());
     input.with_file_name(format!("{stem}.recovered.mcap"))
 }
 
@@ -43,10 +40,7 @@ pub fn recover(input: &Path, output: &Path) -> Result<RecoverReport, BagError> {
         _ => false,
     };
     if same {
-        return Err(BagError::InvalidOption(format!(
-            "recover would overwrite its input {}",
-            input.display()
-        )));
+        return Err(BagError::InvalidOption(format!("recover would overwrite its input {}", input.display())));
     }
     let contents = read_log(input)?;
     let tmp = output.with_extension("mcap.partial");
@@ -54,30 +48,17 @@ pub fn recover(input: &Path, output: &Path) -> Result<RecoverReport, BagError> {
     let written = (|| -> Result<(), BagError> {
         let options = WriteOptions::new()
             .profile(contents.profile.clone())
-            .library(concat!(
-                "speed-advisor ",
-                env!("CARGO_PKG_VERSION"),
-                " recover (mcap-rs)"
-            ))
+            .library(concat!("speed-advisor ", env!("CARGO_PKG_VERSION"), " recover (mcap-rs)"))
             .compression(None);
         let mut writer = options.create(BufWriter::new(file))?;
         for s in &contents.schemas {
             writer.add_schema_with_id(s.id, &s.name, &s.encoding, &s.data)?;
         }
         for c in &contents.channels {
-            writer.add_channel_with_id(
-                c.id,
-                c.schema_id,
-                &c.topic,
-                &c.message_encoding,
-                &c.metadata,
-            )?;
+            writer.add_channel_with_id(c.id, c.schema_id, &c.topic, &c.message_encoding, &c.metadata)?;
         }
         for m in &contents.metadata {
-            writer.write_metadata(&Metadata {
-                name: m.name.clone(),
-                metadata: m.metadata.clone(),
-            })?;
+            writer.write_metadata(&Metadata { name: m.name.clone(), metadata: m.metadata.clone() })?;
         }
         for m in &contents.messages {
             let header = MessageHeader {
@@ -91,9 +72,7 @@ pub fn recover(input: &Path, output: &Path) -> Result<RecoverReport, BagError> {
         writer.finish()?;
         let mut out = writer.into_inner();
         out.flush().map_err(|e| BagError::io(&tmp, e))?;
-        out.get_ref()
-            .sync_all()
-            .map_err(|e| BagError::io(&tmp, e))?;
+        out.get_ref().sync_all().map_err(|e| BagError::io(&tmp, e))?;
         Ok(())
     })();
     if let Err(e) = written {

@@ -99,10 +99,7 @@ string value
 ";
 
 /// The dependencies in rosbag2's order (depth first, each once) with their texts.
-const HEADER_DEPS: &[(&str, &str)] = &[
-    ("std_msgs/Header", HEADER_MSG),
-    ("builtin_interfaces/Time", TIME_MSG),
-];
+const HEADER_DEPS: &[(&str, &str)] = &[("std_msgs/Header", HEADER_MSG), ("builtin_interfaces/Time", TIME_MSG)];
 const DIAGNOSTIC_DEPS: &[(&str, &str)] = &[
     ("std_msgs/Header", HEADER_MSG),
     ("builtin_interfaces/Time", TIME_MSG),
@@ -111,8 +108,7 @@ const DIAGNOSTIC_DEPS: &[(&str, &str)] = &[
 ];
 
 /// The delimiter line rosbag2 puts before each dependency: 80 `=`.
-pub const DELIMITER: &str =
-    "================================================================================";
+pub const DELIMITER: &str = "================================================================================";
 
 /// Joins a root definition and its dependencies as rosbag2 does.
 fn full_text(root: &str, deps: &[(&str, &str)]) -> String {

@@ -10,9 +10,7 @@
 //! library puts them) and the parameters are written and handed to the kernel when the file
 //! is created, so they survive whatever happens later.
 
-use super::schema::{
-    self, DIAGNOSTIC_ARRAY, TOPIC_DIAGNOSTICS, TOPIC_SPEED_ADVISORY, TOPIC_SPEED_BUMP, TOPIC_TRACE,
-};
+use super::schema::{self, DIAGNOSTIC_ARRAY, TOPIC_DIAGNOSTICS, TOPIC_SPEED_ADVISORY, TOPIC_SPEED_BUMP, TOPIC_TRACE};
 use super::{cdr, datetime::UtcTime, BagError, PARAMETERS_METADATA};
 use crate::msgs::{OptimiserTrace, SpeedAdvisory, SpeedBump};
 use crate::params::Config;
@@ -127,9 +125,7 @@ impl RunLogOptions {
             )));
         }
         if self.max_chunk_bytes == 0 {
-            return Err(BagError::InvalidOption(
-                "max_chunk_bytes must be > 0".to_string(),
-            ));
+            return Err(BagError::InvalidOption("max_chunk_bytes must be > 0".to_string()));
         }
         if self.prefix.is_empty() || self.prefix.contains(['/', '\\']) {
             return Err(BagError::InvalidOption(format!(
@@ -140,14 +136,10 @@ impl RunLogOptions {
         let channels = self.topics.channels();
         for (k, (topic, _)) in channels.iter().enumerate() {
             if !topic.starts_with('/') || topic.len() < 2 {
-                return Err(BagError::InvalidOption(format!(
-                    "topic {topic:?} must be an absolute ROS name"
-                )));
+                return Err(BagError::InvalidOption(format!("topic {topic:?} must be an absolute ROS name")));
             }
             if channels[..k].iter().any(|(t, _)| t == topic) {
-                return Err(BagError::InvalidOption(format!(
-                    "topic {topic} is given for two message types"
-                )));
+                return Err(BagError::InvalidOption(format!("topic {topic} is given for two message types")));
             }
         }
         Ok(())
@@ -157,11 +149,7 @@ impl RunLogOptions {
 /// The parameters of `config` as (name, value) text pairs, in table order: what
 /// [`RunLog::create`] records as the parameters in force.
 pub fn parameters_of(config: &Config) -> Vec<(String, String)> {
-    config
-        .to_params()
-        .into_iter()
-        .map(|(name, value)| (name.to_string(), value.to_string()))
-        .collect()
+    config.to_params().into_iter().map(|(name, value)| (name.to_string(), value.to_string())).collect()
 }
 
 /// A file sink that counts the bytes handed to it, so the log knows its file size without
@@ -196,10 +184,7 @@ impl Seek for Sink {
         match pos {
             SeekFrom::Current(0) => Ok(at),
             SeekFrom::Start(n) if n == at => Ok(at),
-            _ => Err(std::io::Error::new(
-                std::io::ErrorKind::Unsupported,
-                "run log files are written without seeking",
-            )),
+            _ => Err(std::io::Error::new(std::io::ErrorKind::Unsupported, "run log files are written without seeking")),
         }
     }
 }
@@ -228,29 +213,13 @@ struct OpenFile {
 impl OpenFile {
     /// Creates the file and writes header, schemas, channels and parameters, and hands them
     /// to the kernel at once so they survive any later crash.
-    fn create(
-        path: PathBuf,
-        parameters: &[(String, String)],
-        options: &RunLogOptions,
-    ) -> Result<Self, BagError> {
-        let file = File::options()
-            .write(true)
-            .create_new(true)
-            .open(&path)
-            .map_err(|e| BagError::io(&path, e))?;
+    fn create(path: PathBuf, parameters: &[(String, String)], options: &RunLogOptions) -> Result<Self, BagError> {
+        let file = File::options().write(true).create_new(true).open(&path).map_err(|e| BagError::io(&path, e))?;
         let written = Arc::new(AtomicU64::new(0));
-        let sink = Sink {
-            file: BufWriter::new(file),
-            written: written.clone(),
-            sync: options.sync_on_flush,
-        };
+        let sink = Sink { file: BufWriter::new(file), written: written.clone(), sync: options.sync_on_flush };
         let mcap_options = WriteOptions::new()
             .profile(PROFILE)
-            .library(concat!(
-                "speed-advisor ",
-                env!("CARGO_PKG_VERSION"),
-                " (mcap-rs)"
-            ))
+            .library(concat!("speed-advisor ", env!("CARGO_PKG_VERSION"), " (mcap-rs)"))
             .compression(None)
             // Chunks are cut by this module (time and size), never by the library.
             .chunk_size(None)
@@ -300,20 +269,14 @@ impl OpenFile {
         self.writer.finish()?;
         let mut sink = self.writer.into_inner();
         sink.file.flush().map_err(|e| BagError::io(&self.path, e))?;
-        sink.file
-            .get_ref()
-            .sync_all()
-            .map_err(|e| BagError::io(&self.path, e))?;
+        sink.file.get_ref().sync_all().map_err(|e| BagError::io(&self.path, e))?;
         Ok(self.path)
     }
 }
 
 /// The parameters as an MCAP metadata record.
 fn parameters_metadata(parameters: &[(String, String)]) -> Metadata {
-    Metadata {
-        name: PARAMETERS_METADATA.to_string(),
-        metadata: parameters.iter().cloned().collect(),
-    }
+    Metadata { name: PARAMETERS_METADATA.to_string(), metadata: parameters.iter().cloned().collect() }
 }
 
 /// Seconds to nanoseconds, saturating.
@@ -343,28 +306,17 @@ impl RunLog {
     /// Starts the run's log: creates `options.dir` if missing and the first file, named after
     /// `now_ns` (ns since the Unix epoch, UTC), with the schemas, the channels of every topic
     /// and `parameters` (name, value) as the metadata record [`PARAMETERS_METADATA`].
-    pub fn create(
-        options: &RunLogOptions,
-        parameters: &[(String, String)],
-        now_ns: u64,
-    ) -> Result<Self, BagError> {
+    pub fn create(options: &RunLogOptions, parameters: &[(String, String)], now_ns: u64) -> Result<Self, BagError> {
         options.validate()?;
         std::fs::create_dir_all(&options.dir).map_err(|e| BagError::io(&options.dir, e))?;
-        let base = format!(
-            "{}_{}",
-            options.prefix,
-            UtcTime::from_unix_ns(now_ns).compact()
-        );
+        let base = format!("{}_{}", options.prefix, UtcTime::from_unix_ns(now_ns).compact());
         // Two runs started within one second get distinct stems rather than clobbering.
         let mut stem = base.clone();
         let mut n = 1;
         while options.dir.join(format!("{stem}_0.mcap")).exists() {
             n += 1;
             if n > 10_000 {
-                return Err(BagError::InvalidOption(format!(
-                    "{}: too many runs named {base}",
-                    options.dir.display()
-                )));
+                return Err(BagError::InvalidOption(format!("{}: too many runs named {base}", options.dir.display())));
             }
             stem = format!("{base}-{n}");
         }
@@ -396,11 +348,7 @@ impl RunLog {
     /// Messages of the run that are in written chunks (all files), i.e. that a crash now
     /// would not lose.
     pub fn flushed_messages(&self) -> u64 {
-        self.finished_messages
-            + self
-                .current
-                .as_ref()
-                .map_or(0, |f| f.messages - f.pending_messages)
+        self.finished_messages + self.current.as_ref().map_or(0, |f| f.messages - f.pending_messages)
     }
 
     /// Messages written in the run so far (all files).
@@ -415,21 +363,13 @@ impl RunLog {
     }
 
     /// Records a published SpeedAdvisory on the SpeedAdvisory topic at `log_time_ns`.
-    pub fn write_advisory(
-        &mut self,
-        advisory: &SpeedAdvisory,
-        log_time_ns: u64,
-    ) -> Result<(), BagError> {
+    pub fn write_advisory(&mut self, advisory: &SpeedAdvisory, log_time_ns: u64) -> Result<(), BagError> {
         let topic = self.options.topics.speed_advisory.clone();
         self.write_cdr(&topic, &cdr::encode(advisory)?, log_time_ns)
     }
 
     /// Records one optimiser generation on the trace topic at `log_time_ns`.
-    pub fn write_trace(
-        &mut self,
-        trace: &OptimiserTrace,
-        log_time_ns: u64,
-    ) -> Result<(), BagError> {
+    pub fn write_trace(&mut self, trace: &OptimiserTrace, log_time_ns: u64) -> Result<(), BagError> {
         let topic = self.options.topics.trace.clone();
         self.write_cdr(&topic, &cdr::encode(trace)?, log_time_ns)
     }
@@ -437,22 +377,14 @@ impl RunLog {
     /// Records a diagnostics report on the diagnostics topic at `log_time_ns`. `diagnostics`
     /// is any serde struct wire-identical to `diagnostic_msgs/msg/DiagnosticArray`, such as
     /// [`crate::bag::diagnostics::DiagnosticArray`].
-    pub fn write_diagnostics<M: Serialize>(
-        &mut self,
-        diagnostics: &M,
-        log_time_ns: u64,
-    ) -> Result<(), BagError> {
+    pub fn write_diagnostics<M: Serialize>(&mut self, diagnostics: &M, log_time_ns: u64) -> Result<(), BagError> {
         let topic = self.options.topics.diagnostics.clone();
         self.write_cdr(&topic, &cdr::encode(diagnostics)?, log_time_ns)
     }
 
     /// Records an already serialized `diagnostic_msgs/msg/DiagnosticArray` (CDR with its
     /// 4-byte encapsulation header) on the diagnostics topic at `log_time_ns`.
-    pub fn write_diagnostics_cdr(
-        &mut self,
-        cdr_bytes: &[u8],
-        log_time_ns: u64,
-    ) -> Result<(), BagError> {
+    pub fn write_diagnostics_cdr(&mut self, cdr_bytes: &[u8], log_time_ns: u64) -> Result<(), BagError> {
         let topic = self.options.topics.diagnostics.clone();
         self.write_cdr(&topic, cdr_bytes, log_time_ns)
     }
@@ -460,23 +392,12 @@ impl RunLog {
     /// Records serialized CDR bytes (with the encapsulation header) on `topic`, one of the
     /// [`LogTopics`], at `log_time_ns`. Starts a new file first if this message would pass the
     /// size or duration limit, and writes the open chunk if it is due.
-    pub fn write_cdr(
-        &mut self,
-        topic: &str,
-        cdr_bytes: &[u8],
-        log_time_ns: u64,
-    ) -> Result<(), BagError> {
+    pub fn write_cdr(&mut self, topic: &str, cdr_bytes: &[u8], log_time_ns: u64) -> Result<(), BagError> {
         // A body without its encapsulation header would be unreadable to every ROS 2 tool:
         // refuse it here rather than record it.
         cdr::check_header(cdr_bytes)?;
         // Checked before any rotation, so that a bad call changes nothing.
-        if !self
-            .options
-            .topics
-            .channels()
-            .iter()
-            .any(|(t, _)| *t == topic)
-        {
+        if !self.options.topics.channels().iter().any(|(t, _)| *t == topic) {
             return Err(BagError::UnknownTopic(topic.to_string()));
         }
         let size = cdr_bytes.len() as u64 + MESSAGE_OVERHEAD_BYTES;
@@ -485,18 +406,11 @@ impl RunLog {
             self.rotate()?;
         }
         let file = self.open_file()?;
-        let channel_id = *file
-            .channels
-            .get(topic)
-            .ok_or_else(|| BagError::UnknownTopic(topic.to_string()))?;
+        let channel_id = *file.channels.get(topic).ok_or_else(|| BagError::UnknownTopic(topic.to_string()))?;
         let sequence = file.sequences.entry(channel_id).or_insert(0);
         *sequence = sequence.wrapping_add(1);
-        let header = MessageHeader {
-            channel_id,
-            sequence: *sequence,
-            log_time: log_time_ns,
-            publish_time: log_time_ns,
-        };
+        let header =
+            MessageHeader { channel_id, sequence: *sequence, log_time: log_time_ns, publish_time: log_time_ns };
         file.writer.write_to_known_channel(&header, cdr_bytes)?;
         if file.pending_messages == 0 {
             file.chunk_opened_ns = log_time_ns;
@@ -517,8 +431,7 @@ impl RunLog {
     pub fn set_parameters(&mut self, parameters: &[(String, String)]) -> Result<(), BagError> {
         self.parameters = parameters.to_vec();
         let file = self.open_file()?;
-        file.writer
-            .write_metadata(&parameters_metadata(parameters))?;
+        file.writer.write_metadata(&parameters_metadata(parameters))?;
         file.pending_messages = 0;
         file.pending_bytes = 0;
         file.writer.flush()?;
@@ -531,10 +444,7 @@ impl RunLog {
     pub fn flush_if_due(&mut self, now_ns: u64) -> Result<bool, BagError> {
         let interval = secs_to_ns(self.options.chunk_flush_interval_s);
         match self.current.as_mut() {
-            Some(file)
-                if file.pending_messages > 0
-                    && now_ns.saturating_sub(file.chunk_opened_ns) >= interval =>
-            {
+            Some(file) if file.pending_messages > 0 && now_ns.saturating_sub(file.chunk_opened_ns) >= interval => {
                 file.flush()?;
                 Ok(true)
             }
@@ -559,9 +469,9 @@ impl RunLog {
 
     fn open_file(&mut self) -> Result<&mut OpenFile, BagError> {
         // Only a failed rotation leaves no file open; say so rather than panic.
-        self.current.as_mut().ok_or_else(|| {
-            BagError::InvalidOption("the run log has no open file (an earlier error)".into())
-        })
+        self.current
+            .as_mut()
+            .ok_or_else(|| BagError::InvalidOption("the run log has no open file (an earlier error)".into()))
     }
 
     /// Whether a message of `size` bytes at `log_time_ns` belongs in a new file. A file keeps
@@ -576,10 +486,7 @@ impl RunLog {
         let max_bytes = self.options.max_file_bytes;
         let by_size = max_bytes > 0 && file.size_bytes() + size > max_bytes;
         let max_ns = secs_to_ns(self.options.max_file_duration_s);
-        let by_time = max_ns > 0
-            && file
-                .first_log_ns
-                .is_some_and(|first| log_time_ns.saturating_sub(first) >= max_ns);
+        let by_time = max_ns > 0 && file.first_log_ns.is_some_and(|first| log_time_ns.saturating_sub(first) >= max_ns);
         by_size || by_time
     }
 
@@ -590,10 +497,7 @@ impl RunLog {
             self.finished.push(file.finish()?);
         }
         self.index += 1;
-        let path = self
-            .options
-            .dir
-            .join(format!("{}_{}.mcap", self.stem, self.index));
+        let path = self.options.dir.join(format!("{}_{}.mcap", self.stem, self.index));
         self.current = Some(OpenFile::create(path, &self.parameters, &self.options)?);
         Ok(())
     }

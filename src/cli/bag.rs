@@ -121,31 +121,15 @@ fn mcap_files(path: &Path) -> Result<Vec<PathBuf>> {
 }
 
 fn wall_ns() -> u64 {
-    SystemTime::now()
-        .duration_since(UNIX_EPOCH)
-        .map_or(0, |d| d.as_nanos() as u64)
+    SystemTime::now().duration_since(UNIX_EPOCH).map_or(0, |d| d.as_nanos() as u64)
 }
 
 /// Round `i` of the demo, with stamp `t_ns`. tests/mcap/test_mcap_logs.py checks these
 /// values field by field: keep the two in step.
-fn demo_round(
-    i: u64,
-    t_ns: u64,
-) -> (
-    SpeedBump,
-    SpeedAdvisory,
-    OptimiserTrace,
-    Option<DiagnosticArray>,
-) {
+fn demo_round(i: u64, t_ns: u64) -> (SpeedBump, SpeedAdvisory, OptimiserTrace, Option<DiagnosticArray>) {
     // Exact split of the log time, so that a reader can compare stamp and log time.
-    let stamp = Time {
-        sec: (t_ns / 1_000_000_000) as i32,
-        nanosec: (t_ns % 1_000_000_000) as u32,
-    };
-    let header = Header {
-        stamp,
-        frame_id: "base_link".to_string(),
-    };
+    let stamp = Time { sec: (t_ns / 1_000_000_000) as i32, nanosec: (t_ns % 1_000_000_000) as u32 };
+    let header = Header { stamp, frame_id: "base_link".to_string() };
     let k = (i % 10) as f64;
     let id = (i / 10 + 1) as u32;
     let bump = SpeedBump {
@@ -203,10 +187,7 @@ fn demo_round(
             name: "speed_advisor".to_string(),
             message: "ok".to_string(),
             hardware_id: String::new(),
-            values: vec![KeyValue {
-                key: "round".to_string(),
-                value: i.to_string(),
-            }],
+            values: vec![KeyValue { key: "round".to_string(), value: i.to_string() }],
         }],
     });
     (bump, advisory, trace, diagnostics)
@@ -216,10 +197,7 @@ fn demo_round(
 /// number of messages safe on disk changes, so a test knows what a kill must not lose.
 fn write_demo(args: &DemoArgs) -> Result<ExitCode> {
     if !(args.flush_interval.is_finite() && args.flush_interval > 0.0) {
-        bail!(
-            "--flush-interval: must be a finite number > 0 s, got {}",
-            args.flush_interval
-        );
+        bail!("--flush-interval: must be a finite number > 0 s, got {}", args.flush_interval);
     }
     let options = RunLogOptions {
         dir: args.dir.clone(),
@@ -235,8 +213,8 @@ fn write_demo(args: &DemoArgs) -> Result<ExitCode> {
             wall_ns()
         }
     };
-    let mut log = RunLog::create(&options, &parameters_of(&Config::default()), clock(0))
-        .context("creating the run log")?;
+    let mut log =
+        RunLog::create(&options, &parameters_of(&Config::default()), clock(0)).context("creating the run log")?;
     let mut announced_file = None;
     let mut announced_flushed = 0;
     let mut report = |log: &RunLog| {
