@@ -310,12 +310,45 @@ pub fn recorded(contents: &LogContents) -> Result<Vec<TimedAdvisory>, BagError> 
         }
         out.push(TimedAdvisory {
             log_time_ns: t,
-            time_s: (t as f64 - start_ns as f64) * 1e-9,
+            time_s: t.saturating_sub(start_ns) as f64 * 1e-9,
             shape: shapes.get(&advisory.bump_id).copied().unwrap_or(u8::MAX),
             advisory,
         });
     }
     Ok(out)
+}
+
+/// Writes a run log of a replay into `dir`, as the node would have recorded it: the
+/// parameters of `config`, every SpeedBump of `bumps` and every replayed advisory, at their
+/// (simulated) log times, detections first at equal times. Returns the files written.
+/// Replaying such a file gives exactly its advisories again (see `tests/replay.rs`).
+pub fn record(
+    dir: &std::path::Path,
+    config: &Config,
+    bumps: &[(u64, SpeedBump)],
+    replayed: &Replay,
+) -> Result<Vec<std::path::PathBuf>, BagError> {
+    let options = crate::bag::RunLogOptions {
+        dir: dir.to_path_buf(),
+        prefix: "speed_advisor_replay".to_string(),
+        ..crate::bag::RunLogOptions::default()
+    };
+    let mut log = crate::bag::RunLog::create(
+        &options,
+        &crate::bag::parameters_of(config),
+        replayed.start_ns,
+    )?;
+    let mut advisories = replayed.advisories.iter().peekable();
+    for (t, bump) in bumps {
+        while let Some(a) = advisories.next_if(|a| a.log_time_ns < *t) {
+            log.write_advisory(&a.advisory, a.log_time_ns)?;
+        }
+        log.write_bump(bump, *t)?;
+    }
+    for a in advisories {
+        log.write_advisory(&a.advisory, a.log_time_ns)?;
+    }
+    log.finish()
 }
 
 /// One disagreement found by [`check`].

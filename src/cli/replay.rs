@@ -51,6 +51,10 @@ pub struct ReplayArgs {
     /// Simulated time each optimiser job takes (s).
     #[arg(long, default_value_t = 0.0, value_name = "S")]
     pub job_time: f64,
+    /// Also write the replay as a run log (SpeedBumps, replayed advisories, parameters) into
+    /// this directory.
+    #[arg(long, value_name = "DIR", conflicts_with = "publish")]
+    pub record: Option<PathBuf>,
     /// Instead of replaying: publish the SpeedBump messages onto DDS at the recorded rate (as
     /// `ros2 bag play`), on node.input_topic after the ROS arguments' remaps; ROS_DOMAIN_ID
     /// is honoured.
@@ -129,6 +133,13 @@ pub fn run(args: ReplayArgs) -> Result<ExitCode> {
             job_time_s: args.job_time,
         },
     )?;
+    if let Some(dir) = &args.record {
+        let files = replay::record(dir, &config, &bumps, &result)
+            .with_context(|| format!("--record {}", dir.display()))?;
+        for f in files {
+            eprintln!("recorded the replay in {}", f.display());
+        }
+    }
     let mut out = std::io::stdout().lock();
     let text = replay::table(&result.advisories);
     match out.write_all(text.as_bytes()) {
