@@ -530,8 +530,8 @@ pub fn table(advisories: &[TimedAdvisory]) -> String {
                 format!("{:.1}", a.improvement * 100.0),
             ),
         };
-        out.push_str(&format!(
-            "{:>8.3}  {:>5}  {:<11}  {:<11}  {:>6}  {:>7}  {:>7}  {:>7}  {:>7}  {}\n",
+        let row = format!(
+            "{:>8.3}  {:>5}  {:<11}  {:<11}  {:>6}  {:>7}  {:>7}  {:>7}  {:>7}  {}",
             t.time_s,
             a.bump_id,
             shape_name(t.shape),
@@ -542,7 +542,9 @@ pub fn table(advisories: &[TimedAdvisory]) -> String {
             f,
             imp,
             a.reason
-        ));
+        );
+        out.push_str(row.trim_end());
+        out.push('\n');
     }
     out
 }
