@@ -32,7 +32,7 @@
 
 use crate::advisor::{Advisor, AdvisorSettings, SettingsError};
 use crate::bag::{BagError, LogContents};
-use crate::msgs::{SpeedAdvisory, SpeedBump, Time};
+use crate::msgs::{OptimiserTrace, SpeedAdvisory, SpeedBump, Time};
 use crate::optimiser::Bounds;
 use crate::params::{Config, ParamError, ParamSet, ParamValue};
 use std::collections::BTreeMap;
@@ -103,6 +103,8 @@ pub struct Replay {
     pub detections: usize,
     /// The advisories, in issue order.
     pub advisories: Vec<TimedAdvisory>,
+    /// The optimiser traces (one per generation), with their log times (ns), in order.
+    pub traces: Vec<(u64, OptimiserTrace)>,
 }
 
 /// The configuration a run log was recorded with: `base` with every parameter recorded in
@@ -150,6 +152,7 @@ struct Sim<'a> {
     advisor: Advisor,
     shapes: BTreeMap<u32, u8>,
     out: Vec<TimedAdvisory>,
+    traces: Vec<(u64, OptimiserTrace)>,
 }
 
 impl Sim<'_> {
@@ -249,6 +252,7 @@ pub fn replay(
         advisor: Advisor::new(settings),
         shapes: BTreeMap::new(),
         out: Vec::new(),
+        traces: Vec::new(),
     };
     let mut clock_ns = start_ns;
     let mut jobs = 0usize;
@@ -273,6 +277,10 @@ pub fn replay(
                 let done_s = sim.seconds(clock_ns);
                 let advisories = sim.advisor.complete(result, done_s, options.job_time_s);
                 sim.emit(advisories, clock_ns);
+                for mut trace in sim.advisor.take_traces() {
+                    trace.header.stamp = stamp_of(clock_ns);
+                    sim.traces.push((clock_ns, trace));
+                }
             }
             // Without a job, next_job marked a track finished: look again at this moment.
             continue;
@@ -289,6 +297,7 @@ pub fn replay(
         start_ns,
         detections: bumps.len(),
         advisories: sim.out,
+        traces: sim.traces,
     })
 }
 
@@ -339,15 +348,24 @@ pub fn record(
         replayed.start_ns,
     )?;
     let mut advisories = replayed.advisories.iter().peekable();
-    for (t, bump) in bumps {
-        while let Some(a) = advisories.next_if(|a| a.log_time_ns < *t) {
+    let mut traces = replayed.traces.iter().peekable();
+    let mut outputs_before = |log: &mut crate::bag::RunLog, t: u64| -> Result<(), BagError> {
+        while let Some(a) = advisories.next_if(|a| a.log_time_ns < t) {
+            while let Some((tt, trace)) = traces.next_if(|(tt, _)| *tt <= a.log_time_ns) {
+                log.write_trace(trace, *tt)?;
+            }
             log.write_advisory(&a.advisory, a.log_time_ns)?;
         }
+        while let Some((tt, trace)) = traces.next_if(|(tt, _)| *tt < t) {
+            log.write_trace(trace, *tt)?;
+        }
+        Ok(())
+    };
+    for (t, bump) in bumps {
+        outputs_before(&mut log, *t)?;
         log.write_bump(bump, *t)?;
     }
-    for a in advisories {
-        log.write_advisory(&a.advisory, a.log_time_ns)?;
-    }
+    outputs_before(&mut log, u64::MAX)?;
     log.finish()
 }
 

@@ -63,7 +63,7 @@ def test_bag_decodes_completely(bag):
         assert nan_heights == 1
         assert statuses[(90, 3)] == 1, statuses  # REJECTED
         assert statuses[(1, 0)] >= 1 and statuses[(2, 0)] >= 1, statuses  # OPTIMAL
-        assert counts["/diagnostics"] >= 1 and counts["/speed_advisor/trace"] == 0
+        assert counts["/diagnostics"] >= 1 and counts["/speed_advisor/trace"] >= 1
         metadata = {m.name: m.metadata for m in reader.iter_metadata()}
         params = metadata["speed_advisor.parameters"]
         assert params["optimiser.generations"] == "8" and params["node.road_speed_limit_mps"] == "16.67"
