@@ -476,7 +476,7 @@ pub fn check(
                 }
                 let scale = x.objective.abs().max(y.objective.abs()).max(1e-12);
                 let rel = (x.objective - y.objective).abs() / scale;
-                if !(rel <= tolerance) {
+                if rel.is_nan() || rel > tolerance {
                     out.push(mismatch(format!(
                         "final objective F differs by {:.3} % (recorded {:.6}, replayed {:.6}; tolerance {} %)",
                         rel * 100.0,
