@@ -422,7 +422,6 @@ impl Default for NodeConfig {
     }
 }
 
-
 macro_rules! parameters {
     ($( $name:literal => $($field:ident).+ : $ty:ty, $rule:expr, $doc:literal; )*) => {
         /// Every parameter, in the order of the default parameter file.
@@ -577,6 +576,24 @@ impl Config {
         let mut config = Config::default();
         config.apply(&ParamSet::from_file(path, NODE_NAME)?)?;
         Ok(config)
+    }
+
+    /// Every parameter as a Markdown table row: name, type, value, rule, description.
+    pub fn to_markdown(&self) -> String {
+        let mut out = String::from(
+            "| name | type | default | range | description |\n|---|---|---|---|---|\n",
+        );
+        for spec in PARAMETERS {
+            let value = self
+                .get(spec.name)
+                .map(|v| v.to_string())
+                .unwrap_or_default();
+            out += &format!(
+                "| `{}` | {} | `{}` | {} | {} |\n",
+                spec.name, spec.type_name, value, spec.rule, spec.description
+            );
+        }
+        out
     }
 
     /// The configuration as a ROS 2 parameter file for [`NODE_NAME`].
