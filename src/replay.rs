@@ -205,7 +205,9 @@ impl Sim<'_> {
     fn timers(&mut self, now_ns: u64) {
         let now_s = self.seconds(now_ns);
         self.advisor.expire(now_s);
-        let fallbacks = self.advisor.overdue(now_s);
+        let mut fallbacks = self.advisor.overdue(now_s);
+        // The advisor keeps its tracks in a HashMap: give simultaneous FALLBACKs a fixed order.
+        fallbacks.sort_by_key(|a| a.bump_id);
         self.emit(fallbacks, now_ns);
     }
 
@@ -602,7 +604,14 @@ mod tests {
             (t0, bump(1, 0.015)),
             (t0 + 100_000_000, bump(1, 0.0152)),
             (t0 + 200_000_000, bump(9, f64::NAN)),
-            (t0 + 300_000_000, bump(2, 0.03)),
+            // Another distance: equal urgency ties are broken by the advisor's HashMap order.
+            (
+                t0 + 300_000_000,
+                SpeedBump {
+                    distance: 60.0,
+                    ..bump(2, 0.03)
+                },
+            ),
         ]
     }
 
