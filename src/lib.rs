@@ -12,3 +12,4 @@ pub mod node;
 pub mod objective;
 pub mod optimiser;
 pub mod params;
+pub mod replay;

@@ -5,6 +5,7 @@ mod evaluate;
 mod optimize;
 mod paper;
 mod plot;
+mod replay;
 pub mod report;
 mod run;
 
@@ -40,6 +41,9 @@ enum Command {
         #[arg(long)]
         markdown: bool,
     },
+    /// Replay a recorded run (MCAP) through the advisor: table of advisories, --check against
+    /// the recorded ones, or --publish the SpeedBumps onto DDS.
+    Replay(replay::ReplayArgs),
     /// Run the ROS 2 node: speed_bump in, speed_advisory out.
     Run(run::RunArgs),
 }
@@ -154,6 +158,7 @@ pub fn run(cli: Cli) -> Result<ExitCode> {
             );
             Ok(ExitCode::SUCCESS)
         }
+        Command::Replay(args) => replay::run(args),
         Command::Run(args) => run::run(args),
     }
 }
