@@ -15,7 +15,7 @@ use super::dynamics::{
     SMALL_ANGLE_LIMIT_RAD,
 };
 use super::metrics::{Metrics, MetricsAccumulator, Observer, Sample};
-use super::road::{with_profile, BumpProfile, PhaseRotor, Road, RoadSampler};
+use super::road::{with_profile, BumpProfile, PhaseRotor, Road, RoadSampler, WheelInputs};
 use super::simulation::{check_run, OperatingPoint, SimulationConfig, SimulationError};
 use super::vehicle::{with_powers, Power, Vehicle};
 
@@ -31,12 +31,23 @@ fn lanes(f: impl FnMut(usize) -> f64) -> Lanes {
 }
 
 /// Road inputs of every lane at one instant.
-#[derive(Clone, Copy)]
+#[derive(Clone, Copy, Default)]
 struct BatchInputs {
     y_front: Lanes,
     ydot_front: Lanes,
     y_rear: Lanes,
     ydot_rear: Lanes,
+}
+
+impl BatchInputs {
+    /// Lane `l`'s inputs.
+    #[inline(always)]
+    fn set(&mut self, l: usize, w: WheelInputs) {
+        self.y_front[l] = w.y_front_m;
+        self.ydot_front[l] = w.ydot_front_mps;
+        self.y_rear[l] = w.y_rear_m;
+        self.ydot_rear[l] = w.ydot_rear_mps;
+    }
 }
 
 /// Forces and deflections of every lane (see [`super::dynamics::Forces`]).
@@ -311,25 +322,15 @@ fn run_batch<PT: Power, PS: Power, B: BumpProfile>(
     let mut phase = PhaseRotor::for_rates(lanes(|l| speed[l] * road.wavenumber_per_m()), 0.5 * dt);
     let inputs_at = |t: f64, phase: &PhaseRotor<LANES>, b: &mut BatchInputs| {
         for l in 0..LANES {
-            let w = road.inputs_at_speed(speed[l], t, phase.sin[l], phase.cos[l]);
-            b.y_front[l] = w.y_front_m;
-            b.ydot_front[l] = w.ydot_front_mps;
-            b.y_rear[l] = w.y_rear_m;
-            b.ydot_rear[l] = w.ydot_rear_mps;
+            b.set(
+                l,
+                road.inputs_at_speed(speed[l], t, phase.sin[l], phase.cos[l]),
+            );
         }
     };
-    let mut first = BatchInputs {
-        y_front: [0.0; LANES],
-        ydot_front: [0.0; LANES],
-        y_rear: [0.0; LANES],
-        ydot_rear: [0.0; LANES],
-    };
+    let mut first = BatchInputs::default();
     for l in 0..LANES {
-        let w = samplers[l].inputs(0.0);
-        first.y_front[l] = w.y_front_m;
-        first.ydot_front[l] = w.ydot_front_mps;
-        first.y_rear[l] = w.y_rear_m;
-        first.ydot_rear[l] = w.ydot_rear_mps;
+        first.set(l, samplers[l].inputs(0.0));
     }
     let (mut mid, mut end) = (first, first);
     let static_front = vehicle.static_tyre_load_front_n;
