@@ -266,7 +266,8 @@ impl AdvisorSettings {
         Ok(Self {
             vehicle,
             simulation: config.simulation,
-            objective: config.objective,
+            // J's v_hi is the advised speed's cap: the bound's maximum or the road limit.
+            objective: config.objective_config(capped.speed_mps.max),
             bounds: capped,
             immune,
             node: config.node.clone(),

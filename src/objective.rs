@@ -1,17 +1,122 @@
-//! The weighted comfort-and-safety objective of MODEL.md (paper Eq. 19) and its affinity.
+//! The objectives that score a simulated run: the product's `comfort` objective (MODEL.md
+//! "Comfort and safety": the fastest crossing within an ISO 2631-1 comfort limit and the
+//! tyre-load and travel margins) and the paper's weighted objective F (Eq. 19, `paper`), with
+//! affinity 1/objective for the optimiser.
 
-use crate::model::batch::{simulate_batch_below, Cutoff};
+use crate::model::batch::{simulate_batch_below, RunBound};
+use crate::model::comfort::RideSoFar;
+use crate::model::metrics::RmsAccumulator;
 use crate::model::{
-    simulate, Metrics, OperatingPoint, Road, SimulationConfig, SimulationError, Vehicle,
+    simulate, Metrics, OperatingPoint, Road, SafetyMetrics, SimulationConfig, SimulationError,
+    Vehicle,
 };
 use serde::{Deserialize, Serialize};
+use std::fmt;
+use std::str::FromStr;
 use thiserror::Error;
 
-/// Weights ω of metrics 1–5 (body displacement, front and rear deflection, front and rear
-/// dynamic tyre load) and the reference operating point that normalises them.
+/// Which objective the optimiser minimises.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ObjectiveMode {
+    /// J of MODEL.md: the fastest crossing within the comfort and safety limits.
+    #[default]
+    Comfort,
+    /// F of the paper's Eq. 19: weighted rms ratios against the reference point.
+    Paper,
+}
+
+impl ObjectiveMode {
+    /// The name used in parameters, on the command line and in JSON.
+    pub fn name(self) -> &'static str {
+        match self {
+            ObjectiveMode::Comfort => "comfort",
+            ObjectiveMode::Paper => "paper",
+        }
+    }
+}
+
+impl fmt::Display for ObjectiveMode {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+/// An objective mode name that is neither `comfort` nor `paper`.
+#[derive(Debug, Clone, PartialEq, Error)]
+#[error("unknown objective mode {0:?} (expected comfort or paper)")]
+pub struct UnknownMode(pub String);
+
+impl FromStr for ObjectiveMode {
+    type Err = UnknownMode;
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        match s {
+            "comfort" => Ok(ObjectiveMode::Comfort),
+            "paper" => Ok(ObjectiveMode::Paper),
+            other => Err(UnknownMode(other.to_string())),
+        }
+    }
+}
+
+/// The limits of the comfort objective (MODEL.md "Comfort and safety").
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct ComfortLimits {
+    /// Highest worst-seat MTVV M (m/s²).
+    pub mtvv_limit_mps2: f64,
+    /// Least tyre load ratio r, either axle (-).
+    pub min_tyre_load_ratio: f64,
+    /// Largest |suspension deflection| δ, either axle (m).
+    pub max_deflection_m: f64,
+}
+
+impl Default for ComfortLimits {
+    fn default() -> Self {
+        Self {
+            mtvv_limit_mps2: 3.0,
+            min_tyre_load_ratio: 0.1,
+            max_deflection_m: 0.08,
+        }
+    }
+}
+
+/// The speed bounds in force, v_lo and v_hi of J (m/s; v_hi already includes the road limit).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct SpeedRange {
+    /// v_lo (m/s).
+    pub low_mps: f64,
+    /// v_hi (m/s).
+    pub high_mps: f64,
+}
+
+impl Default for SpeedRange {
+    /// The default speed bounds: 5 to 60 km/h.
+    fn default() -> Self {
+        Self {
+            low_mps: 5.0 / 3.6,
+            high_mps: 60.0 / 3.6,
+        }
+    }
+}
+
+/// ε of J: the weight of comfort among equally fast feasible crossings.
+pub const COMFORT_EPSILON: f64 = 0.01;
+
+/// Speed increase (relative) at which [`Objective::limited_by`] looks for the limit that
+/// stops a faster crossing.
+pub const LIMIT_PROBE_SPEEDUP: f64 = 0.02;
+
+/// Everything that defines an objective besides the vehicle, the road and the integration:
+/// the mode, the comfort limits and speed range of J, and the weights and reference point of
+/// the paper's F (always computed).
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct ObjectiveConfig {
-    /// ω_1..ω_5 (dimensionless).
+    /// The objective in force.
+    pub mode: ObjectiveMode,
+    /// Limits of J.
+    pub limits: ComfortLimits,
+    /// v_lo, v_hi of J.
+    pub speed_range: SpeedRange,
+    /// ω_1..ω_5 of F (dimensionless).
     pub weights: [f64; 5],
     /// The point at which F = 1 (the paper's "before": 40 km/h, 500/500 N s/m).
     pub reference: OperatingPoint,
@@ -20,8 +125,43 @@ pub struct ObjectiveConfig {
 impl Default for ObjectiveConfig {
     fn default() -> Self {
         Self {
+            mode: ObjectiveMode::default(),
+            limits: ComfortLimits::default(),
+            speed_range: SpeedRange::default(),
             weights: [0.20, 0.15, 0.15, 0.25, 0.25],
             reference: OperatingPoint::paper_reference(),
+        }
+    }
+}
+
+/// What stops a faster crossing at an advised point (comfort mode).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum LimitedBy {
+    /// The advice is at v_hi: the speed bound or road limit.
+    SpeedLimit,
+    /// The worst-seat MTVV limit.
+    Comfort,
+    /// The least tyre load ratio.
+    TyreLoad,
+    /// The largest suspension deflection.
+    Deflection,
+    /// No point in the box meets the limits: the least-violating point is advised.
+    Infeasible,
+    /// Paper mode: the optimum of F, not a limit.
+    PaperObjective,
+}
+
+impl LimitedBy {
+    /// The name used in JSON and on the command line.
+    pub fn name(self) -> &'static str {
+        match self {
+            LimitedBy::SpeedLimit => "speed_limit",
+            LimitedBy::Comfort => "comfort",
+            LimitedBy::TyreLoad => "tyre_load",
+            LimitedBy::Deflection => "deflection",
+            LimitedBy::Infeasible => "infeasible",
+            LimitedBy::PaperObjective => "paper_objective",
         }
     }
 }
@@ -40,6 +180,16 @@ pub enum ObjectiveError {
         /// The value given.
         value: f64,
     },
+    /// A comfort limit or the speed range is unusable.
+    #[error("{name} must be {rule}, got {value}")]
+    Limit {
+        /// What is wrong.
+        name: &'static str,
+        /// What it must be.
+        rule: &'static str,
+        /// The value given.
+        value: f64,
+    },
     /// The road does not excite a weighted metric at the reference point, so it cannot be
     /// normalised (a flat road, say).
     #[error("reference rms of metric {index} is 0: the road excites nothing to normalise by")]
@@ -52,17 +202,24 @@ pub enum ObjectiveError {
 /// Reference rms values at or below this (in the metric's SI unit) count as no excitation.
 pub const MIN_REFERENCE_RMS: f64 = 1e-12;
 
-/// One point evaluated: its metrics, F and affinity 1/F.
+/// One point evaluated: its metrics and scores.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Evaluation {
     /// The point.
     pub point: OperatingPoint,
     /// Its metrics over its window.
     pub metrics: Metrics,
-    /// F = Σ ω_i · rms_i / rms_i,ref (dimensionless; 1 at the reference).
+    /// The objective in force: J in comfort mode, F in paper mode (dimensionless, lower is
+    /// better).
     pub objective: f64,
-    /// 1/F.
+    /// 1/objective.
     pub affinity: f64,
+    /// The paper's F = Σ ω_i · rms_i / rms_i,ref (1 at the reference), whatever the mode.
+    pub paper_objective: f64,
+    /// V of MODEL.md: how far the point is outside the comfort and safety limits (0 inside).
+    pub violation: f64,
+    /// Whether V = 0.
+    pub feasible: bool,
 }
 
 /// The objective for one vehicle on one road: simulates a point and scores it against the
@@ -75,10 +232,73 @@ pub struct Objective {
     pub road: Road,
     /// Integration settings.
     pub simulation: SimulationConfig,
-    /// Weights and reference point.
+    /// Mode, limits, weights and reference point.
     pub config: ObjectiveConfig,
     /// Metrics at the reference point.
     pub reference: Metrics,
+}
+
+fn check_limit(name: &'static str, value: f64) -> Result<(), ObjectiveError> {
+    if value.is_finite() && value > 0.0 {
+        Ok(())
+    } else {
+        Err(ObjectiveError::Limit {
+            name,
+            rule: "a finite number > 0",
+            value,
+        })
+    }
+}
+
+impl ObjectiveConfig {
+    /// Checks the weights, limits and speed range.
+    pub fn validate(&self) -> Result<(), ObjectiveError> {
+        for (index, &value) in self.weights.iter().enumerate() {
+            if !(value.is_finite() && value >= 0.0) {
+                return Err(ObjectiveError::Weight { index, value });
+            }
+        }
+        check_limit("comfort.mtvv_limit_mps2", self.limits.mtvv_limit_mps2)?;
+        check_limit(
+            "safety.min_tyre_load_ratio",
+            self.limits.min_tyre_load_ratio,
+        )?;
+        check_limit("safety.max_deflection_m", self.limits.max_deflection_m)?;
+        check_limit("speed range low", self.speed_range.low_mps)?;
+        check_limit("speed range high", self.speed_range.high_mps)?;
+        if self.speed_range.high_mps < self.speed_range.low_mps {
+            return Err(ObjectiveError::Limit {
+                name: "speed range high",
+                rule: "at least the low end",
+                value: self.speed_range.high_mps,
+            });
+        }
+        Ok(())
+    }
+
+    /// V of MODEL.md for a worst-seat MTVV and the safety margins: the sum of the relative
+    /// excesses over the limits (0 when every limit holds). Monotone in each argument, so
+    /// figures of part of a run give a lower bound of the whole run's V.
+    pub fn violation(&self, worst_mtvv_mps2: f64, safety: &SafetyMetrics) -> f64 {
+        let l = &self.limits;
+        let over = |x: f64| x.max(0.0);
+        over(worst_mtvv_mps2 / l.mtvv_limit_mps2 - 1.0)
+            + over(1.0 - safety.min_tyre_load_ratio_front / l.min_tyre_load_ratio)
+            + over(1.0 - safety.min_tyre_load_ratio_rear / l.min_tyre_load_ratio)
+            + over(safety.max_deflection_front_m / l.max_deflection_m - 1.0)
+            + over(safety.max_deflection_rear_m / l.max_deflection_m - 1.0)
+    }
+
+    /// J of a feasible point at `speed_mps`: v_hi/v + ε·MTVV/M.
+    pub fn feasible_comfort_objective(&self, speed_mps: f64, worst_mtvv_mps2: f64) -> f64 {
+        self.speed_range.high_mps / speed_mps
+            + COMFORT_EPSILON * worst_mtvv_mps2 / self.limits.mtvv_limit_mps2
+    }
+
+    /// J of an infeasible point of violation V: v_hi/v_lo + 1 + ε + V, above every feasible J.
+    pub fn infeasible_comfort_objective(&self, violation: f64) -> f64 {
+        self.speed_range.high_mps / self.speed_range.low_mps + 1.0 + COMFORT_EPSILON + violation
+    }
 }
 
 impl Objective {
@@ -89,11 +309,7 @@ impl Objective {
         simulation: SimulationConfig,
         config: ObjectiveConfig,
     ) -> Result<Self, ObjectiveError> {
-        for (index, &value) in config.weights.iter().enumerate() {
-            if !(value.is_finite() && value >= 0.0) {
-                return Err(ObjectiveError::Weight { index, value });
-            }
-        }
+        config.validate()?;
         let reference = simulate(&vehicle, &road, &config.reference, &simulation)?;
         for (i, (&r, &w)) in reference
             .rms
@@ -116,12 +332,12 @@ impl Objective {
         })
     }
 
-    /// F for metrics of a run on this road.
-    pub fn score(&self, metrics: &Metrics) -> f64 {
+    /// The paper's F for metrics of a run on this road.
+    pub fn paper_score(&self, metrics: &Metrics) -> f64 {
         let reference = self.reference.rms.objective_terms();
         let weights = self.config.weights;
         let values = metrics.rms.objective_terms();
-        // Summed in the order of `MetricsAccumulator::objective_lower_bound`, which bounds it.
+        // Summed in the order of `RmsAccumulator::objective_lower_bound`, which bounds it.
         (0..5)
             .filter(|&i| weights[i] > 0.0)
             .map(|i| weights[i] * values[i] / reference[i])
@@ -147,34 +363,138 @@ impl Objective {
             .collect()
     }
 
-    /// [`Objective::evaluate_many`], except that a run is abandoned (`Ok(None)`) as soon as its
-    /// partial sums prove that its F will exceed its entry of `thresholds`: an exact shortcut
-    /// for callers that only want points better than a known one.
+    /// [`Objective::evaluate_many`], except that a run is abandoned (`Ok(None)`) as soon as
+    /// what it has shown proves that its objective will exceed its entry of `thresholds`: an
+    /// exact shortcut for callers that only want points better than a known one. In comfort
+    /// mode a point whose speed alone loses is not simulated at all.
     pub fn evaluate_many_below(
         &self,
         points: &[OperatingPoint],
         thresholds: &[f64],
     ) -> Vec<Result<Option<Evaluation>, ObjectiveError>> {
-        let cutoff = Cutoff {
-            weights: self.config.weights,
-            reference: self.reference.rms.objective_terms(),
+        simulate_batch_below(
+            &self.vehicle,
+            &self.road,
+            points,
+            &self.simulation,
+            &Bound(self),
             thresholds,
-        };
-        simulate_batch_below(&self.vehicle, &self.road, points, &self.simulation, &cutoff)
-            .into_iter()
-            .zip(points)
-            .map(|(m, p)| Ok(m?.map(|m| self.evaluation(*p, m))))
-            .collect()
+        )
+        .into_iter()
+        .zip(points)
+        .map(|(m, p)| Ok(m?.map(|m| self.evaluation(*p, m))))
+        .collect()
     }
 
     /// Builds the [`Evaluation`] of `point` from its already simulated `metrics`.
     pub fn evaluation(&self, point: OperatingPoint, metrics: Metrics) -> Evaluation {
-        let objective = self.score(&metrics);
+        let c = &self.config;
+        let paper_objective = self.paper_score(&metrics);
+        let worst_mtvv = metrics.comfort.worst_mtvv_mps2;
+        let violation = c.violation(worst_mtvv, &metrics.safety);
+        let feasible = violation == 0.0;
+        let objective = match c.mode {
+            ObjectiveMode::Paper => paper_objective,
+            ObjectiveMode::Comfort if feasible => {
+                c.feasible_comfort_objective(point.speed_mps, worst_mtvv)
+            }
+            ObjectiveMode::Comfort => c.infeasible_comfort_objective(violation),
+        };
         Evaluation {
             point,
             metrics,
             objective,
             affinity: 1.0 / objective,
+            paper_objective,
+            violation,
+            feasible,
+        }
+    }
+
+    /// What stops a faster crossing than `best` (an optimiser's result on this objective):
+    /// `SpeedLimit` at v_hi; `Infeasible` when it breaks a limit; else the limit closest to
+    /// binding (largest share of its limit used) when the speed is raised by
+    /// [`LIMIT_PROBE_SPEEDUP`] with the same dampers (one more simulation). In paper mode:
+    /// `SpeedLimit` at v_hi, else `PaperObjective`.
+    pub fn limited_by(&self, best: &Evaluation) -> Result<LimitedBy, ObjectiveError> {
+        let c = &self.config;
+        let v_hi = c.speed_range.high_mps;
+        if best.point.speed_mps >= v_hi * (1.0 - 1e-6) {
+            return Ok(LimitedBy::SpeedLimit);
+        }
+        if c.mode == ObjectiveMode::Paper {
+            return Ok(LimitedBy::PaperObjective);
+        }
+        if !best.feasible {
+            return Ok(LimitedBy::Infeasible);
+        }
+        let faster = OperatingPoint {
+            speed_mps: (best.point.speed_mps * (1.0 + LIMIT_PROBE_SPEEDUP)).min(v_hi),
+            ..best.point
+        };
+        let m = self.evaluate(&faster)?.metrics;
+        let l = &c.limits;
+        let s = &m.safety;
+        let shares = [
+            (
+                m.comfort.worst_mtvv_mps2 / l.mtvv_limit_mps2,
+                LimitedBy::Comfort,
+            ),
+            (
+                l.min_tyre_load_ratio
+                    / s.min_tyre_load_ratio_front
+                        .min(s.min_tyre_load_ratio_rear)
+                        .max(f64::MIN_POSITIVE),
+                LimitedBy::TyreLoad,
+            ),
+            (
+                s.max_deflection_front_m.max(s.max_deflection_rear_m) / l.max_deflection_m,
+                LimitedBy::Deflection,
+            ),
+        ];
+        Ok(shares
+            .into_iter()
+            .fold((f64::NEG_INFINITY, LimitedBy::Comfort), |best, x| {
+                if x.0 > best.0 {
+                    x
+                } else {
+                    best
+                }
+            })
+            .1)
+    }
+}
+
+/// The exact cutoff of [`Objective::evaluate_many_below`].
+struct Bound<'a>(&'a Objective);
+
+impl RunBound for Bound<'_> {
+    fn lower_bound(
+        &self,
+        speed_mps: f64,
+        rms: &RmsAccumulator,
+        total_samples: u64,
+        ride: &RideSoFar,
+    ) -> f64 {
+        let o = self.0;
+        let c = &o.config;
+        match c.mode {
+            ObjectiveMode::Paper => rms.objective_lower_bound(
+                total_samples,
+                &c.weights,
+                &o.reference.rms.objective_terms(),
+            ),
+            ObjectiveMode::Comfort => {
+                // Running maxima only grow and minima only fall, so V so far bounds the final
+                // V from below; a run feasible so far may still turn infeasible.
+                let violation = c.violation(ride.worst_mtvv_mps2, &ride.safety);
+                if violation > 0.0 {
+                    c.infeasible_comfort_objective(violation)
+                } else {
+                    c.feasible_comfort_objective(speed_mps, ride.worst_mtvv_mps2)
+                        .min(c.infeasible_comfort_objective(0.0))
+                }
+            }
         }
     }
 }

@@ -5,8 +5,8 @@
 //! description. The same table serves the params file, `--ros-args -p`, the ROS parameter
 //! services and the README's parameter table.
 
-use crate::model::{SimulationConfig, Vehicle, VehicleParams};
-use crate::objective::ObjectiveConfig;
+use crate::model::{SeatPositions, SimulationConfig, Vehicle, VehicleParams};
+use crate::objective::{ObjectiveConfig, ObjectiveMode};
 use crate::optimiser::{Bounds, ImmuneConfig};
 use std::collections::BTreeMap;
 use std::fmt;
@@ -252,6 +252,49 @@ impl<const N: usize> ParamType for [f64; N] {
     }
 }
 
+impl ParamType for ObjectiveMode {
+    const TYPE_NAME: &'static str = "string";
+    fn from_value(name: &str, value: &ParamValue) -> Result<Self, ParamError> {
+        match value {
+            ParamValue::String(v) => {
+                v.parse()
+                    .map_err(|e: crate::objective::UnknownMode| ParamError::OutOfRange {
+                        name: name.to_string(),
+                        reason: e.to_string(),
+                    })
+            }
+            _ => Err(wrong_type(name, Self::TYPE_NAME, value)),
+        }
+    }
+    fn to_value(&self) -> ParamValue {
+        ParamValue::String(self.name().to_string())
+    }
+    fn numbers(&self) -> Vec<f64> {
+        Vec::new()
+    }
+}
+
+impl ParamType for SeatPositions {
+    const TYPE_NAME: &'static str = "double_array";
+    fn from_value(name: &str, value: &ParamValue) -> Result<Self, ParamError> {
+        match value {
+            ParamValue::DoubleArray(v) => {
+                SeatPositions::new(v).map_err(|e| ParamError::OutOfRange {
+                    name: name.to_string(),
+                    reason: e.to_string(),
+                })
+            }
+            _ => Err(wrong_type(name, Self::TYPE_NAME, value)),
+        }
+    }
+    fn to_value(&self) -> ParamValue {
+        ParamValue::DoubleArray(self.as_slice().to_vec())
+    }
+    fn numbers(&self) -> Vec<f64> {
+        self.as_slice().to_vec()
+    }
+}
+
 /// The range rule of a parameter, applied to each of its numbers.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum Rule {
@@ -333,11 +376,12 @@ impl Default for Config {
             vehicle: VehicleParams::default(),
             simulation: SimulationConfig::default(),
             objective: ObjectiveConfig::default(),
-            // The paper's box, but with a 10 km/h floor: on this model the objective keeps
-            // falling down to a crawl (it has no travel-time term), and advice to cross at
-            // 1 km/h serves no driver. params/paper-bounds.yaml restores the paper's box.
+            // The paper's box with a 5 km/h floor (Autoware's least speed-bump slow-down
+            // speed): the comfort objective does not favour a crawl. params/paper.yaml
+            // restores the paper objective with its 10 km/h floor, params/paper-bounds.yaml
+            // the paper's whole box.
             bounds: Bounds {
-                speed_mps: crate::optimiser::Range::new(10.0 / 3.6, 60.0 / 3.6),
+                speed_mps: crate::optimiser::Range::new(5.0 / 3.6, 60.0 / 3.6),
                 ..Bounds::paper()
             },
             optimiser: ImmuneConfig::default(),
@@ -485,6 +529,11 @@ parameters! {
     "simulation.dt_s" => simulation.dt_s: f64, Rule::Between(1e-5, 0.01), "RK4 step (s)";
     "simulation.horizon_s" => simulation.horizon_s: f64, Rule::Between(0.01, 3600.0), "evaluation window for an unbounded bump field (s)";
     "simulation.settle_s" => simulation.settle_s: f64, Rule::Between(0.0, 60.0), "time after the rear wheel leaves a counted field's last bump (s)";
+    "objective.mode" => objective.mode: ObjectiveMode, Rule::Any, "objective the optimiser minimises: comfort (fastest crossing within the limits) or paper (Eq. 19)";
+    "comfort.seat_positions_m" => simulation.seats: SeatPositions, Rule::Any, "seat positions forward of the CG where ISO 2631-1 comfort is taken, 1 to 4 (m)";
+    "comfort.mtvv_limit_mps2" => objective.limits.mtvv_limit_mps2: f64, Rule::Positive, "highest worst-seat MTVV (1 s running rms, Wk/We weighted) of a feasible crossing (m/s^2)";
+    "safety.min_tyre_load_ratio" => objective.limits.min_tyre_load_ratio: f64, Rule::Between(1e-6, 1.0), "least tyre load over static load, either axle, of a feasible crossing (-)";
+    "safety.max_deflection_m" => objective.limits.max_deflection_m: f64, Rule::Positive, "largest |suspension deflection|, either axle, of a feasible crossing (m)";
     "objective.weights" => objective.weights: [f64; 5], Rule::NonNegative, "weights of rms x_b, front/rear deflection, front/rear tyre load (-)";
     "objective.reference_speed_mps" => objective.reference.speed_mps: f64, Rule::Positive, "reference speed at which F = 1 (m/s)";
     "objective.reference_damping_front_ns_per_m" => objective.reference.damping_front_ns_per_m: f64, Rule::Positive, "reference front damping (N s/m)";
@@ -584,7 +633,22 @@ impl Config {
         self.optimiser
             .validate()
             .map_err(|e| format!("makes the optimiser invalid: {e}"))?;
+        self.objective_config(self.bounds.speed_mps.max)
+            .validate()
+            .map_err(|e| format!("makes the objective invalid: {e}"))?;
         Ok(())
+    }
+
+    /// The objective's settings with the speed range of J: v_lo the speed bound's minimum,
+    /// v_hi `speed_max_mps` (the bound's maximum, lowered to a road limit where there is one).
+    pub fn objective_config(&self, speed_max_mps: f64) -> ObjectiveConfig {
+        ObjectiveConfig {
+            speed_range: crate::objective::SpeedRange {
+                low_mps: self.bounds.speed_mps.min,
+                high_mps: speed_max_mps,
+            },
+            ..self.objective
+        }
     }
 
     /// All parameters with their current values, in table order.

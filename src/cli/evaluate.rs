@@ -22,6 +22,12 @@ pub struct EvaluateArgs {
     /// Rear damper coefficient C_r2 in rebound (N s/m).
     #[arg(long, allow_negative_numbers = true)]
     damping_rear: f64,
+    /// v_lo of the comfort objective J (m/s); default bounds.speed_min_mps.
+    #[arg(long, allow_negative_numbers = true)]
+    speed_min: Option<f64>,
+    /// v_hi of the comfort objective J (m/s); default bounds.speed_max_mps.
+    #[arg(long, allow_negative_numbers = true)]
+    speed_max: Option<f64>,
     #[command(flatten)]
     sim: SimArgs,
     /// Print one JSON object instead of a table.
@@ -38,22 +44,28 @@ pub fn explain(e: ObjectiveError) -> anyhow::Error {
         ObjectiveError::Simulation(SimulationError::OutOfRange { field, .. }) => {
             anyhow!("{}: {e}", flag_of(field))
         }
+        ObjectiveError::Limit { name, .. } if name.starts_with("speed range") => {
+            anyhow!("--speed-min/--speed-max: {e}")
+        }
         _ => anyhow!(e),
     }
 }
 
 pub fn run(args: EvaluateArgs) -> Result<ExitCode> {
-    let config = args.sim.config()?;
+    let mut config = args.sim.config()?;
+    config.bounds.speed_mps.min = args.speed_min.unwrap_or(config.bounds.speed_mps.min);
+    let v_hi = args.speed_max.unwrap_or(config.bounds.speed_mps.max);
+    let objective_config = config.objective_config(v_hi);
     let road = args.road.road();
     let point = point_from(args.speed, args.damping_front, args.damping_rear);
     let vehicle = Vehicle::new(config.vehicle.clone())?;
     // Check the point before the (longer) reference run, so bad input fails at once.
     speed_advisor::model::simulation::check_run(&vehicle, &road, &point, &config.simulation)
         .map_err(|e| explain(e.into()))?;
-    let objective = Objective::new(vehicle, road.clone(), config.simulation, config.objective)
+    let objective = Objective::new(vehicle, road.clone(), config.simulation, objective_config)
         .map_err(explain)?;
     let evaluation = objective.evaluate(&point).map_err(explain)?;
-    let report = EvaluationReport::new(&road, &evaluation);
+    let report = EvaluationReport::new(&road, objective_config.mode, &evaluation);
     if args.json {
         println!("{}", serde_json::to_string(&report)?);
     } else {

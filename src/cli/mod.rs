@@ -106,6 +106,10 @@ pub struct SimArgs {
     /// defaults, the same as params/default.yaml.
     #[arg(long)]
     pub params_file: Option<PathBuf>,
+    /// Objective: comfort (fastest crossing within the comfort and safety limits) or paper
+    /// (Eq. 19); default from the parameters (objective.mode: comfort).
+    #[arg(long, value_name = "comfort|paper")]
+    pub objective: Option<speed_advisor::objective::ObjectiveMode>,
 }
 
 impl SimArgs {
@@ -120,6 +124,9 @@ impl SimArgs {
         }
         if let Some(dt) = self.dt {
             config.simulation.dt_s = dt;
+        }
+        if let Some(mode) = self.objective {
+            config.objective.mode = mode;
         }
         Ok(config)
     }

@@ -61,6 +61,9 @@ pub struct OptimizeArgs {
 struct OptimizeReport {
     #[serde(flatten)]
     best: EvaluationReport,
+    /// What stops a faster crossing (speed_limit, comfort, tyre_load, deflection,
+    /// infeasible; paper_objective in paper mode).
+    limited_by: &'static str,
     generations: usize,
     evaluations: u64,
     elapsed_s: f64,
@@ -90,7 +93,8 @@ impl OptimizeArgs {
 /// the wall time (s).
 pub fn optimise(config: &Config, road: &Road, label: &str) -> Result<(ImmuneOptimiser, f64)> {
     let vehicle = Vehicle::new(config.vehicle.clone())?;
-    let objective = Objective::new(vehicle, road.clone(), config.simulation, config.objective)
+    let objective_config = config.objective_config(config.bounds.speed_mps.max);
+    let objective = Objective::new(vehicle, road.clone(), config.simulation, objective_config)
         .map_err(explain)?;
     let start = Instant::now();
     let mut optimiser =
@@ -100,8 +104,9 @@ pub fn optimise(config: &Config, road: &Road, label: &str) -> Result<(ImmuneOpti
     optimiser.run(|t: &GenerationTrace| {
         if terminal {
             eprint!(
-                "\r{label}generation {:>4}/{total}  best F {:.4}  v {:.2} km/h  evaluations {}   ",
+                "\r{label}generation {:>4}/{total}  best {} {:.4}  v {:.2} km/h  evaluations {}   ",
                 t.generation,
+                config.objective.mode,
                 t.best.objective,
                 t.best.point.speed_mps * 3.6,
                 t.evaluations
@@ -151,10 +156,16 @@ pub fn run(args: OptimizeArgs) -> Result<ExitCode> {
     if let Some(path) = &args.plot {
         plot::convergence(path, "immune algorithm convergence", optimiser.trace())?;
     }
-    let best = EvaluationReport::new(&road, optimiser.best());
+    let limited_by = optimiser
+        .objective()
+        .limited_by(optimiser.best())
+        .map_err(explain)?
+        .name();
+    let best = EvaluationReport::new(&road, config.objective.mode, optimiser.best());
     if args.json {
         let report = OptimizeReport {
             best,
+            limited_by,
             generations: optimiser.generation(),
             evaluations: optimiser.evaluations(),
             elapsed_s,
@@ -163,6 +174,7 @@ pub fn run(args: OptimizeArgs) -> Result<ExitCode> {
         println!("{}", serde_json::to_string(&report)?);
     } else {
         print!("{}", best.table());
+        println!("limited by  {limited_by}");
         println!(
             "optimiser   {} generations, {} evaluations, {:.2} s, seed {}",
             optimiser.generation(),

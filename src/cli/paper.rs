@@ -7,7 +7,7 @@ use super::SimArgs;
 use anyhow::{Context, Result};
 use clap::Args;
 use plotters::style::RGBColor;
-use speed_advisor::model::metrics::{MetricsAccumulator, Observer, Sample};
+use speed_advisor::model::metrics::{Observer, RmsAccumulator, Sample};
 use speed_advisor::model::{simulate_observed, BumpShape, Road, TimeSeries};
 use speed_advisor::objective::{Evaluation, Objective};
 use std::path::{Path, PathBuf};
@@ -45,7 +45,7 @@ struct ShapeResult {
 /// The running objective F(t): the weighted rms ratios over the samples up to t.
 struct RunningObjective<'a> {
     objective: &'a Objective,
-    sums: MetricsAccumulator,
+    sums: RmsAccumulator,
     stride: u64,
     until_s: f64,
     points: Vec<(f64, f64)>,
@@ -80,7 +80,7 @@ fn responses(
     let mut series = TimeSeries::new(stride);
     let mut running = RunningObjective {
         objective,
-        sums: MetricsAccumulator::default(),
+        sums: RmsAccumulator::default(),
         stride,
         until_s,
         points: Vec::new(),
@@ -231,6 +231,8 @@ fn table(results: &[ShapeResult]) -> String {
 
 pub fn run(args: PaperArgs) -> Result<ExitCode> {
     let mut config = args.sim.config()?;
+    // The paper's experiment is an optimisation of its own objective, Eq. 19.
+    config.objective.mode = speed_advisor::objective::ObjectiveMode::Paper;
     if let Some(g) = args.generations {
         config.optimiser.generations = g;
     }

@@ -1,8 +1,8 @@
 //! The JSON and table forms of an evaluation, shared by `evaluate` and `optimize`.
 
 use serde::Serialize;
-use speed_advisor::model::{RmsMetrics, Road};
-use speed_advisor::objective::Evaluation;
+use speed_advisor::model::{RmsMetrics, Road, SafetyMetrics, SeatComfort};
+use speed_advisor::objective::{Evaluation, ObjectiveMode};
 
 /// The road as printed: shape name and sizes in m, the trapezoid ramp resolved.
 #[derive(Debug, Serialize)]
@@ -27,12 +27,31 @@ pub struct EvaluationReport {
     pub window_s: f64,
     pub rms: RmsMetrics,
     pub wheel_lift: bool,
+    /// "comfort" or "paper": which objective `objective` is.
+    pub objective_mode: ObjectiveMode,
+    /// J (comfort mode) or F (paper mode).
     pub objective: f64,
     pub affinity: f64,
+    /// Eq. 19's F, whatever the mode.
+    pub paper_objective: f64,
+    pub comfort: ComfortReport,
+    pub safety: SafetyMetrics,
+    /// V of MODEL.md (0 inside every limit).
+    pub violation: f64,
+    pub feasible: bool,
+}
+
+/// ISO 2631-1 comfort at each seat and the worst seat's MTVV.
+#[derive(Debug, Serialize)]
+pub struct ComfortReport {
+    pub seats: Vec<SeatComfort>,
+    pub worst_mtvv_mps2: f64,
+    pub worst_vdv_mps1_75: f64,
 }
 
 impl EvaluationReport {
-    pub fn new(road: &Road, e: &Evaluation) -> Self {
+    pub fn new(road: &Road, mode: ObjectiveMode, e: &Evaluation) -> Self {
+        let c = &e.metrics.comfort;
         Self {
             road: RoadReport {
                 shape: road.shape.name().to_string(),
@@ -50,8 +69,18 @@ impl EvaluationReport {
             window_s: e.metrics.window_s,
             rms: e.metrics.rms,
             wheel_lift: e.metrics.wheel_lift,
+            objective_mode: mode,
             objective: e.objective,
             affinity: e.affinity,
+            paper_objective: e.paper_objective,
+            comfort: ComfortReport {
+                seats: c.seats().to_vec(),
+                worst_mtvv_mps2: c.worst_mtvv_mps2,
+                worst_vdv_mps1_75: c.worst_vdv_mps1_75,
+            },
+            safety: e.metrics.safety,
+            violation: e.violation,
+            feasible: e.feasible,
         }
     }
 
@@ -97,9 +126,38 @@ impl EvaluationReport {
             "wheel lift  {}\n",
             if self.wheel_lift { "YES" } else { "no" }
         );
+        out += "comfort     seat (m)   MTVV (m/s^2)  VDV (m/s^1.75)  rms (m/s^2)  crest\n";
+        for seat in &self.comfort.seats {
+            out += &format!(
+                "            {:>+7.2}   {:>12.4}  {:>14.4}  {:>11.4}  {:>5.2}\n",
+                seat.position_m, seat.mtvv_mps2, seat.vdv_mps1_75, seat.rms_mps2, seat.crest_factor
+            );
+        }
+        let s = &self.safety;
         out += &format!(
-            "objective F {:.4}   affinity 1/F {:.4}\n",
-            self.objective, self.affinity
+            "safety      least tyre load ratio front {:.3} rear {:.3}; largest |deflection| front {:.4} m rear {:.4} m\n",
+            s.min_tyre_load_ratio_front,
+            s.min_tyre_load_ratio_rear,
+            s.max_deflection_front_m,
+            s.max_deflection_rear_m
+        );
+        out += &format!(
+            "limits      violation V {:.4} ({})\n",
+            self.violation,
+            if self.feasible {
+                "feasible"
+            } else {
+                "INFEASIBLE"
+            }
+        );
+        out += &format!("paper F     {:.4}\n", self.paper_objective);
+        let name = match self.objective_mode {
+            ObjectiveMode::Comfort => "J",
+            ObjectiveMode::Paper => "F",
+        };
+        out += &format!(
+            "objective   {} {name} {:.4}   affinity 1/{name} {:.4}\n",
+            self.objective_mode, self.objective, self.affinity
         );
         out
     }

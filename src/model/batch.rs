@@ -10,11 +10,12 @@
 // idiom the vectoriser turns into SIMD; iterator chains over zipped arrays obscure it.
 #![allow(clippy::needless_range_loop)]
 
+use super::comfort::{ComfortAccumulator, ComfortMetrics, RideSample, RideSoFar, SafetyMetrics};
 use super::dynamics::{
     small_angle_polynomial, small_angle_sin_cos, HalfCar, SmallAngleTrig, Suspension,
     SMALL_ANGLE_LIMIT_RAD,
 };
-use super::metrics::{Metrics, MetricsAccumulator, Observer, Sample};
+use super::metrics::{Metrics, Observer, RmsAccumulator, Sample};
 use super::road::{with_profile, BumpProfile, PhaseRotor, Road, RoadSampler, WheelInputs};
 use super::simulation::{check_run, OperatingPoint, SimulationConfig, SimulationError};
 use super::vehicle::{with_powers, Power, Vehicle};
@@ -171,47 +172,55 @@ pub fn simulate_batch(
     config: &SimulationConfig,
 ) -> Vec<Result<Metrics, SimulationError>> {
     let none = vec![f64::INFINITY; points.len()];
-    let cutoff = Cutoff {
-        weights: [0.0; 5],
-        reference: [1.0; 5],
-        thresholds: &none,
-    };
-    simulate_batch_below(vehicle, road, points, config, &cutoff)
+    simulate_batch_below(vehicle, road, points, config, &NoBound, &none)
         .into_iter()
         .map(|r| r.map(|m| m.expect("an infinite threshold never abandons a run")))
         .collect()
 }
 
-/// When a run may be abandoned: once its objective Σ ω_i · rms_i / ref_i provably exceeds
-/// its threshold (see `MetricsAccumulator::objective_lower_bound`).
-#[derive(Clone, Copy, Debug)]
-pub struct Cutoff<'a> {
-    /// Weights ω of metrics 1–5.
-    pub weights: [f64; 5],
-    /// Reference rms of metrics 1–5.
-    pub reference: [f64; 5],
-    /// One threshold per point; +∞ never abandons.
-    pub thresholds: &'a [f64],
+/// A rule that proves from a run's first samples how low its final objective can still be,
+/// so that a run that cannot beat its threshold is abandoned. The bound must hold exactly, in
+/// floating point: a run is only abandoned when it provably loses.
+pub trait RunBound: Sync {
+    /// A lower bound of the objective of the run at `speed_mps` that will have taken
+    /// `total_samples` samples, given its rms sums and comfort and safety so far.
+    fn lower_bound(
+        &self,
+        speed_mps: f64,
+        rms: &RmsAccumulator,
+        total_samples: u64,
+        ride: &RideSoFar,
+    ) -> f64;
+}
+
+/// The bound that proves nothing: every run goes to the end.
+pub struct NoBound;
+
+impl RunBound for NoBound {
+    fn lower_bound(&self, _: f64, _: &RmsAccumulator, _: u64, _: &RideSoFar) -> f64 {
+        f64::NEG_INFINITY
+    }
 }
 
 /// Steps between two checks of the cutoff.
 const CUTOFF_CHECK_STEPS: u64 = 512;
 
-/// [`simulate_batch`] with a cutoff: `Ok(None)` for a run abandoned because its objective
-/// would exceed its threshold. Whether a run is abandoned depends on that run alone (the
-/// check falls on the same steps in any batch), so results do not depend on the batching.
-pub fn simulate_batch_below(
+/// [`simulate_batch`] with a cutoff: `Ok(None)` for a run abandoned because `bound` proves
+/// that its objective would exceed its entry of `thresholds` (+∞ never abandons). Whether a
+/// run is abandoned depends on that run alone (the check falls on the same steps in any
+/// batch), so results do not depend on the batching.
+pub fn simulate_batch_below<R: RunBound>(
     vehicle: &Vehicle,
     road: &Road,
     points: &[OperatingPoint],
     config: &SimulationConfig,
-    cutoff: &Cutoff,
+    bound: &R,
+    thresholds: &[f64],
 ) -> Vec<Result<Option<Metrics>, SimulationError>> {
     let mut out = Vec::with_capacity(points.len());
     for (index, chunk) in points.chunks(LANES).enumerate() {
         let thresholds: [f64; LANES] = std::array::from_fn(|l| {
-            cutoff
-                .thresholds
+            thresholds
                 .get(index * LANES + l)
                 .copied()
                 .filter(|_| l < chunk.len())
@@ -252,7 +261,7 @@ pub fn simulate_batch_below(
                         &samplers,
                         &windows,
                         config,
-                        cutoff,
+                        bound,
                         &thresholds,
                     )
                 })
@@ -268,48 +277,48 @@ pub fn simulate_batch_below(
 /// [`run_batch`] compiled for the widest vector unit this processor has: AVX2 (4 lanes of
 /// f64 per instruction) where present, else the target's baseline (SSE2: 2 lanes). The
 /// arithmetic is the same, so the results are too (no fused multiply-add is enabled).
-fn run_batch_best<PT: Power, PS: Power, B: BumpProfile>(
+fn run_batch_best<PT: Power, PS: Power, B: BumpProfile, R: RunBound>(
     vehicle: &Vehicle,
     car: &BatchCar<PT, PS>,
     samplers: &[RoadSampler<B>; LANES],
     windows: &[f64; LANES],
     config: &SimulationConfig,
-    cutoff: &Cutoff,
+    bound: &R,
     thresholds: &[f64; LANES],
 ) -> [Option<Metrics>; LANES] {
     #[cfg(target_arch = "x86_64")]
     if std::arch::is_x86_feature_detected!("avx2") {
         // SAFETY: the processor has just been found to support AVX2.
         return unsafe {
-            run_batch_avx2(vehicle, car, samplers, windows, config, cutoff, thresholds)
+            run_batch_avx2(vehicle, car, samplers, windows, config, bound, thresholds)
         };
     }
-    run_batch(vehicle, car, samplers, windows, config, cutoff, thresholds)
+    run_batch(vehicle, car, samplers, windows, config, bound, thresholds)
 }
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
-unsafe fn run_batch_avx2<PT: Power, PS: Power, B: BumpProfile>(
+unsafe fn run_batch_avx2<PT: Power, PS: Power, B: BumpProfile, R: RunBound>(
     vehicle: &Vehicle,
     car: &BatchCar<PT, PS>,
     samplers: &[RoadSampler<B>; LANES],
     windows: &[f64; LANES],
     config: &SimulationConfig,
-    cutoff: &Cutoff,
+    bound: &R,
     thresholds: &[f64; LANES],
 ) -> [Option<Metrics>; LANES] {
-    run_batch(vehicle, car, samplers, windows, config, cutoff, thresholds)
+    run_batch(vehicle, car, samplers, windows, config, bound, thresholds)
 }
 
 /// The batch integration loop: every lane from rest, each sampled over its own window.
 #[inline(always)]
-fn run_batch<PT: Power, PS: Power, B: BumpProfile>(
+fn run_batch<PT: Power, PS: Power, B: BumpProfile, R: RunBound>(
     vehicle: &Vehicle,
     car: &BatchCar<PT, PS>,
     samplers: &[RoadSampler<B>; LANES],
     windows: &[f64; LANES],
     config: &SimulationConfig,
-    cutoff: &Cutoff,
+    bound: &R,
     thresholds: &[f64; LANES],
 ) -> [Option<Metrics>; LANES] {
     let dt = config.dt_s;
@@ -335,12 +344,38 @@ fn run_batch<PT: Power, PS: Power, B: BumpProfile>(
     let (mut mid, mut end) = (first, first);
     let static_front = vehicle.static_tyre_load_front_n;
     let static_rear = vehicle.static_tyre_load_rear_n;
-    let mut acc = [MetricsAccumulator::default(); LANES];
+    let mut acc = [RmsAccumulator::default(); LANES];
+    let mut ride = ComfortAccumulator::<LANES>::new(config.seats, dt);
+    // Each lane's comfort figures, taken when its window ends (the lane computes on after).
+    let mut ride_done: [Option<(ComfortMetrics, SafetyMetrics)>; LANES] = [None; LANES];
     let mut abandoned = [false; LANES];
+    let check = |step: u64,
+                 acc: &[RmsAccumulator; LANES],
+                 ride: &ComfortAccumulator<LANES>,
+                 abandoned: &mut [bool; LANES]| {
+        for l in 0..LANES {
+            if !abandoned[l]
+                && step < steps[l]
+                && thresholds[l] < f64::INFINITY
+                && bound.lower_bound(speed[l], &acc[l], steps[l], &ride.so_far(l)) > thresholds[l]
+            {
+                abandoned[l] = true;
+            }
+        }
+        (0..LANES).all(|l| abandoned[l] || step >= steps[l])
+    };
+    for l in 0..LANES {
+        if steps[l] == 0 {
+            ride_done[l] = Some(ride.finish(l, 0));
+        }
+    }
+    // A run that loses before its first sample (in the comfort objective, on its speed alone)
+    // is not simulated at all.
+    let all_done = check(0, &acc, &ride, &mut abandoned);
     let mut x: BatchState = [[0.0; LANES]; 8];
     let (mut k1, _) = car.derivative(&x, &first);
     let half = 0.5 * dt;
-    for step in 0..max_steps {
+    for step in 0..if all_done { 0 } else { max_steps } {
         let t = step as f64 * dt;
         let t_next = (step + 1) as f64 * dt;
         phase.advance_all();
@@ -367,24 +402,34 @@ fn run_batch<PT: Power, PS: Power, B: BumpProfile>(
                     tyre_load_rear_n: forces.tyre_rear[l] - static_rear,
                     body_acceleration_mps2: derivative[1][l],
                     wheel_lift: forces.tyre_front[l] <= 0.0 || forces.tyre_rear[l] <= 0.0,
+                    ..Sample::default()
                 });
             }
         }
-        k1 = derivative;
-        if (step + 1).is_multiple_of(CUTOFF_CHECK_STEPS) {
-            for l in 0..LANES {
-                if !abandoned[l]
-                    && step + 1 < steps[l]
-                    && acc[l].objective_lower_bound(steps[l], &cutoff.weights, &cutoff.reference)
-                        > thresholds[l]
-                {
-                    abandoned[l] = true;
-                }
-            }
-            if (0..LANES).all(|l| abandoned[l] || step + 1 >= steps[l]) {
-                break;
+        ride.observe(&RideSample {
+            body_acceleration_mps2: derivative[1],
+            pitch_rad: x[2],
+            pitch_rate_radps: x[3],
+            pitch_acceleration_radps2: derivative[3],
+            tyre_load_ratio_front: lanes(|l| forces.tyre_front[l] / static_front),
+            tyre_load_ratio_rear: lanes(|l| forces.tyre_rear[l] / static_rear),
+            deflection_front_m: forces.deflection_front,
+            deflection_rear_m: forces.deflection_rear,
+        });
+        for l in 0..LANES {
+            if step + 1 == steps[l] {
+                ride_done[l] = Some(ride.finish(l, steps[l]));
             }
         }
+        k1 = derivative;
+        if (step + 1).is_multiple_of(CUTOFF_CHECK_STEPS)
+            && check(step + 1, &acc, &ride, &mut abandoned)
+        {
+            break;
+        }
     }
-    std::array::from_fn(|l| (!abandoned[l]).then(|| acc[l].finish(windows[l])))
+    std::array::from_fn(|l| match (abandoned[l], ride_done[l]) {
+        (false, Some(ride)) => Some(acc[l].finish(ride, windows[l])),
+        _ => None,
+    })
 }

@@ -1,6 +1,10 @@
 //! Ride-comfort and safety metrics over the evaluation window (MODEL.md "Evaluation window
-//! and metrics"): root mean squares of samples taken after every integration step.
+//! and metrics"): root mean squares of samples taken after every integration step, and the
+//! ISO 2631-1 comfort and safety figures of [`super::comfort`].
 
+use super::comfort::{
+    ComfortAccumulator, ComfortMetrics, RideSample, SafetyMetrics, SeatPositions,
+};
 use serde::{Deserialize, Serialize};
 
 /// What the simulation shows an observer after each step.
@@ -22,8 +26,33 @@ pub struct Sample {
     pub tyre_load_rear_n: f64,
     /// Body acceleration ẍ_b (m/s²).
     pub body_acceleration_mps2: f64,
+    /// Pitch rate θ̇ (rad/s).
+    pub pitch_rate_radps: f64,
+    /// Pitch acceleration θ̈ (rad/s²).
+    pub pitch_acceleration_radps2: f64,
+    /// Front tyre force over its static load, F_f1 / ((m_bf + m_f) g) (-).
+    pub tyre_load_ratio_front: f64,
+    /// Rear tyre force over its static load, F_r1 / ((m_br + m_r) g) (-).
+    pub tyre_load_ratio_rear: f64,
     /// Whether a tyre force is 0 (the wheel has left the road).
     pub wheel_lift: bool,
+}
+
+impl Sample {
+    /// The sample as lane 0 of a [`RideSample`].
+    #[inline(always)]
+    pub fn ride(&self) -> RideSample<1> {
+        RideSample {
+            body_acceleration_mps2: [self.body_acceleration_mps2],
+            pitch_rad: [self.pitch_rad],
+            pitch_rate_radps: [self.pitch_rate_radps],
+            pitch_acceleration_radps2: [self.pitch_acceleration_radps2],
+            tyre_load_ratio_front: [self.tyre_load_ratio_front],
+            tyre_load_ratio_rear: [self.tyre_load_ratio_rear],
+            deflection_front_m: [self.deflection_front_m],
+            deflection_rear_m: [self.deflection_rear_m],
+        }
+    }
 }
 
 /// Receives every sample of a simulation. Generic, so the metrics-only path costs nothing.
@@ -84,21 +113,25 @@ pub struct Metrics {
     pub rms: RmsMetrics,
     /// Whether any tyre force hit 0 at a sample.
     pub wheel_lift: bool,
+    /// ISO 2631-1 comfort at the seats.
+    pub comfort: ComfortMetrics,
+    /// Tyre-load and deflection margins.
+    pub safety: SafetyMetrics,
     /// The window's length T (s).
     pub window_s: f64,
     /// Number of samples (integration steps) taken.
     pub samples: u64,
 }
 
-/// Accumulates sums of squares; [`MetricsAccumulator::finish`] turns them into [`Metrics`].
+/// Accumulates the sums of squares of the rms metrics (and whether a wheel lifted).
 #[derive(Clone, Copy, Debug, Default)]
-pub struct MetricsAccumulator {
+pub struct RmsAccumulator {
     sum_sq: [f64; 6],
     count: u64,
     wheel_lift: bool,
 }
 
-impl Observer for MetricsAccumulator {
+impl Observer for RmsAccumulator {
     #[inline(always)]
     fn observe(&mut self, s: &Sample) {
         let values = [
@@ -117,7 +150,7 @@ impl Observer for MetricsAccumulator {
     }
 }
 
-impl MetricsAccumulator {
+impl RmsAccumulator {
     /// A lower bound of the objective Σ ω_i · rms_i / ref_i over metrics 1–5 (positive
     /// weights only, as `Objective::score` sums them) that the run will reach once it has
     /// taken `total_samples` samples: sums of squares only grow, so the rms over the full
@@ -142,23 +175,70 @@ impl MetricsAccumulator {
         self.count
     }
 
-    /// The rms metrics over all samples seen, for a window of `window_s` seconds.
-    pub fn finish(&self, window_s: f64) -> Metrics {
+    /// The rms metrics over all samples seen.
+    pub fn rms(&self) -> RmsMetrics {
         let n = self.count.max(1) as f64;
         let rms = self.sum_sq.map(|s| (s / n).sqrt());
+        RmsMetrics {
+            body_displacement_m: rms[0],
+            deflection_front_m: rms[1],
+            deflection_rear_m: rms[2],
+            tyre_load_front_n: rms[3],
+            tyre_load_rear_n: rms[4],
+            body_acceleration_mps2: rms[5],
+        }
+    }
+
+    /// Whether a wheel lifted at any sample seen.
+    pub fn wheel_lift(&self) -> bool {
+        self.wheel_lift
+    }
+
+    /// The [`Metrics`] of a run with these sums, its comfort figures and its window.
+    pub fn finish(
+        &self,
+        (comfort, safety): (ComfortMetrics, SafetyMetrics),
+        window_s: f64,
+    ) -> Metrics {
         Metrics {
-            rms: RmsMetrics {
-                body_displacement_m: rms[0],
-                deflection_front_m: rms[1],
-                deflection_rear_m: rms[2],
-                tyre_load_front_n: rms[3],
-                tyre_load_rear_n: rms[4],
-                body_acceleration_mps2: rms[5],
-            },
+            rms: self.rms(),
             wheel_lift: self.wheel_lift,
+            comfort,
+            safety,
             window_s,
             samples: self.count,
         }
+    }
+}
+
+/// Every metric of one run: the rms sums and the comfort and safety figures.
+#[derive(Clone, Debug)]
+pub struct MetricsAccumulator {
+    rms: RmsAccumulator,
+    ride: ComfortAccumulator<1>,
+}
+
+impl MetricsAccumulator {
+    /// An accumulator for a run sampled every `dt_s` seconds, comfort taken at `seats`.
+    pub fn new(seats: SeatPositions, dt_s: f64) -> Self {
+        Self {
+            rms: RmsAccumulator::default(),
+            ride: ComfortAccumulator::new(seats, dt_s),
+        }
+    }
+
+    /// The metrics of the samples seen, for a window of `window_s` seconds.
+    pub fn finish(&self, window_s: f64) -> Metrics {
+        self.rms
+            .finish(self.ride.finish(0, self.rms.samples()), window_s)
+    }
+}
+
+impl Observer for MetricsAccumulator {
+    #[inline(always)]
+    fn observe(&mut self, s: &Sample) {
+        self.rms.observe(s);
+        self.ride.observe(&s.ride());
     }
 }
 
@@ -198,17 +278,16 @@ mod tests {
 
     #[test]
     fn rms_of_known_samples() {
-        let mut acc = MetricsAccumulator::default();
+        let mut acc = RmsAccumulator::default();
         for v in [3.0, -4.0] {
             acc.observe(&Sample {
                 body_displacement_m: v,
                 ..Sample::default()
             });
         }
-        let m = acc.finish(1.0);
-        assert!((m.rms.body_displacement_m - (12.5f64).sqrt()).abs() < 1e-15);
-        assert_eq!(m.samples, 2);
-        assert!(!m.wheel_lift);
+        assert!((acc.rms().body_displacement_m - (12.5f64).sqrt()).abs() < 1e-15);
+        assert_eq!(acc.samples(), 2);
+        assert!(!acc.wheel_lift());
     }
 
     #[test]

@@ -2,6 +2,7 @@
 //! simulated run that ties them together. Pure: no I/O, no clocks.
 
 pub mod batch;
+pub mod comfort;
 pub mod dynamics;
 pub mod integrator;
 pub mod metrics;
@@ -10,6 +11,7 @@ pub mod simulation;
 pub mod vehicle;
 
 pub use batch::simulate_batch;
+pub use comfort::{ComfortMetrics, SafetyMetrics, SeatComfort, SeatPositions};
 pub use metrics::{Metrics, RmsMetrics, Sample, TimeSeries};
 pub use road::{BumpShape, Road, RoadError};
 pub use simulation::{

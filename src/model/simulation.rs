@@ -1,6 +1,7 @@
 //! One simulated run: the half-car driven over the road at constant speed, integrated by RK4
 //! over the evaluation window, with every sample handed to an [`Observer`].
 
+use super::comfort::SeatPositions;
 use super::dynamics::{HalfCar, LibmTrig, PitchTrig, SmallAngleTrig, State, BODY, PITCH};
 use super::integrator::rk4_step;
 use super::metrics::{Metrics, MetricsAccumulator, Observer, Sample};
@@ -20,6 +21,8 @@ pub struct SimulationConfig {
     pub horizon_s: f64,
     /// Time added after the rear wheel leaves the last bump of a counted field (s).
     pub settle_s: f64,
+    /// Where ISO 2631-1 comfort is taken (m forward of the CG).
+    pub seats: SeatPositions,
 }
 
 impl Default for SimulationConfig {
@@ -28,6 +31,7 @@ impl Default for SimulationConfig {
             dt_s: 1e-3,
             horizon_s: 120.0,
             settle_s: 2.0,
+            seats: SeatPositions::default(),
         }
     }
 }
@@ -151,7 +155,7 @@ pub fn simulate(
     point: &OperatingPoint,
     config: &SimulationConfig,
 ) -> Result<Metrics, SimulationError> {
-    let mut metrics = MetricsAccumulator::default();
+    let mut metrics = MetricsAccumulator::new(config.seats, config.dt_s);
     let window_s = simulate_observed(vehicle, road, point, config, &mut metrics)?;
     Ok(metrics.finish(window_s))
 }
@@ -176,7 +180,7 @@ pub fn simulate_baseline(
     point: &OperatingPoint,
     config: &SimulationConfig,
 ) -> Result<Metrics, SimulationError> {
-    let mut metrics = MetricsAccumulator::default();
+    let mut metrics = MetricsAccumulator::new(config.seats, config.dt_s);
     let window_s = simulate_with::<BaselinePath, _>(vehicle, road, point, config, &mut metrics)?;
     Ok(metrics.finish(window_s))
 }
@@ -336,6 +340,10 @@ fn run<PT: Power, PS: Power, T: PitchTrig, I: InputSource, O: Observer>(
             tyre_load_front_n: forces.tyre_front_n - static_front_n,
             tyre_load_rear_n: forces.tyre_rear_n - static_rear_n,
             body_acceleration_mps2: derivative[1],
+            pitch_rate_radps: x[PITCH + 1],
+            pitch_acceleration_radps2: derivative[PITCH + 1],
+            tyre_load_ratio_front: forces.tyre_front_n / static_front_n,
+            tyre_load_ratio_rear: forces.tyre_rear_n / static_rear_n,
             wheel_lift: forces.tyre_front_n <= 0.0 || forces.tyre_rear_n <= 0.0,
         });
         k1 = derivative;

@@ -157,6 +157,9 @@ fn worst(p: OperatingPoint) -> Evaluation {
         metrics: Metrics::default(),
         objective: f64::INFINITY,
         affinity: 0.0,
+        paper_objective: f64::INFINITY,
+        violation: f64::INFINITY,
+        feasible: false,
     }
 }
 

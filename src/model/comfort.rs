@@ -1,0 +1,592 @@
+//! ISO 2631-1 ride comfort at the seats and the safety margins of a run (MODEL.md "Comfort and
+//! safety"), computed while the run goes: the Wk and We frequency weightings as cascades of
+//! biquads (the analog sections of ISO 2631-1 / ISO 8041, bilinear transform without
+//! prewarping), the maximum 1 s running rms (MTVV), the vibration dose value (VDV), rms and
+//! crest factor per seat, and the least tyre load ratio and largest |deflection| per axle.
+//!
+//! One accumulator serves every path: it holds `L` independent runs in lanes (L = 1 for the
+//! scalar paths, [`super::batch::LANES`] for the SIMD batch), so that every path does the same
+//! arithmetic in the same order and the fast paths agree with the straightforward one.
+
+// Loops over a lane index that address several arrays at once are the structure-of-arrays
+// idiom the vectoriser turns into SIMD.
+#![allow(clippy::needless_range_loop)]
+
+use super::dynamics::small_angle_sin_cos;
+use nalgebra::Complex;
+use serde::{Deserialize, Serialize};
+use std::f64::consts::{FRAC_1_SQRT_2, PI};
+use thiserror::Error;
+
+/// Most seats one run evaluates (a fixed capacity keeps the metrics `Copy` and the loop free
+/// of allocation).
+pub const MAX_SEATS: usize = 4;
+
+/// ISO 2631-1 multiplying factor for pitch at the seat (m/rad): a_wθ = k_θ · We(θ̈).
+pub const PITCH_SEAT_FACTOR_M_PER_RAD: f64 = 0.4;
+
+/// Length of the MTVV running window (s).
+pub const MTVV_WINDOW_S: f64 = 1.0;
+
+/// Why a seat list is unusable.
+#[derive(Debug, Clone, PartialEq, Error)]
+pub enum SeatError {
+    /// No seat, or more than [`MAX_SEATS`].
+    #[error("must list 1 to {MAX_SEATS} seat positions, got {0}")]
+    Count(usize),
+    /// A position is not a finite number.
+    #[error("seat position {index} must be a finite number (m), got {value}")]
+    NotFinite {
+        /// 0-based index.
+        index: usize,
+        /// The value given.
+        value: f64,
+    },
+}
+
+/// Forward distances of the seats from the centre of gravity (m, positive towards the front
+/// axle): 1 to [`MAX_SEATS`] of them.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct SeatPositions {
+    positions_m: [f64; MAX_SEATS],
+    len: usize,
+}
+
+impl Default for SeatPositions {
+    /// MODEL.md's seats: front row 0.10 m ahead of the CG, rear row 0.80 m behind it.
+    fn default() -> Self {
+        Self {
+            positions_m: [0.10, -0.80, 0.0, 0.0],
+            len: 2,
+        }
+    }
+}
+
+impl SeatPositions {
+    /// Seats at `positions_m` (m forward of the CG).
+    pub fn new(positions_m: &[f64]) -> Result<Self, SeatError> {
+        if positions_m.is_empty() || positions_m.len() > MAX_SEATS {
+            return Err(SeatError::Count(positions_m.len()));
+        }
+        let mut out = [0.0; MAX_SEATS];
+        for (index, (&value, slot)) in positions_m.iter().zip(&mut out).enumerate() {
+            if !value.is_finite() {
+                return Err(SeatError::NotFinite { index, value });
+            }
+            *slot = value;
+        }
+        Ok(Self {
+            positions_m: out,
+            len: positions_m.len(),
+        })
+    }
+
+    /// The positions (m).
+    pub fn as_slice(&self) -> &[f64] {
+        &self.positions_m[..self.len]
+    }
+
+    /// Number of seats.
+    pub fn len(&self) -> usize {
+        self.len
+    }
+
+    /// Always false: a seat list has at least one seat.
+    pub fn is_empty(&self) -> bool {
+        self.len == 0
+    }
+}
+
+/// One analog second-order section (b0 + b1 s + b2 s²) / (a0 + a1 s + a2 s²).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct AnalogSection {
+    /// Numerator coefficients of s⁰, s¹, s².
+    pub num: [f64; 3],
+    /// Denominator coefficients of s⁰, s¹, s².
+    pub den: [f64; 3],
+}
+
+impl AnalogSection {
+    /// H(j2πf).
+    pub fn response(&self, f_hz: f64) -> Complex<f64> {
+        let s = Complex::new(0.0, 2.0 * PI * f_hz);
+        let poly = |c: &[f64; 3]| Complex::new(c[0], 0.0) + s * c[1] + s * s * c[2];
+        poly(&self.num) / poly(&self.den)
+    }
+
+    /// The section discretised at step `dt_s` by the bilinear transform
+    /// s = (2/dt)(1 − z⁻¹)/(1 + z⁻¹), without prewarping.
+    pub fn bilinear(&self, dt_s: f64) -> Biquad {
+        let k = 2.0 / dt_s;
+        let k2 = k * k;
+        let z = |c: &[f64; 3]| {
+            [
+                c[0] + c[1] * k + c[2] * k2,
+                2.0 * c[0] - 2.0 * c[2] * k2,
+                c[0] - c[1] * k + c[2] * k2,
+            ]
+        };
+        let (b, a) = (z(&self.num), z(&self.den));
+        Biquad {
+            b: [b[0] / a[0], b[1] / a[0], b[2] / a[0]],
+            a: [a[1] / a[0], a[2] / a[0]],
+        }
+    }
+}
+
+/// A digital biquad (b0 + b1 z⁻¹ + b2 z⁻²) / (1 + a1 z⁻¹ + a2 z⁻²), run in transposed direct
+/// form II.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Biquad {
+    /// b0, b1, b2.
+    pub b: [f64; 3],
+    /// a1, a2.
+    pub a: [f64; 2],
+}
+
+impl Biquad {
+    /// H(e^{j2πf·dt}).
+    pub fn response(&self, f_hz: f64, dt_s: f64) -> Complex<f64> {
+        let zi = Complex::from_polar(1.0, -2.0 * PI * f_hz * dt_s);
+        (Complex::new(self.b[0], 0.0) + zi * self.b[1] + zi * zi * self.b[2])
+            / (Complex::new(1.0, 0.0) + zi * self.a[0] + zi * zi * self.a[1])
+    }
+}
+
+fn omega(f_hz: f64) -> f64 {
+    2.0 * PI * f_hz
+}
+
+/// Band-limiting high-pass s²/(s² + ω1 s/Q1 + ω1²), f1 = 0.4 Hz.
+fn high_pass() -> AnalogSection {
+    let w = omega(0.4);
+    AnalogSection {
+        num: [0.0, 0.0, 1.0],
+        den: [w * w, w / FRAC_1_SQRT_2, 1.0],
+    }
+}
+
+/// Band-limiting low-pass ω2²/(s² + ω2 s/Q2 + ω2²), f2 = 100 Hz.
+fn low_pass() -> AnalogSection {
+    let w = omega(100.0);
+    AnalogSection {
+        num: [w * w, 0.0, 0.0],
+        den: [w * w, w / FRAC_1_SQRT_2, 1.0],
+    }
+}
+
+/// Acceleration-velocity transition (1 + s/ω3)/(1 + s/(Q4 ω4) + s²/ω4²).
+fn transition(f3_hz: f64, f4_hz: f64, q4: f64) -> AnalogSection {
+    let (w3, w4) = (omega(f3_hz), omega(f4_hz));
+    AnalogSection {
+        num: [1.0, 1.0 / w3, 0.0],
+        den: [1.0, 1.0 / (q4 * w4), 1.0 / (w4 * w4)],
+    }
+}
+
+/// Upward step (ω5/ω6)²·(1 + s/(Q5 ω5) + s²/ω5²)/(1 + s/(Q6 ω6) + s²/ω6²).
+fn upward_step() -> AnalogSection {
+    let (w5, q5, w6, q6) = (omega(2.37), 0.91, omega(3.35), 0.91);
+    let gain = (w5 / w6) * (w5 / w6);
+    AnalogSection {
+        num: [gain, gain / (q5 * w5), gain / (w5 * w5)],
+        den: [1.0, 1.0 / (q6 * w6), 1.0 / (w6 * w6)],
+    }
+}
+
+/// The analog sections of Wk (vertical, seated), in the order h, l, t, s.
+pub fn wk_sections() -> [AnalogSection; 4] {
+    [
+        high_pass(),
+        low_pass(),
+        transition(12.5, 12.5, 0.63),
+        upward_step(),
+    ]
+}
+
+/// The analog sections of We (rotational), in the order h, l, t.
+pub fn we_sections() -> [AnalogSection; 3] {
+    [high_pass(), low_pass(), transition(1.0, 1.0, 0.63)]
+}
+
+/// A frequency weighting as a cascade of `N` biquads at one step.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Weighting<const N: usize> {
+    /// The sections, applied first to last.
+    pub sections: [Biquad; N],
+}
+
+impl<const N: usize> Weighting<N> {
+    /// The analog `sections` discretised at `dt_s`.
+    pub fn new(sections: &[AnalogSection; N], dt_s: f64) -> Self {
+        Self {
+            sections: sections.map(|s| s.bilinear(dt_s)),
+        }
+    }
+
+    /// Digital frequency response at `f_hz`.
+    pub fn response(&self, f_hz: f64, dt_s: f64) -> Complex<f64> {
+        self.sections
+            .iter()
+            .fold(Complex::new(1.0, 0.0), |h, s| h * s.response(f_hz, dt_s))
+    }
+}
+
+/// |H(j2πf)| of a cascade of analog sections.
+pub fn analog_magnitude(sections: &[AnalogSection], f_hz: f64) -> f64 {
+    sections
+        .iter()
+        .fold(Complex::new(1.0, 0.0), |h, s| h * s.response(f_hz))
+        .norm()
+}
+
+type Lanes<const L: usize> = [f64; L];
+
+/// The delay registers of a cascade of `N` biquads, for `L` lanes.
+#[derive(Clone, Copy, Debug)]
+struct CascadeState<const N: usize, const L: usize> {
+    z1: [Lanes<L>; N],
+    z2: [Lanes<L>; N],
+}
+
+impl<const N: usize, const L: usize> CascadeState<N, L> {
+    fn zero() -> Self {
+        Self {
+            z1: [[0.0; L]; N],
+            z2: [[0.0; L]; N],
+        }
+    }
+
+    /// Filters one sample of every lane through the cascade.
+    #[inline(always)]
+    fn filter(&mut self, w: &Weighting<N>, mut x: Lanes<L>) -> Lanes<L> {
+        for s in 0..N {
+            let Biquad { b, a } = w.sections[s];
+            for l in 0..L {
+                let y = b[0] * x[l] + self.z1[s][l];
+                self.z1[s][l] = b[1] * x[l] - a[0] * y + self.z2[s][l];
+                self.z2[s][l] = b[2] * x[l] - a[1] * y;
+                x[l] = y;
+            }
+        }
+        x
+    }
+}
+
+/// What one sample of `L` lanes shows the comfort and safety metrics (SI units).
+#[derive(Clone, Copy, Debug)]
+pub struct RideSample<const L: usize> {
+    /// Body vertical acceleration ẍ_b (m/s²).
+    pub body_acceleration_mps2: Lanes<L>,
+    /// Pitch θ (rad).
+    pub pitch_rad: Lanes<L>,
+    /// Pitch rate θ̇ (rad/s).
+    pub pitch_rate_radps: Lanes<L>,
+    /// Pitch acceleration θ̈ (rad/s²).
+    pub pitch_acceleration_radps2: Lanes<L>,
+    /// Front tyre force over its static load (-).
+    pub tyre_load_ratio_front: Lanes<L>,
+    /// Rear tyre force over its static load (-).
+    pub tyre_load_ratio_rear: Lanes<L>,
+    /// Front suspension deflection (m).
+    pub deflection_front_m: Lanes<L>,
+    /// Rear suspension deflection (m).
+    pub deflection_rear_m: Lanes<L>,
+}
+
+/// ISO 2631-1 figures at one seat over a run.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct SeatComfort {
+    /// Seat position, forward of the CG (m).
+    pub position_m: f64,
+    /// Maximum transient vibration value: the largest 1 s running rms of the weighted
+    /// acceleration (m/s²).
+    pub mtvv_mps2: f64,
+    /// Vibration dose value (m/s^1.75).
+    pub vdv_mps1_75: f64,
+    /// rms of the weighted acceleration over the window (m/s²).
+    pub rms_mps2: f64,
+    /// Peak |a_wz| over the rms of a_wz (-).
+    pub crest_factor: f64,
+}
+
+/// The comfort figures of every seat of a run.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct ComfortMetrics {
+    seats: [SeatComfort; MAX_SEATS],
+    seat_count: usize,
+    /// The largest MTVV over the seats (m/s²).
+    pub worst_mtvv_mps2: f64,
+    /// The largest VDV over the seats (m/s^1.75).
+    pub worst_vdv_mps1_75: f64,
+}
+
+impl ComfortMetrics {
+    /// The seats, in the order of their positions.
+    pub fn seats(&self) -> &[SeatComfort] {
+        &self.seats[..self.seat_count]
+    }
+}
+
+/// The safety margins of a run.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct SafetyMetrics {
+    /// Least front tyre force over its static load (-; 0 while the wheel is off the road).
+    pub min_tyre_load_ratio_front: f64,
+    /// Least rear tyre force over its static load (-).
+    pub min_tyre_load_ratio_rear: f64,
+    /// Largest |front suspension deflection| (m).
+    pub max_deflection_front_m: f64,
+    /// Largest |rear suspension deflection| (m).
+    pub max_deflection_rear_m: f64,
+}
+
+/// What the samples so far prove about a run's final comfort and safety: its final worst MTVV
+/// is at least `worst_mtvv_mps2`, its least tyre ratios at most, its largest deflections at
+/// least those given (each is a running max or min).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct RideSoFar {
+    /// Worst seat MTVV so far (m/s²).
+    pub worst_mtvv_mps2: f64,
+    /// Margins so far.
+    pub safety: SafetyMetrics,
+}
+
+/// Streams the comfort and safety metrics of `L` runs that share one step and seat list.
+#[derive(Clone, Debug)]
+pub struct ComfortAccumulator<const L: usize> {
+    seats: SeatPositions,
+    dt_s: f64,
+    wk: Weighting<4>,
+    we: Weighting<3>,
+    we_state: CascadeState<3, L>,
+    wk_state: [CascadeState<4, L>; MAX_SEATS],
+    /// The MTVV window's samples of e = a_wz² + a_wθ², per seat: `window` entries each.
+    ring: Vec<Lanes<L>>,
+    window: usize,
+    ring_pos: usize,
+    window_sum: [Lanes<L>; MAX_SEATS],
+    max_window_sum: [Lanes<L>; MAX_SEATS],
+    sum_e: [Lanes<L>; MAX_SEATS],
+    sum_awz2: [Lanes<L>; MAX_SEATS],
+    max_abs_awz: [Lanes<L>; MAX_SEATS],
+    sum_fourth: [Lanes<L>; MAX_SEATS],
+    min_ratio_front: Lanes<L>,
+    min_ratio_rear: Lanes<L>,
+    max_deflection_front: Lanes<L>,
+    max_deflection_rear: Lanes<L>,
+    last_awz: [Lanes<L>; MAX_SEATS],
+}
+
+impl<const L: usize> ComfortAccumulator<L> {
+    /// An accumulator for runs sampled every `dt_s` seconds, at `seats`.
+    pub fn new(seats: SeatPositions, dt_s: f64) -> Self {
+        // n = round(1 s / dt) samples in the running window, at least one.
+        let window = ((MTVV_WINDOW_S / dt_s).round() as usize).max(1);
+        Self {
+            seats,
+            dt_s,
+            wk: Weighting::new(&wk_sections(), dt_s),
+            we: Weighting::new(&we_sections(), dt_s),
+            we_state: CascadeState::zero(),
+            wk_state: [CascadeState::zero(); MAX_SEATS],
+            ring: vec![[0.0; L]; window * seats.len()],
+            window,
+            ring_pos: 0,
+            window_sum: [[0.0; L]; MAX_SEATS],
+            max_window_sum: [[0.0; L]; MAX_SEATS],
+            sum_e: [[0.0; L]; MAX_SEATS],
+            sum_awz2: [[0.0; L]; MAX_SEATS],
+            max_abs_awz: [[0.0; L]; MAX_SEATS],
+            sum_fourth: [[0.0; L]; MAX_SEATS],
+            min_ratio_front: [f64::INFINITY; L],
+            min_ratio_rear: [f64::INFINITY; L],
+            max_deflection_front: [0.0; L],
+            max_deflection_rear: [0.0; L],
+            last_awz: [[0.0; L]; MAX_SEATS],
+        }
+    }
+
+    /// The Wk-weighted vertical acceleration a_wz of seat `seat` at the last sample (m/s²),
+    /// for plots.
+    pub fn weighted_vertical_mps2(&self, seat: usize) -> Lanes<L> {
+        self.last_awz[seat]
+    }
+
+    /// Takes one sample of every lane.
+    #[inline(always)]
+    pub fn observe(&mut self, s: &RideSample<L>) {
+        for l in 0..L {
+            self.min_ratio_front[l] = self.min_ratio_front[l].min(s.tyre_load_ratio_front[l]);
+            self.min_ratio_rear[l] = self.min_ratio_rear[l].min(s.tyre_load_ratio_rear[l]);
+            self.max_deflection_front[l] =
+                self.max_deflection_front[l].max(s.deflection_front_m[l].abs());
+            self.max_deflection_rear[l] =
+                self.max_deflection_rear[l].max(s.deflection_rear_m[l].abs());
+        }
+        let weighted_pitch = self.we_state.filter(&self.we, s.pitch_acceleration_radps2);
+        let mut a_wtheta = [0.0; L];
+        let mut a_wtheta4 = [0.0; L];
+        let mut a_wtheta2 = [0.0; L];
+        // θ̈ cos θ − θ̇² sin θ: the rotational part of a seat's vertical acceleration.
+        let mut rotation = [0.0; L];
+        for l in 0..L {
+            a_wtheta[l] = PITCH_SEAT_FACTOR_M_PER_RAD * weighted_pitch[l];
+            a_wtheta2[l] = a_wtheta[l] * a_wtheta[l];
+            a_wtheta4[l] = a_wtheta2[l] * a_wtheta2[l];
+            let (sin, cos) = small_angle_sin_cos(s.pitch_rad[l]);
+            let rate = s.pitch_rate_radps[l];
+            rotation[l] = s.pitch_acceleration_radps2[l] * cos - rate * rate * sin;
+        }
+        let n = self.window;
+        for seat in 0..self.seats.len() {
+            let p = self.seats.positions_m[seat];
+            let mut a_z = [0.0; L];
+            for l in 0..L {
+                a_z[l] = s.body_acceleration_mps2[l] - p * rotation[l];
+            }
+            let a_wz = self.wk_state[seat].filter(&self.wk, a_z);
+            self.last_awz[seat] = a_wz;
+            let slot = seat * n + self.ring_pos;
+            for l in 0..L {
+                let awz2 = a_wz[l] * a_wz[l];
+                let e = awz2 + a_wtheta2[l];
+                self.sum_e[seat][l] += e;
+                self.sum_awz2[seat][l] += awz2;
+                self.max_abs_awz[seat][l] = self.max_abs_awz[seat][l].max(a_wz[l].abs());
+                self.sum_fourth[seat][l] += awz2 * awz2 + a_wtheta4[l];
+                let old = self.ring[slot][l];
+                self.ring[slot][l] = e;
+                self.window_sum[seat][l] = self.window_sum[seat][l] - old + e;
+                self.max_window_sum[seat][l] =
+                    self.max_window_sum[seat][l].max(self.window_sum[seat][l]);
+            }
+        }
+        self.ring_pos += 1;
+        if self.ring_pos == n {
+            self.ring_pos = 0;
+            // Re-sum the window once per pass, so that the running sum's rounding cannot drift.
+            for seat in 0..self.seats.len() {
+                let mut sum = [0.0; L];
+                for entry in &self.ring[seat * n..(seat + 1) * n] {
+                    for l in 0..L {
+                        sum[l] += entry[l];
+                    }
+                }
+                self.window_sum[seat] = sum;
+            }
+        }
+    }
+
+    /// What lane `l`'s samples so far prove (see [`RideSoFar`]).
+    pub fn so_far(&self, l: usize) -> RideSoFar {
+        let n = self.window as f64;
+        let worst = (0..self.seats.len())
+            .map(|seat| (self.max_window_sum[seat][l] / n).sqrt())
+            .fold(0.0, f64::max);
+        RideSoFar {
+            worst_mtvv_mps2: worst,
+            safety: self.safety(l),
+        }
+    }
+
+    fn safety(&self, l: usize) -> SafetyMetrics {
+        // Before any sample the running minima are +∞: a run of no samples has full loads.
+        let finite_or_one = |v: f64| if v.is_finite() { v } else { 1.0 };
+        SafetyMetrics {
+            min_tyre_load_ratio_front: finite_or_one(self.min_ratio_front[l]),
+            min_tyre_load_ratio_rear: finite_or_one(self.min_ratio_rear[l]),
+            max_deflection_front_m: self.max_deflection_front[l],
+            max_deflection_rear_m: self.max_deflection_rear[l],
+        }
+    }
+
+    /// Lane `l`'s comfort and safety metrics after `samples` samples (its whole window).
+    pub fn finish(&self, l: usize, samples: u64) -> (ComfortMetrics, SafetyMetrics) {
+        let count = samples.max(1) as f64;
+        let n = self.window as f64;
+        let mut comfort = ComfortMetrics {
+            seat_count: self.seats.len(),
+            ..ComfortMetrics::default()
+        };
+        for seat in 0..self.seats.len() {
+            let rms_awz = (self.sum_awz2[seat][l] / count).sqrt();
+            let c = SeatComfort {
+                position_m: self.seats.positions_m[seat],
+                mtvv_mps2: (self.max_window_sum[seat][l] / n).sqrt(),
+                vdv_mps1_75: (self.sum_fourth[seat][l] * self.dt_s).sqrt().sqrt(),
+                rms_mps2: (self.sum_e[seat][l] / count).sqrt(),
+                crest_factor: if rms_awz > 0.0 {
+                    self.max_abs_awz[seat][l] / rms_awz
+                } else {
+                    0.0
+                },
+            };
+            comfort.worst_mtvv_mps2 = comfort.worst_mtvv_mps2.max(c.mtvv_mps2);
+            comfort.worst_vdv_mps1_75 = comfort.worst_vdv_mps1_75.max(c.vdv_mps1_75);
+            comfort.seats[seat] = c;
+        }
+        (comfort, self.safety(l))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn run_signal(signal: impl Fn(f64) -> f64, seconds: f64, dt: f64) -> (ComfortMetrics, u64) {
+        // The signal as body acceleration at a seat on the CG: a_z = signal, no pitch.
+        let seats = SeatPositions::new(&[0.0]).unwrap();
+        let mut acc = ComfortAccumulator::<1>::new(seats, dt);
+        let steps = (seconds / dt).round() as u64;
+        for k in 1..=steps {
+            let t = k as f64 * dt;
+            acc.observe(&RideSample {
+                body_acceleration_mps2: [signal(t)],
+                pitch_rad: [0.0],
+                pitch_rate_radps: [0.0],
+                pitch_acceleration_radps2: [0.0],
+                tyre_load_ratio_front: [1.0],
+                tyre_load_ratio_rear: [1.0],
+                deflection_front_m: [0.0],
+                deflection_rear_m: [0.0],
+            });
+        }
+        (acc.finish(0, steps).0, steps)
+    }
+
+    #[test]
+    fn seat_list_is_checked() {
+        assert!(SeatPositions::new(&[]).is_err());
+        assert!(SeatPositions::new(&[0.0; MAX_SEATS + 1]).is_err());
+        assert!(SeatPositions::new(&[f64::NAN]).is_err());
+        assert_eq!(
+            SeatPositions::new(&[0.1, -0.8]).unwrap(),
+            SeatPositions::default()
+        );
+    }
+
+    #[test]
+    fn bilinear_keeps_dc_gain() {
+        // At s = 0 (z = 1) the digital section has the analog gain exactly.
+        for s in wk_sections().iter().chain(&we_sections()) {
+            let analog = s.response(0.0).norm();
+            let digital = s.bilinear(1e-3).response(0.0, 1e-3).norm();
+            assert!((analog - digital).abs() < 1e-9, "{analog} vs {digital}");
+        }
+    }
+
+    #[test]
+    fn steady_sine_through_wk_has_the_weighted_rms() {
+        let (dt, f, amplitude) = (1e-3, 4.0, 1.0);
+        // 30 s: the first seconds hold the filters' transient, the MTVV window sees steady state.
+        let (c, _) = run_signal(|t| amplitude * (2.0 * PI * f * t).sin(), 30.0, dt);
+        let expected =
+            Weighting::new(&wk_sections(), dt).response(f, dt).norm() * amplitude / 2f64.sqrt();
+        let mtvv = c.seats()[0].mtvv_mps2;
+        assert!(
+            (mtvv - expected).abs() / expected < 0.01,
+            "{mtvv} vs {expected}"
+        );
+    }
+}
