@@ -11,12 +11,17 @@ looking at the Rust code so that the two can be cross-checked:
 * classical fixed-step RK4, vectorised over a population of operating points
   (speed, C_f2, C_r2): one call integrates many antibodies at once;
 * rms metrics over the evaluation window, the Eq. 19 objective and the affinity 1/F;
+* ISO 2631-1 comfort at the seats (Wk / We weightings, MTVV, VDV, rms, crest factor), the
+  safety margins (least tyre load ratio, largest |deflection|) and the comfort objective J;
 * a SciPy ``solve_ivp`` (RK45) path for a single operating point as a cross-check.
 
 Command line:
 
     python bench/peer/halfcar.py evaluate --shape trapezoid --speed 8 \
         --damping-front 900 --damping-rear 700 --json
+    python bench/peer/halfcar.py evaluate --shape half_sine --count 6 --speed 8 \
+        --damping-front 900 --damping-rear 700 --objective comfort --seat-positions 0.1,-0.8 \
+        --mtvv-limit 3.0 --speed-min 1.3889 --speed-max 16.667
     python bench/peer/halfcar.py bench --population 30 --horizon 120 --repeats 3 --json
 """
 from __future__ import annotations
@@ -438,6 +443,9 @@ class SimulationResult:
     wheel_lift: np.ndarray  # (P,) bool: any sampled tyre force <= 0
     window: np.ndarray  # (P,) T [s]
     samples: np.ndarray  # (P,) number of samples
+    comfort: dict | None = None  # ComfortStream.result(): seats_m (S,), mtvv/vdv/rms/crest (S, P)
+    min_tyre_ratio: np.ndarray | None = None  # (2, P) least F_1 / static load [front, rear]
+    max_deflection: np.ndarray | None = None  # (2, P) largest |suspension deflection| [m]
 
 
 def _as_population(speed, C_f, C_r):
@@ -452,18 +460,227 @@ def _as_population(speed, C_f, C_r):
 
 
 # ---------------------------------------------------------------------------------------
+# Comfort (ISO 2631-1 at the seats) and safety margins (MODEL.md "Comfort and safety")
+# ---------------------------------------------------------------------------------------
+
+DEFAULT_SEATS_M = (0.10, -0.80)  # seat positions p, forward of the CG (+ towards the front axle) [m]
+PITCH_SEAT_FACTOR_M = 0.4  # k_theta, ISO 2631-1 seat factor for pitch [m/rad]
+MTVV_WINDOW_S = 1.0  # running rms window of the MTVV [s]
+COMFORT_EPSILON = 0.01  # weight of MTVV/M in the feasible J
+DEFAULT_SPEED_MIN_MPS = 5.0 / 3.6  # v_lo default: bounds.speed_min_mps (5 km/h)
+DEFAULT_SPEED_MAX_MPS = 60.0 / 3.6  # v_hi default: bounds.speed_max_mps (60 km/h)
+
+_Q12 = 1.0 / math.sqrt(2.0)  # Q1 = Q2 of the band limits
+# ISO 2631-1 / ISO 8041 weighting parameters (Hz and quality factors). Wk has the upward
+# step section, We has none.
+WEIGHTINGS = {
+    "Wk": {"f1": 0.4, "f2": 100.0, "f3": 12.5, "f4": 12.5, "Q4": 0.63,
+           "f5": 2.37, "Q5": 0.91, "f6": 3.35, "Q6": 0.91},
+    "We": {"f1": 0.4, "f2": 100.0, "f3": 1.0, "f4": 1.0, "Q4": 0.63},
+}
+
+
+def weighting_sections(name: str):
+    """The analog sections of weighting ``name`` ('Wk' or 'We') in the order h, l, t, s, each
+    as (B, A): numerator and denominator coefficients of s^0, s^1, s^2 (H = B(s)/A(s))."""
+    try:
+        p = WEIGHTINGS[name]
+    except KeyError:
+        raise ValueError(f"weighting must be one of {', '.join(WEIGHTINGS)}, got {name!r}") from None
+    w = {key: 2.0 * math.pi * value for key, value in p.items() if key.startswith("f")}
+    w1, w2, w3, w4 = w["f1"], w["f2"], w["f3"], w["f4"]
+    sections = [
+        # high-pass s^2 / (s^2 + w1 s/Q1 + w1^2)
+        ((0.0, 0.0, 1.0), (w1 * w1, w1 / _Q12, 1.0)),
+        # low-pass w2^2 / (s^2 + w2 s/Q2 + w2^2)
+        ((w2 * w2, 0.0, 0.0), (w2 * w2, w2 / _Q12, 1.0)),
+        # transition (1 + s/w3) / (1 + s/(Q4 w4) + s^2/w4^2)
+        ((1.0, 1.0 / w3, 0.0), (1.0, 1.0 / (p["Q4"] * w4), 1.0 / (w4 * w4))),
+    ]
+    if "f5" in p:
+        # upward step (w5/w6)^2 (1 + s/(Q5 w5) + s^2/w5^2) / (1 + s/(Q6 w6) + s^2/w6^2)
+        w5, w6 = w["f5"], w["f6"]
+        gain = (w5 / w6) ** 2
+        sections.append(((gain, gain / (p["Q5"] * w5), gain / (w5 * w5)),
+                         (1.0, 1.0 / (p["Q6"] * w6), 1.0 / (w6 * w6))))
+    return sections
+
+
+def analog_weighting_response(name: str, f_hz):
+    """Complex frequency response of the analog weighting at frequencies f_hz [Hz]."""
+    s = 2j * math.pi * np.asarray(f_hz, dtype=float)
+    H = np.ones(s.shape, dtype=complex)
+    for B, A in weighting_sections(name):
+        H *= (B[0] + B[1] * s + B[2] * s * s) / (A[0] + A[1] * s + A[2] * s * s)
+    return H
+
+
+def bilinear_biquad(B, A, dt: float):
+    """One analog section B(s)/A(s) (coefficients of s^0, s^1, s^2) discretised by the bilinear
+    transform s = (2/dt)(1 - z^-1)/(1 + z^-1) without prewarping: a second-order-section row
+    [b0, b1, b2, 1, a1, a2] (coefficients of z^0, z^-1, z^-2, normalised to a0 = 1)."""
+    K = 2.0 / dt
+
+    def z_poly(c):  # c0 (1+z^-1)^2 + c1 K (1-z^-1)(1+z^-1) + c2 K^2 (1-z^-1)^2
+        c0, c1, c2 = c
+        return np.array([c0 + c1 * K + c2 * K * K, 2.0 * (c0 - c2 * K * K), c0 - c1 * K + c2 * K * K])
+
+    b, a = z_poly(B), z_poly(A)
+    return np.concatenate([b / a[0], a / a[0]])
+
+
+def weighting_sos(name: str, dt: float) -> np.ndarray:
+    """The digital weighting as second-order sections (n_sections, 6), sections h, l, t, s."""
+    if not (math.isfinite(dt) and dt > 0):
+        raise ValueError("dt must be > 0")
+    return np.array([bilinear_biquad(B, A, dt) for B, A in weighting_sections(name)])
+
+
+def apply_weighting(name: str, signal, dt: float, axis: int = 0):
+    """Weight a sampled signal (from zero filter state) along ``axis``; samples dt apart [s]."""
+    from scipy.signal import sosfilt
+
+    return sosfilt(weighting_sos(name, dt), np.asarray(signal, dtype=float), axis=axis)
+
+
+def mtvv_samples(dt: float) -> int:
+    """n = round(1 s / dt) samples of the MTVV window (half away from zero, at least 1)."""
+    return max(1, int(math.floor(MTVV_WINDOW_S / dt + 0.5)))
+
+
+def seat_vertical_acceleration(xb_dd, theta, theta_d, theta_dd, seats_m):
+    """a_z(p) = xb_dd - p (theta_dd cos theta - theta_d^2 sin theta) [m/s^2] at each seat p [m]
+    (the second derivative of x_b - p sin theta). Inputs (K, P), result (K, S, P)."""
+    seats = np.asarray(seats_m, dtype=float).reshape(1, -1, 1)
+    pitch = theta_dd * np.cos(theta) - theta_d * theta_d * np.sin(theta)
+    return xb_dd[:, None, :] - seats * pitch[:, None, :]
+
+
+class ComfortStream:
+    """Streaming ISO 2631-1 figures for S seats of a population of P members, fed chunk by
+    chunk of samples (no stored time series): MTVV, VDV, rms of e and crest factor per seat.
+
+    e_k = a_wz,k^2 + a_wtheta,k^2 with a_wz = Wk(a_z) and a_wtheta = k_theta We(theta_dd).
+    Samples outside a member's window (``inside`` False) count in no figure; the filters and
+    the running window still advance over them (they only ever follow the window's end)."""
+
+    def __init__(self, seats_m, n_pop: int, dt: float):
+        self.seats_m = np.asarray(seats_m, dtype=float).reshape(-1)
+        if self.seats_m.size == 0 or not np.all(np.isfinite(self.seats_m)):
+            raise ValueError("seat positions must be a non-empty list of finite numbers (m)")
+        self.dt = float(dt)
+        S = self.seats_m.size
+        self.sos_k = weighting_sos("Wk", dt)
+        self.sos_e = weighting_sos("We", dt)
+        self.state_k = np.zeros((self.sos_k.shape[0], 2, S, n_pop))
+        self.state_e = np.zeros((self.sos_e.shape[0], 2, n_pop))
+        self.n_window = mtvv_samples(dt)
+        self.history = np.zeros((self.n_window, S, n_pop))  # e of the last n samples (0 before the window)
+        self.max_mean_e = np.zeros((S, n_pop))  # max over k of the 1 s running mean of e
+        self.sum_e = np.zeros((S, n_pop))
+        self.sum_fourth = np.zeros((S, n_pop))  # sum of a_wz^4 + a_wtheta^4
+        self.sum_z2 = np.zeros((S, n_pop))
+        self.max_abs_z = np.zeros((S, n_pop))
+        self.count = np.zeros(n_pop, dtype=np.int64)
+
+    def feed(self, xb_dd, theta, theta_d, theta_dd, inside):
+        """One chunk of K samples, arrays (K, P): body heave acceleration [m/s^2], pitch [rad],
+        pitch rate [rad/s], pitch acceleration [rad/s^2], and whether each sample is inside
+        the member's window."""
+        from scipy.signal import sosfilt
+
+        a_z = seat_vertical_acceleration(xb_dd, theta, theta_d, theta_dd, self.seats_m)
+        a_wz, self.state_k = sosfilt(self.sos_k, a_z, axis=0, zi=self.state_k)
+        w_pitch, self.state_e = sosfilt(self.sos_e, np.asarray(theta_dd, dtype=float), axis=0, zi=self.state_e)
+        self.accumulate(a_wz, PITCH_SEAT_FACTOR_M * w_pitch, inside)
+
+    def accumulate(self, a_wz, a_wtheta, inside):
+        """Weighted signals of one chunk: a_wz (K, S, P) [m/s^2], a_wtheta (K, P) [m/s^2]
+        (already times k_theta), inside (K, P) bool."""
+        a_wz = np.asarray(a_wz, dtype=float)
+        a_wtheta = np.asarray(a_wtheta, dtype=float)[:, None, :]
+        inside = np.asarray(inside, dtype=bool)
+        mask = inside[:, None, :]
+        K, n = a_wz.shape[0], self.n_window
+        z2 = a_wz * a_wz
+        t2 = a_wtheta * a_wtheta
+        e = z2 + t2
+        # running 1 s sums: the window ending at chunk sample j covers ext[j+1 .. n+j]
+        ext = np.concatenate([self.history, e], axis=0)
+        c = np.concatenate([np.zeros((1,) + ext.shape[1:]), np.cumsum(ext, axis=0)], axis=0)
+        window_sum = np.maximum(c[n + 1:n + K + 1] - c[1:K + 1], 0.0)
+        self.history = ext[-n:]
+        self.max_mean_e = np.maximum(self.max_mean_e, np.where(mask, window_sum, 0.0).max(axis=0) / n)
+        self.sum_e += np.where(mask, e, 0.0).sum(axis=0)
+        self.sum_fourth += np.where(mask, z2 * z2 + t2 * t2, 0.0).sum(axis=0)
+        self.sum_z2 += np.where(mask, z2, 0.0).sum(axis=0)
+        self.max_abs_z = np.maximum(self.max_abs_z, np.where(mask, np.abs(a_wz), 0.0).max(axis=0))
+        self.count += inside.sum(axis=0)
+
+    def result(self) -> dict:
+        """Per seat and member (S, P): mtvv [m/s^2], vdv [m/s^1.75], rms [m/s^2], crest factor [-]
+        (NaN where the weighted vertical acceleration is identically 0)."""
+        with np.errstate(divide="ignore", invalid="ignore"):
+            mean_z2 = self.sum_z2 / self.count
+            return {
+                "seats_m": self.seats_m.copy(),
+                "mtvv": np.sqrt(self.max_mean_e),
+                "vdv": (self.sum_fourth * self.dt) ** 0.25,
+                "rms": np.sqrt(self.sum_e / self.count),
+                "crest": self.max_abs_z / np.sqrt(mean_z2),
+            }
+
+
+@dataclass(frozen=True)
+class Limits:
+    """Constraints of the comfort objective (MODEL.md defaults)."""
+
+    mtvv_mps2: float = 3.0  # M: worst-seat MTVV limit [m/s^2]
+    min_tyre_load_ratio: float = 0.1  # r: least tyre load ratio [-]
+    max_deflection_m: float = 0.08  # delta: largest |suspension deflection| [m]
+
+    def __post_init__(self):
+        for name in ("mtvv_mps2", "min_tyre_load_ratio", "max_deflection_m"):
+            value = getattr(self, name)
+            if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
+                raise ValueError(f"{name} must be a finite number > 0, got {value!r}")
+
+
+def violation(worst_mtvv, min_tyre_ratio, max_deflection, limits: Limits = Limits()):
+    """V = max(0, MTVV/M - 1) + sum over both axles of max(0, 1 - ratio/r) and
+    max(0, defl/delta - 1). worst_mtvv (P,), min_tyre_ratio and max_deflection (2, P)."""
+    worst_mtvv = np.asarray(worst_mtvv, dtype=float)
+    V = np.maximum(0.0, worst_mtvv / limits.mtvv_mps2 - 1.0)
+    V = V + np.maximum(0.0, 1.0 - np.asarray(min_tyre_ratio, dtype=float) / limits.min_tyre_load_ratio).sum(axis=0)
+    V = V + np.maximum(0.0, np.asarray(max_deflection, dtype=float) / limits.max_deflection_m - 1.0).sum(axis=0)
+    return V
+
+
+def comfort_objective(speed, worst_mtvv, V, speed_min: float, speed_max: float, limits: Limits = Limits()):
+    """J and feasibility (V = 0): J = v_hi/v + eps MTVV/M if feasible, else v_hi/v_lo + 1 + eps + V."""
+    speed = np.asarray(speed, dtype=float)
+    V = np.asarray(V, dtype=float)
+    feasible = V == 0.0
+    J = np.where(feasible, speed_max / speed + COMFORT_EPSILON * np.asarray(worst_mtvv, dtype=float) / limits.mtvv_mps2,
+                 speed_max / speed_min + 1.0 + COMFORT_EPSILON + V)
+    return J, feasible
+
+
+# ---------------------------------------------------------------------------------------
 # Fixed-step RK4, vectorised over a population
 # ---------------------------------------------------------------------------------------
 
 
 def simulate_rk4(road: Road, speed, C_f, C_r, *, dt: float = DEFAULT_DT, horizon: float = DEFAULT_HORIZON,
                  settle: float = DEFAULT_SETTLE, veh: Vehicle = DEFAULT_VEHICLE, x0=None,
-                 chunk: int = 2000, record: bool = False):
+                 chunk: int = 2000, record: bool = False, seats_m=DEFAULT_SEATS_M):
     """Integrate a population of operating points (arrays of shape (P,)) with classical RK4.
 
     All antibodies are stepped together up to the longest window; samples beyond an
-    antibody's own window are masked out of its metrics. With ``record=True`` the sampled
-    metric signals (n_max, 6, P) and states (n_max, 8, P) are returned as well (for tests).
+    antibody's own window are masked out of its metrics. The comfort figures at the seats
+    ``seats_m`` and the safety margins are accumulated chunk by chunk. With ``record=True``
+    the sampled metric signals (n_max, 6, P) and states (n_max, 8, P) are returned as well
+    (for tests).
     """
     speed, C_f, C_r = _as_population(speed, C_f, C_r)
     if not (math.isfinite(dt) and dt > 0):
@@ -481,8 +698,12 @@ def simulate_rk4(road: Road, speed, C_f, C_r, *, dt: float = DEFAULT_DT, horizon
 
     sum_sq = np.zeros((6, n_pop))
     min_tyre = np.full(n_pop, np.inf)
+    min_ratio = np.full((2, n_pop), np.inf)
+    max_defl = np.zeros((2, n_pop))
+    comfort = ComfortStream(seats_m, n_pop, dt)
     signals = np.empty((chunk, 6, n_pop))  # metric signals of one chunk of samples
     tyres = np.empty((chunk, 2, n_pop))  # tyre forces of one chunk of samples
+    pitch = np.empty((chunk, 3, n_pop))  # theta, theta_d, theta_dd of one chunk of samples
     if record:
         rec_signals = np.empty((n_max, 6, n_pop))
         rec_states = np.empty((n_max, 8, n_pop))
@@ -507,6 +728,9 @@ def simulate_rk4(road: Road, speed, C_f, C_r, *, dt: float = DEFAULT_DT, horizon
             k1, aux = derivative(x, re, damp, veh, ax)
             sample_metrics(x, k1, aux, ax, out=signals[j])
             tyres[j] = aux.tyre
+            pitch[j, 0] = x[TH]
+            pitch[j, 1] = x[TH_D]
+            pitch[j, 2] = k1[TH_D]
             if record:
                 rec_states[start + j] = x
         K = stop - start
@@ -516,6 +740,12 @@ def simulate_rk4(road: Road, speed, C_f, C_r, *, dt: float = DEFAULT_DT, horizon
         # wheel lift: any sampled tyre force <= 0 inside the window
         tyre_min = tyres[:K].min(axis=1)
         min_tyre = np.minimum(min_tyre, np.where(inside, tyre_min, np.inf).min(axis=0))
+        # safety margins and comfort, over the samples inside each member's window
+        inside_axle = inside[:, None, :]
+        ratio = tyres[:K] / ax.static_tyre_load[None]
+        min_ratio = np.minimum(min_ratio, np.where(inside_axle, ratio, np.inf).min(axis=0))
+        max_defl = np.maximum(max_defl, np.where(inside_axle, np.abs(sig[:, 1:3]), 0.0).max(axis=0))
+        comfort.feed(sig[:, 5], pitch[:K, 0], pitch[:K, 1], pitch[:K, 2], inside)
         if record:
             rec_signals[start:stop] = sig
     result = SimulationResult(
@@ -523,6 +753,9 @@ def simulate_rk4(road: Road, speed, C_f, C_r, *, dt: float = DEFAULT_DT, horizon
         wheel_lift=min_tyre <= 0.0,
         window=T,
         samples=n_samples,
+        comfort=comfort.result(),
+        min_tyre_ratio=min_ratio,
+        max_deflection=max_defl,
     )
     if record:
         return result, rec_signals, rec_states
@@ -536,7 +769,8 @@ def simulate_rk4(road: Road, speed, C_f, C_r, *, dt: float = DEFAULT_DT, horizon
 
 def simulate_solve_ivp(road: Road, speed: float, C_f: float, C_r: float, *, dt: float = DEFAULT_DT,
                        horizon: float = DEFAULT_HORIZON, settle: float = DEFAULT_SETTLE,
-                       veh: Vehicle = DEFAULT_VEHICLE, rtol: float = 1e-8, atol: float = 1e-11):
+                       veh: Vehicle = DEFAULT_VEHICLE, rtol: float = 1e-8, atol: float = 1e-11,
+                       seats_m=DEFAULT_SEATS_M):
     """Same metrics as simulate_rk4 for a single operating point, integrated with RK45.
 
     The road input is non-smooth at bump edges and ramp ends, so the integration is split
@@ -584,11 +818,17 @@ def simulate_solve_ivp(road: Road, speed: float, C_f: float, C_r: float, *, dt: 
     dx, aux = derivative(states, road_input(t_samples, speed, road, veh), damp_n, veh, ax)
     sig = sample_metrics(states, dx, aux, ax)
     wheel_lift = bool(np.any(aux.tyre <= 0.0))
+    comfort = ComfortStream(seats_m, 1, dt)
+    comfort.feed(sig[5][:, None], states[TH][:, None], states[TH_D][:, None], dx[TH_D][:, None],
+                 np.ones((n, 1), dtype=bool))
     return SimulationResult(
         rms=np.sqrt(np.mean(sig * sig, axis=1))[:, None],
         wheel_lift=np.array([wheel_lift]),
         window=np.array([T]),
         samples=np.array([n]),
+        comfort=comfort.result(),
+        min_tyre_ratio=(aux.tyre / ax.static_tyre_load).min(axis=1)[:, None],
+        max_deflection=np.abs(aux.deflection).max(axis=1)[:, None],
     )
 
 
@@ -617,46 +857,81 @@ def reference_metrics(road: Road, *, method: str = "rk4", **kwargs):
     return sim(road, REFERENCE_SPEED, REFERENCE_DAMPING, REFERENCE_DAMPING, **kwargs).rms[:, 0]
 
 
+OBJECTIVE_MODES = ("comfort", "paper")
+
+
+def _take(res: SimulationResult, members) -> dict:
+    """The per-member arrays of a simulation result for the given member indices."""
+    return {
+        "rms": res.rms[:, members], "wheel_lift": res.wheel_lift[members], "window": res.window[members],
+        "mtvv": res.comfort["mtvv"][:, members], "vdv": res.comfort["vdv"][:, members],
+        "seat_rms": res.comfort["rms"][:, members], "crest": res.comfort["crest"][:, members],
+        "min_tyre_ratio": res.min_tyre_ratio[:, members], "max_deflection": res.max_deflection[:, members],
+    }
+
+
 def evaluate_population(road: Road, speed, C_f, C_r, *, method: str = "rk4", include_reference: bool = True,
+                        seats_m=DEFAULT_SEATS_M, limits: Limits = Limits(),
+                        speed_min: float = DEFAULT_SPEED_MIN_MPS, speed_max: float = DEFAULT_SPEED_MAX_MPS,
                         **kwargs):
-    """Metrics, objective and affinity for a population.
+    """Metrics, objectives and affinity for a population.
 
     With method 'rk4' the reference operating point is integrated in the same vectorised
-    call as the population (as an extra member). Returns a dict of arrays.
+    call as the population (as an extra member). Returns a dict of arrays: the rms metrics
+    (6, P), the comfort figures per seat (S, P) ``mtvv``, ``vdv``, ``seat_rms``, ``crest``
+    and ``worst_mtvv`` (P,), the safety margins (2, P) ``min_tyre_ratio`` and
+    ``max_deflection``, the violation V, ``feasible`` and the comfort objective ``J``
+    (speed_min, speed_max are its v_lo, v_hi [m/s]); with the reference also Eq. 19's
+    ``objective`` F and ``affinity`` 1/F.
     """
     speed, C_f, C_r = _as_population(speed, C_f, C_r)
+    if not (math.isfinite(speed_min) and math.isfinite(speed_max) and 0 < speed_min <= speed_max):
+        raise ValueError(f"speed bounds must satisfy 0 < speed_min <= speed_max, got {speed_min}, {speed_max}")
+    kwargs["seats_m"] = seats_m
+    n = speed.size
     if method == "rk4":
         if include_reference:
             res = simulate_rk4(road, np.append(speed, REFERENCE_SPEED), np.append(C_f, REFERENCE_DAMPING),
                                np.append(C_r, REFERENCE_DAMPING), **kwargs)
             ref = res.rms[:, -1]
-            rms, lift, window = res.rms[:, :-1], res.wheel_lift[:-1], res.window[:-1]
         else:
             res = simulate_rk4(road, speed, C_f, C_r, **kwargs)
-            ref, rms, lift, window = None, res.rms, res.wheel_lift, res.window
+            ref = None
+        out = _take(res, slice(0, n))
     elif method == "solve_ivp":
-        parts = [simulate_solve_ivp(road, v, cf, cr, **kwargs) for v, cf, cr in zip(speed, C_f, C_r)]
-        rms = np.concatenate([p.rms for p in parts], axis=1)
-        lift = np.concatenate([p.wheel_lift for p in parts])
-        window = np.concatenate([p.window for p in parts])
-        ref = reference_metrics(road, method="solve_ivp", **kwargs) if include_reference else None
+        parts = [_take(simulate_solve_ivp(road, v, cf, cr, **kwargs), slice(0, 1)) for v, cf, cr in zip(speed, C_f, C_r)]
+        out = {key: np.concatenate([p[key] for p in parts], axis=-1) for key in parts[0]}
+        ref = None
+        if include_reference:
+            ref = simulate_solve_ivp(road, REFERENCE_SPEED, REFERENCE_DAMPING, REFERENCE_DAMPING, **kwargs).rms[:, 0]
     else:
         raise ValueError(f"method must be rk4 or solve_ivp, got {method!r}")
-    out = {"speed": speed, "C_f": C_f, "C_r": C_r, "rms": rms, "wheel_lift": lift, "window": window}
+    out.update(speed=speed, C_f=C_f, C_r=C_r, seats_m=np.asarray(seats_m, dtype=float).reshape(-1))
+    out["worst_mtvv"] = out["mtvv"].max(axis=0)
+    out["violation"] = violation(out["worst_mtvv"], out["min_tyre_ratio"], out["max_deflection"], limits)
+    out["J"], out["feasible"] = comfort_objective(speed, out["worst_mtvv"], out["violation"], speed_min, speed_max,
+                                                  limits)
     if ref is not None:
-        F = objective(rms, ref)
+        F = objective(out["rms"], ref)
         out.update(reference_rms=ref, objective=F, affinity=affinity(F))
     return out
 
 
-def evaluate(road: Road, speed: float, C_f: float, C_r: float, *, method: str = "rk4", **kwargs) -> dict:
-    """One operating point, as the JSON document of the CLI."""
+def evaluate(road: Road, speed: float, C_f: float, C_r: float, *, method: str = "rk4",
+             objective_mode: str = "comfort", **kwargs) -> dict:
+    """One operating point, as the JSON document of the CLI (the keys of `speed-advisor
+    evaluate --json`): ``objective`` is J in comfort mode and F in paper mode, and
+    ``paper_objective`` is F always; ``affinity`` is 1/objective."""
+    if objective_mode not in OBJECTIVE_MODES:
+        raise ValueError(f"objective must be one of {', '.join(OBJECTIVE_MODES)}, got {objective_mode!r}")
     out = evaluate_population(road, speed, C_f, C_r, method=method, **kwargs)
 
     def number(value):
         value = float(value)
         return value if math.isfinite(value) else None  # e.g. a flat road: F = 0/0
 
+    F = float(out["objective"][0])
+    chosen = float(out["J"][0]) if objective_mode == "comfort" else F
     return {
         "road": road.to_json(),
         "speed_mps": float(speed),
@@ -665,8 +940,26 @@ def evaluate(road: Road, speed: float, C_f: float, C_r: float, *, method: str = 
         "window_s": float(out["window"][0]),
         "rms": {name: float(out["rms"][i, 0]) for i, name in enumerate(METRICS)},
         "wheel_lift": bool(out["wheel_lift"][0]),
-        "objective": number(out["objective"][0]),
-        "affinity": number(out["affinity"][0]),
+        "objective_mode": objective_mode,
+        "objective": number(chosen),
+        "affinity": number(affinity(chosen)),
+        "paper_objective": number(F),
+        "comfort": {
+            "seats": [
+                {"position_m": float(p), "mtvv_mps2": float(out["mtvv"][i, 0]), "vdv_mps1_75": float(out["vdv"][i, 0]),
+                 "rms_mps2": float(out["seat_rms"][i, 0]), "crest_factor": number(out["crest"][i, 0])}
+                for i, p in enumerate(out["seats_m"])
+            ],
+            "worst_mtvv_mps2": float(out["worst_mtvv"][0]),
+        },
+        "safety": {
+            "min_tyre_load_ratio_front": float(out["min_tyre_ratio"][0, 0]),
+            "min_tyre_load_ratio_rear": float(out["min_tyre_ratio"][1, 0]),
+            "max_deflection_front_m": float(out["max_deflection"][0, 0]),
+            "max_deflection_rear_m": float(out["max_deflection"][1, 0]),
+        },
+        "violation": float(out["violation"][0]),
+        "feasible": bool(out["feasible"][0]),
     }
 
 
@@ -705,6 +998,12 @@ def _count(text):
     return value
 
 
+def _seat_list(text):
+    """A comma-separated list of seat positions [m], e.g. '0.1,-0.8'."""
+    parse = _finite("seat-positions")
+    return tuple(parse(item) for item in text.split(","))
+
+
 class _Parser(argparse.ArgumentParser):
     def error(self, message):  # one line on stderr, exit 2
         sys.stderr.write(f"error: {message}\n")
@@ -732,6 +1031,20 @@ def build_parser():
     ev.add_argument("--dt", type=_finite("dt", positive=True), default=DEFAULT_DT)
     ev.add_argument("--settle", type=_finite("settle", nonnegative=True), default=DEFAULT_SETTLE)
     ev.add_argument("--method", choices=("rk4", "solve_ivp"), default="rk4")
+    ev.add_argument("--objective", choices=OBJECTIVE_MODES, default="comfort",
+                    help="what 'objective' reports: J (comfort) or Eq. 19's F (paper)")
+    ev.add_argument("--speed-min", type=_finite("speed-min", positive=True), default=DEFAULT_SPEED_MIN_MPS,
+                    help="v_lo of J (m/s)")
+    ev.add_argument("--speed-max", type=_finite("speed-max", positive=True), default=DEFAULT_SPEED_MAX_MPS,
+                    help="v_hi of J (m/s)")
+    ev.add_argument("--seat-positions", type=_seat_list, default=DEFAULT_SEATS_M,
+                    help="comma-separated seat positions forward of the CG (m)")
+    ev.add_argument("--mtvv-limit", type=_finite("mtvv-limit", positive=True), default=Limits.mtvv_mps2,
+                    help="worst-seat MTVV limit M (m/s^2)")
+    ev.add_argument("--min-tyre-load-ratio", type=_finite("min-tyre-load-ratio", positive=True),
+                    default=Limits.min_tyre_load_ratio, help="least tyre load ratio r")
+    ev.add_argument("--max-deflection", type=_finite("max-deflection", positive=True),
+                    default=Limits.max_deflection_m, help="largest |suspension deflection| (m)")
     ev.add_argument("--json", action="store_true", help="print one JSON object")
 
     be = sub.add_parser("bench", help="time the vectorised RK4 and solve_ivp")
@@ -750,10 +1063,16 @@ def cmd_evaluate(args) -> int:
         road = Road(shape=args.shape, height=args.height, width=args.width, spacing=args.spacing,
                     ramp=args.ramp or None, count=args.count, unevenness_amplitude=args.unevenness_amplitude,
                     unevenness_wavelength=args.unevenness_wavelength)
+        limits = Limits(mtvv_mps2=args.mtvv_limit, min_tyre_load_ratio=args.min_tyre_load_ratio,
+                        max_deflection_m=args.max_deflection)
+        if args.speed_min > args.speed_max:
+            raise ValueError(f"speed-min ({args.speed_min}) must not exceed speed-max ({args.speed_max})")
     except ValueError as exc:
         sys.stderr.write(f"error: {exc}\n")
         return 2
     doc = evaluate(road, args.speed, args.damping_front, args.damping_rear, method=args.method,
+                   objective_mode=args.objective, seats_m=args.seat_positions, limits=limits,
+                   speed_min=args.speed_min, speed_max=args.speed_max,
                    dt=args.dt, horizon=args.horizon, settle=args.settle)
     if args.json:
         print(json.dumps(doc))
@@ -763,7 +1082,17 @@ def cmd_evaluate(args) -> int:
               f"C_r2 = {doc['damping_rear_ns_per_m']} N s/m, window {doc['window_s']:.4f} s")
         for name, value in doc["rms"].items():
             print(f"  rms {name:24s} {value:.6g}")
-        print(f"  wheel_lift {doc['wheel_lift']}  objective {doc['objective']}  affinity {doc['affinity']}")
+        for seat in doc["comfort"]["seats"]:
+            print(f"  seat {seat['position_m']:+.3f} m: MTVV {seat['mtvv_mps2']:.4g} m/s^2, "
+                  f"VDV {seat['vdv_mps1_75']:.4g} m/s^1.75, rms {seat['rms_mps2']:.4g} m/s^2, "
+                  f"crest {seat['crest_factor']}")
+        sf = doc["safety"]
+        print(f"  tyre load ratio min front {sf['min_tyre_load_ratio_front']:.4g} rear "
+              f"{sf['min_tyre_load_ratio_rear']:.4g}; |deflection| max front {sf['max_deflection_front_m']:.4g} "
+              f"rear {sf['max_deflection_rear_m']:.4g} m")
+        print(f"  wheel_lift {doc['wheel_lift']}  violation {doc['violation']:.4g}  feasible {doc['feasible']}")
+        print(f"  objective ({doc['objective_mode']}) {doc['objective']}  affinity {doc['affinity']}  "
+              f"paper objective {doc['paper_objective']}")
     return 0
 
 
