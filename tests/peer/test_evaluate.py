@@ -1,10 +1,13 @@
 """Cross-check of the Rust `speed-advisor evaluate` against the independent Python peer
 (bench/peer/halfcar.py), plus self-checks of the peer itself.
 
-    SPEED_ADVISOR_BIN=target/release/speed-advisor python -m pytest -p no:cacheprovider tests/peer/check_evaluate.py
+    SPEED_ADVISOR_BIN=target/release/speed-advisor python -m pytest -p no:cacheprovider tests/peer/test_evaluate.py
 
 Without SPEED_ADVISOR_BIN the tests that need the Rust binary are skipped; the peer's
-self-checks still run. Runtime: roughly 20-30 s on 2 cores.
+self-checks still run. The comfort and safety cross-checks (MODEL.md "Comfort and safety")
+run when the binary's `evaluate` has `--objective`, and are skipped otherwise. Runtime:
+roughly 30-60 s on 2 cores (the peer's simulations dominate; each road is simulated once for
+all its operating points and shared by the tests).
 """
 from __future__ import annotations
 
@@ -85,6 +88,8 @@ def peer_results(shape: str, count: int, horizon: float | None) -> dict:
 
 TOP_KEYS = {"road", "speed_mps", "damping_front_ns_per_m", "damping_rear_ns_per_m", "window_s", "rms",
             "wheel_lift", "objective", "affinity"}
+# the keys the comfort objective adds (MODEL.md "Comfort and safety"); every TOP_KEYS stays
+COMFORT_TOP_KEYS = {"objective_mode", "paper_objective", "comfort", "safety", "violation", "feasible"}
 ROAD_KEYS = {"shape", "height_m", "width_m", "spacing_m", "ramp_m", "count", "unevenness_amplitude_m",
              "unevenness_wavelength_m"}
 
@@ -102,7 +107,7 @@ def test_rust_matches_peer(rust_bin, shape, field):
         assert proc.returncode == 0, f"{' '.join(args)}: exit {proc.returncode}: {proc.stderr.strip()}"
         doc = json.loads(proc.stdout)
         label = f"{shape}/{field[0]} v={v} C={cf:g}/{cr:g}"
-        assert set(doc) == TOP_KEYS, f"{label}: JSON keys {sorted(doc)}"
+        assert TOP_KEYS <= set(doc) <= TOP_KEYS | COMFORT_TOP_KEYS, f"{label}: JSON keys {sorted(doc)}"
         assert set(doc["road"]) == ROAD_KEYS, f"{label}: road keys {sorted(doc['road'])}"
         assert set(doc["rms"]) == set(halfcar.METRICS), f"{label}: rms keys {sorted(doc['rms'])}"
         if not relative_error(float(doc["window_s"]), float(peer["window"][i])) <= 1e-12:
@@ -112,7 +117,8 @@ def test_rust_matches_peer(rust_bin, shape, field):
             err = relative_error(rust_value, peer_value)
             if not err <= REL_TOL:
                 failures.append(f"{label} {name}: rust {rust_value:.6g} peer {peer_value:.6g} ({err:.2%})")
-        rust_F, peer_F = float(doc["objective"]), float(peer["objective"][i])
+        # Eq. 19's F: `objective` before the comfort objective, `paper_objective` since
+        rust_F, peer_F = float(doc.get("paper_objective", doc["objective"])), float(peer["objective"][i])
         if not relative_error(rust_F, peer_F) <= REL_TOL:
             failures.append(f"{label} objective: rust {rust_F:.6g} peer {peer_F:.6g} "
                             f"({relative_error(rust_F, peer_F):.2%})")
@@ -142,6 +148,195 @@ def test_rust_rejects_bad_arguments(rust_bin, flag, value, name):
     lines = [line for line in proc.stderr.splitlines() if line.strip()]
     assert len(lines) == 1, f"expected a one-line error on stderr, got {len(lines)} lines:\n{proc.stderr}"
     assert name in lines[0].lower(), f"stderr does not mention {name!r}: {lines[0]!r}"
+
+
+# ---------------------------------------------------------------------------------------
+# comfort and safety figures, the comfort objective J (MODEL.md "Comfort and safety")
+# ---------------------------------------------------------------------------------------
+
+# values that are 0 at a lifted wheel or a feasible point are compared with an absolute
+# tolerance as well: 0.5 % of the static load for a tyre load ratio, 0.005 for V
+ABS_TOL = {"ratio": 5e-3, "violation": 5e-3}
+EXPLICIT_BOUNDS = (2.0, 15.0)  # --speed-min, --speed-max (m/s), not the defaults
+
+
+@pytest.fixture(scope="session")
+def comfort_bin(rust_bin) -> str:
+    proc = subprocess.run([rust_bin, "evaluate", "--help"], capture_output=True, text=True, timeout=30)
+    if "--objective" not in proc.stdout + proc.stderr:
+        pytest.skip(f"{rust_bin} evaluate has no --objective yet: the comfort cross-check needs it")
+    return rust_bin
+
+
+def close(a, b, abs_tol: float = 0.0) -> bool:
+    return abs(a - b) <= abs_tol or relative_error(a, b) <= REL_TOL
+
+
+def compare_comfort(doc: dict, peer: dict, i: int, label: str, *, mode: str, bounds, limits) -> list[str]:
+    """Every comfort and safety figure, V, feasibility and the objectives of one Rust document
+    against member i of the peer's results (J recomputed for the bounds in force)."""
+    failures = []
+
+    def check(name, rust_value, peer_value, abs_tol=0.0):
+        if rust_value is None or not close(float(rust_value), float(peer_value), abs_tol):
+            failures.append(f"{label} {name}: rust {rust_value} peer {float(peer_value):.6g}")
+
+    missing = COMFORT_TOP_KEYS - set(doc)
+    if missing:
+        return [f"{label}: JSON lacks {sorted(missing)}"]
+    if doc["objective_mode"] != mode:
+        failures.append(f"{label} objective_mode: rust {doc['objective_mode']!r}, expected {mode!r}")
+    seats = doc["comfort"]["seats"]
+    positions = [float(s["position_m"]) for s in seats]
+    if positions != [float(p) for p in peer["seats_m"]]:
+        return failures + [f"{label} seat positions: rust {positions} peer {peer['seats_m'].tolist()}"]
+    for k, seat in enumerate(seats):
+        for key, peer_key in (("mtvv_mps2", "mtvv"), ("vdv_mps1_75", "vdv"), ("rms_mps2", "seat_rms"),
+                              ("crest_factor", "crest")):
+            check(f"seat {positions[k]:+g} {key}", seat.get(key), peer[peer_key][k, i])
+    check("worst_mtvv_mps2", doc["comfort"]["worst_mtvv_mps2"], peer["worst_mtvv"][i])
+    safety = doc["safety"]
+    for axle, name in enumerate(("front", "rear")):
+        check(f"min_tyre_load_ratio_{name}", safety.get(f"min_tyre_load_ratio_{name}"),
+              peer["min_tyre_ratio"][axle, i], ABS_TOL["ratio"])
+        check(f"max_deflection_{name}_m", safety.get(f"max_deflection_{name}_m"), peer["max_deflection"][axle, i])
+    V = float(peer["violation"][i])
+    if not close(float(doc["violation"]), V, ABS_TOL["violation"]):
+        # say which reading of "the terms over both axles" the Rust value matches
+        worst_axle = float(halfcar.violation(peer["worst_mtvv"][i:i + 1],
+                                             peer["min_tyre_ratio"][:, i:i + 1].min(axis=0, keepdims=True),
+                                             peer["max_deflection"][:, i:i + 1].max(axis=0, keepdims=True),
+                                             limits)[0])
+        failures.append(f"{label} violation: rust {doc['violation']} peer {V:.6g} (sum over axles; "
+                        f"the worst axle alone gives {worst_axle:.6g})")
+    if bool(doc["feasible"]) != bool(peer["feasible"][i]):
+        failures.append(f"{label} feasible: rust {doc['feasible']} peer {bool(peer['feasible'][i])}")
+    J, _ = halfcar.comfort_objective(peer["speed"][i], peer["worst_mtvv"][i], V, bounds[0], bounds[1], limits)
+    F = float(peer["objective"][i])
+    check("paper_objective", doc["paper_objective"], F)
+    check("objective", doc["objective"], float(J) if mode == "comfort" else F)
+    return failures
+
+
+def run_json(binary: str, args: list[str], label: str) -> dict:
+    proc = run_rust(binary, args + ["--json"])
+    assert proc.returncode == 0, f"{label}: {' '.join(args)}: exit {proc.returncode}: {proc.stderr.strip()}"
+    return json.loads(proc.stdout)
+
+
+@pytest.mark.parametrize("field", FIELDS, ids=[f[0] for f in FIELDS])
+@pytest.mark.parametrize("shape", SHAPES)
+def test_rust_comfort_matches_peer(comfort_bin, shape, field):
+    """Per operating point: the default invocation (comfort mode, J over the default bounds
+    5-60 km/h) and comfort mode with explicit --speed-min/--speed-max; on the first point the
+    paper mode too (objective = F, the same comfort figures)."""
+    _, count, horizon = field
+    peer = peer_results(shape, count, horizon)
+    limits = halfcar.Limits()
+    default_bounds = (halfcar.DEFAULT_SPEED_MIN_MPS, halfcar.DEFAULT_SPEED_MAX_MPS)
+    failures = []
+    for i, (v, cf, cr) in enumerate(OPERATING_POINTS):
+        base = road_args(shape, count, horizon) + ["--speed", repr(v), "--damping-front", repr(cf),
+                                                   "--damping-rear", repr(cr)]
+        label = f"{shape}/{field[0]} v={v} C={cf:g}/{cr:g}"
+        doc = run_json(comfort_bin, base, label)
+        failures += compare_comfort(doc, peer, i, f"{label} default", mode="comfort", bounds=default_bounds,
+                                    limits=limits)
+        lo, hi = EXPLICIT_BOUNDS
+        doc = run_json(comfort_bin, base + ["--objective", "comfort", "--speed-min", repr(lo), "--speed-max", repr(hi)],
+                       label)
+        failures += compare_comfort(doc, peer, i, f"{label} bounds {lo:g}-{hi:g}", mode="comfort", bounds=(lo, hi),
+                                    limits=limits)
+        if i == 0:
+            doc = run_json(comfort_bin, base + ["--objective", "paper"], label)
+            failures += compare_comfort(doc, peer, i, f"{label} paper", mode="paper", bounds=default_bounds,
+                                        limits=limits)
+    assert not failures, "Rust and peer disagree:\n" + "\n".join(failures)
+
+
+def test_cross_check_covers_lift_and_both_feasibilities():
+    """The operating points of the comfort cross-check include lifted wheels (tyre ratio 0)
+    and both feasible and infeasible points (on peer results that the cross-check computes
+    anyway: run only with the binary)."""
+    if not os.environ.get("SPEED_ADVISOR_BIN"):
+        pytest.skip("only meaningful with the cross-check (SPEED_ADVISOR_BIN unset)")
+    lifted = feasible = infeasible = 0
+    for shape in SHAPES:
+        for _, count, horizon in FIELDS:
+            peer = peer_results(shape, count, horizon)
+            lifted += int(np.sum(peer["min_tyre_ratio"].min(axis=0) == 0.0))
+            feasible += int(np.sum(peer["feasible"]))
+            infeasible += int(np.sum(~peer["feasible"]))
+    assert lifted >= 3 and feasible >= 3 and infeasible >= 3, (lifted, feasible, infeasible)
+
+
+PARAMS_SEATS = (0.45, -0.3, -1.2)
+PARAMS_LIMITS = halfcar.Limits(mtvv_mps2=3.5, min_tyre_load_ratio=0.3, max_deflection_m=0.02)
+PARAMS_BOUNDS = (2.5, 13.0)  # bounds.speed_min_mps, bounds.speed_max_mps: J's v_lo, v_hi by default
+PARAMS_POINTS = [(4.0, 1800.0, 1800.0), (7.0, 1000.0, 600.0), (10.0, 2000.0, 300.0), (13.0, 400.0, 1900.0)]
+
+
+def write_params(path: Path, *, mtvv_limit: float = PARAMS_LIMITS.mtvv_mps2) -> Path:
+    seats = ", ".join(repr(p) for p in PARAMS_SEATS)
+    path.write_text(
+        "speed_advisor:\n"
+        "  ros__parameters:\n"
+        "    bounds:\n"
+        f"      speed_min_mps: {PARAMS_BOUNDS[0]!r}\n"
+        f"      speed_max_mps: {PARAMS_BOUNDS[1]!r}\n"
+        "    comfort:\n"
+        f"      seat_positions_m: [{seats}]\n"
+        f"      mtvv_limit_mps2: {mtvv_limit!r}\n"
+        "    safety:\n"
+        f"      min_tyre_load_ratio: {PARAMS_LIMITS.min_tyre_load_ratio!r}\n"
+        f"      max_deflection_m: {PARAMS_LIMITS.max_deflection_m!r}\n")
+    return path
+
+
+def test_rust_comfort_params_file_matches_peer(comfort_bin, tmp_path):
+    """Three seats, other limits and other speed bounds from a params file: a feasible
+    point, and points that break the comfort, tyre load and deflection limits."""
+    road = halfcar.Road(shape="half_sine", count=6)
+    speed, C_f, C_r = (np.array(col) for col in zip(*PARAMS_POINTS))
+    peer = halfcar.evaluate_population(road, speed, C_f, C_r, seats_m=PARAMS_SEATS, limits=PARAMS_LIMITS,
+                                       speed_min=PARAMS_BOUNDS[0], speed_max=PARAMS_BOUNDS[1])
+    # the points cover what they are meant to (on the peer): one feasible, each limit broken
+    assert peer["feasible"].sum() == 1
+    assert np.any(peer["worst_mtvv"] > PARAMS_LIMITS.mtvv_mps2)
+    assert np.any(peer["min_tyre_ratio"] < PARAMS_LIMITS.min_tyre_load_ratio)
+    assert np.any(peer["max_deflection"] > PARAMS_LIMITS.max_deflection_m)
+    params = write_params(tmp_path / "comfort.yaml")
+    failures = []
+    for i, (v, cf, cr) in enumerate(PARAMS_POINTS):
+        label = f"params file: half_sine/counted v={v} C={cf:g}/{cr:g}"
+        args = road_args("half_sine", 6, None) + ["--speed", repr(v), "--damping-front", repr(cf),
+                                                  "--damping-rear", repr(cr), "--params-file", str(params)]
+        doc = run_json(comfort_bin, args, label)
+        failures += compare_comfort(doc, peer, i, label, mode="comfort", bounds=PARAMS_BOUNDS, limits=PARAMS_LIMITS)
+    assert not failures, "Rust and peer disagree:\n" + "\n".join(failures)
+
+
+@pytest.mark.parametrize("flag,value,name", [
+    ("--objective", "fastest", "objective"),
+    ("--speed-min", "-1", "speed-min"),
+    ("--speed-max", "NaN", "speed-max"),
+], ids=["unknown-objective", "negative-speed-min", "nan-speed-max"])
+def test_rust_rejects_bad_comfort_arguments(comfort_bin, flag, value, name):
+    args = [f"{key}={good}" for key, good in GOOD_ARGS.items()] + [f"{flag}={value}", "--json"]
+    proc = run_rust(comfort_bin, args)
+    assert proc.returncode != 0, f"{' '.join(args)} was accepted: {proc.stdout.strip()[:200]}"
+    lines = [line for line in proc.stderr.splitlines() if line.strip()]
+    assert len(lines) == 1, f"expected a one-line error on stderr, got {len(lines)} lines:\n{proc.stderr}"
+    assert name in lines[0].lower(), f"stderr does not mention {name!r}: {lines[0]!r}"
+
+
+def test_rust_rejects_a_bad_comfort_limit_in_params_file(comfort_bin, tmp_path):
+    params = write_params(tmp_path / "bad.yaml", mtvv_limit=-1.0)
+    args = [f"{key}={good}" for key, good in GOOD_ARGS.items()] + ["--params-file", str(params), "--json"]
+    proc = run_rust(comfort_bin, args)
+    assert proc.returncode != 0, f"a negative comfort.mtvv_limit_mps2 was accepted: {proc.stdout.strip()[:200]}"
+    lines = [line for line in proc.stderr.splitlines() if line.strip()]
+    assert len(lines) == 1 and "mtvv_limit_mps2" in lines[0], proc.stderr
 
 
 # ---------------------------------------------------------------------------------------
