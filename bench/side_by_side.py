@@ -3,7 +3,10 @@
 same MODEL.md in NumPy, vectorised over the population) on the same operating points.
 
 Runs `cargo bench --bench population` for each problem, runs the peer on the points it
-used, checks that every rms metric agrees within 0.5 %, and prints Markdown tables: the
+used, checks that every rms metric agrees within 0.5 % (and, when the bench's JSON reports
+them per point as `comfort` and `safety` in the layout of `evaluate --json`, the comfort and
+safety figures too: per seat MTVV, VDV, rms, crest factor, the worst MTVV, the least tyre
+load ratios and largest deflections), and prints Markdown tables: the
 paths compared (ns per RK4 step per antibody, median of --repeats), and how the cost grows
 with horizon, population and bump count.
 
@@ -59,6 +62,35 @@ def agreement(result, peer_res):
     return worst
 
 
+# comfort / safety figures of `evaluate --json` and the peer's arrays they correspond to
+SEAT_FIGURES = (("mtvv_mps2", "mtvv"), ("vdv_mps1_75", "vdv"), ("rms_mps2", "rms"), ("crest_factor", "crest"))
+SAFETY_FIGURES = (("min_tyre_load_ratio_front", "min_tyre_ratio", 0), ("min_tyre_load_ratio_rear", "min_tyre_ratio", 1),
+                  ("max_deflection_front_m", "max_deflection", 0), ("max_deflection_rear_m", "max_deflection", 1))
+RATIO_ABS_TOL = 5e-3  # a lifted wheel's ratio is 0: compare ratios with 0.5 % of the static load absolute
+
+
+def comfort_agreement(result, peer_res):
+    """Largest relative difference of any comfort or safety figure, or None when the Rust
+    bench does not report them (keys `comfort` and `safety`, one entry per point)."""
+    comfort, safety = result.get("comfort"), result.get("safety")
+    if not comfort or not safety:
+        return None
+    worst = 0.0
+
+    def diff(ours, theirs, abs_tol=0.0):
+        gap = abs(float(ours) - float(theirs))
+        return 0.0 if gap <= abs_tol else gap / max(abs(float(theirs)), abs(float(ours)), 1e-300)
+
+    for i, (c, sf) in enumerate(zip(comfort, safety)):
+        for k, seat in enumerate(c["seats"]):
+            for key, name in SEAT_FIGURES:
+                worst = max(worst, diff(seat[key], peer_res.comfort[name][k, i]))
+        worst = max(worst, diff(c["worst_mtvv_mps2"], peer_res.comfort["mtvv"][:, i].max()))
+        for key, name, axle in SAFETY_FIGURES:
+            worst = max(worst, diff(sf[key], getattr(peer_res, name)[axle, i], RATIO_ABS_TOL if "ratio" in key else 0.0))
+    return worst
+
+
 def cpu_model():
     try:
         for line in Path("/proc/cpuinfo").read_text().splitlines():
@@ -82,6 +114,7 @@ def main():
     main_res = rust(30, h, repeats=r)
     peer_s, peer_res = peer(main_res, max(1, r if h <= 30 else 1))
     worst = agreement(main_res, peer_res)
+    worst_comfort = comfort_agreement(main_res, peer_res)
     steps = main_res["steps_total"]
     ns = main_res["ns_per_step_per_antibody"]
     print(f"### Paths on one problem: 30 random antibodies, unbounded trapezoid field, {h:g} s horizon, dt 1 ms\n")
@@ -96,8 +129,13 @@ def main():
     for name, threads, value in rows:
         print(f"| {name} | {threads} | {value:.1f} | {base / value:.2f}x |")
     print(f"\nAgreement with the peer: largest relative difference of any rms metric {worst:.2e} (limit 5e-3).")
+    if worst_comfort is None:
+        print("Comfort and safety figures: not in the Rust bench's output, not compared.")
+    else:
+        print(f"Comfort and safety figures (per seat MTVV, VDV, rms, crest factor; tyre load ratios, deflections): "
+              f"largest relative difference {worst_comfort:.2e} (limit 5e-3).")
     print(f"Two-thread scaling of the batch path: {main_res['two_thread_scaling']:.2f}x.\n")
-    if worst > 5e-3:
+    if worst > 5e-3 or (worst_comfort is not None and worst_comfort > 5e-3):
         print("DISAGREEMENT with the peer above 0.5 %", file=sys.stderr)
         sys.exit(1)
 
