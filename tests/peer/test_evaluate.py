@@ -344,6 +344,45 @@ def test_rust_rejects_a_bad_comfort_limit_in_params_file(comfort_bin, tmp_path):
 # ---------------------------------------------------------------------------------------
 
 
+def test_comfort_comparison_detects_disagreement():
+    """The cross-check's comparison accepts the peer's own document and reports a 1 %
+    change of any figure, a flipped feasibility, a wrong mode or a missing key."""
+    import copy
+
+    road = halfcar.Road(shape="trapezoid", count=1)
+    peer = halfcar.evaluate_population(road, 8.0, 900.0, 700.0, settle=0.2)
+    doc = halfcar.evaluate(road, 8.0, 900.0, 700.0, settle=0.2)
+    kwargs = dict(mode="comfort", bounds=(halfcar.DEFAULT_SPEED_MIN_MPS, halfcar.DEFAULT_SPEED_MAX_MPS),
+                  limits=halfcar.Limits())
+    assert compare_comfort(doc, peer, 0, "peer", **kwargs) == []
+
+    def perturbed(path, change):
+        bad = copy.deepcopy(doc)
+        node = bad
+        for key in path[:-1]:
+            node = node[key]
+        node[path[-1]] = change(node[path[-1]])
+        return compare_comfort(bad, peer, 0, "peer", **kwargs)
+
+    paths = [("comfort", "seats", k, key) for k in range(2)
+             for key in ("mtvv_mps2", "vdv_mps1_75", "rms_mps2", "crest_factor")]
+    paths += [("comfort", "worst_mtvv_mps2"), ("objective",), ("paper_objective",)]
+    paths += [("safety", key) for key in doc["safety"] if "ratio" not in key]
+    for path in paths:
+        assert perturbed(path, lambda x: x * 1.01), path
+        assert not perturbed(path, lambda x: x * 1.001), path
+    for path in [("safety", key) for key in doc["safety"] if "ratio" in key]:
+        assert perturbed(path, lambda x: x + 0.01), path  # ratios: absolute 0.005 (or 0.5 %)
+        assert not perturbed(path, lambda x: x + 0.001), path
+    assert perturbed(("violation",), lambda x: x + 0.01)
+    assert perturbed(("feasible",), lambda x: not x)
+    assert perturbed(("objective_mode",), lambda x: "paper")
+    assert perturbed(("comfort", "seats", 1, "position_m"), lambda x: x + 0.1)
+    missing = copy.deepcopy(doc)
+    del missing["safety"]
+    assert compare_comfort(missing, peer, 0, "peer", **kwargs)
+
+
 def test_peer_static_compressions():
     st = halfcar.static_compressions()
     expected = (0.066774, 0.066782, 0.035685, 0.030493)  # MODEL.md, rounded to 1e-6
