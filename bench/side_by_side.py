@@ -87,7 +87,8 @@ def comfort_agreement(result, peer_res):
                 worst = max(worst, diff(seat[key], peer_res.comfort[name][k, i]))
         worst = max(worst, diff(c["worst_mtvv_mps2"], peer_res.comfort["mtvv"][:, i].max()))
         for key, name, axle in SAFETY_FIGURES:
-            worst = max(worst, diff(sf[key], getattr(peer_res, name)[axle, i], RATIO_ABS_TOL if "ratio" in key else 0.0))
+            abs_tol = RATIO_ABS_TOL if "ratio" in key else 0.0
+            worst = max(worst, diff(sf[key], getattr(peer_res, name)[axle, i], abs_tol))
     return worst
 
 

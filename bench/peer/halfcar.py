@@ -34,6 +34,7 @@ import time
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.signal import sosfilt
 
 # ---------------------------------------------------------------------------------------
 # Vehicle (MODEL.md table = paper Table 2)
@@ -538,8 +539,6 @@ def weighting_sos(name: str, dt: float) -> np.ndarray:
 
 def apply_weighting(name: str, signal, dt: float, axis: int = 0):
     """Weight a sampled signal (from zero filter state) along ``axis``; samples dt apart [s]."""
-    from scipy.signal import sosfilt
-
     return sosfilt(weighting_sos(name, dt), np.asarray(signal, dtype=float), axis=axis)
 
 
@@ -587,8 +586,6 @@ class ComfortStream:
         """One chunk of K samples, arrays (K, P): body heave acceleration [m/s^2], pitch [rad],
         pitch rate [rad/s], pitch acceleration [rad/s^2], and whether each sample is inside
         the member's window."""
-        from scipy.signal import sosfilt
-
         a_z = seat_vertical_acceleration(xb_dd, theta, theta_d, theta_dd, self.seats_m)
         a_wz, self.state_k = sosfilt(self.sos_k, a_z, axis=0, zi=self.state_k)
         w_pitch, self.state_e = sosfilt(self.sos_e, np.asarray(theta_dd, dtype=float), axis=0, zi=self.state_e)
@@ -899,7 +896,8 @@ def evaluate_population(road: Road, speed, C_f, C_r, *, method: str = "rk4", inc
             ref = None
         out = _take(res, slice(0, n))
     elif method == "solve_ivp":
-        parts = [_take(simulate_solve_ivp(road, v, cf, cr, **kwargs), slice(0, 1)) for v, cf, cr in zip(speed, C_f, C_r)]
+        parts = [_take(simulate_solve_ivp(road, v, cf, cr, **kwargs), slice(0, 1))
+                 for v, cf, cr in zip(speed, C_f, C_r)]
         out = {key: np.concatenate([p[key] for p in parts], axis=-1) for key in parts[0]}
         ref = None
         if include_reference:
