@@ -195,6 +195,8 @@ def compare_comfort(doc: dict, peer: dict, i: int, label: str, *, mode: str, bou
                               ("crest_factor", "crest")):
             check(f"seat {positions[k]:+g} {key}", seat.get(key), peer[peer_key][k, i])
     check("worst_mtvv_mps2", doc["comfort"]["worst_mtvv_mps2"], peer["worst_mtvv"][i])
+    if "worst_vdv_mps1_75" in doc["comfort"]:  # reported by the Rust side beyond the brief's keys
+        check("worst_vdv_mps1_75", doc["comfort"]["worst_vdv_mps1_75"], peer["vdv"][:, i].max())
     safety = doc["safety"]
     for axle, name in enumerate(("front", "rear")):
         check(f"min_tyre_load_ratio_{name}", safety.get(f"min_tyre_load_ratio_{name}"),
