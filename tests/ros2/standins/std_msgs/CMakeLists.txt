@@ -1,0 +1,15 @@
+# Test stand-in for ROS 2's std_msgs (not in Debian 12): Header only.
+cmake_minimum_required(VERSION 3.8)
+project(std_msgs)
+
+find_package(ament_cmake REQUIRED)
+find_package(rosidl_default_generators REQUIRED)
+find_package(builtin_interfaces REQUIRED)
+
+rosidl_generate_interfaces(${PROJECT_NAME}
+  msg/Header.msg
+  DEPENDENCIES builtin_interfaces
+)
+
+ament_export_dependencies(rosidl_default_runtime)
+ament_package()
