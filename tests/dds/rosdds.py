@@ -10,7 +10,7 @@ import sys
 from dataclasses import dataclass, field
 
 from cyclonedds.idl import IdlStruct
-from cyclonedds.idl.types import float32, float64, uint8, uint32, int32, sequence
+from cyclonedds.idl.types import float32, float64, int32, int64, sequence, uint8, uint32, uint64
 
 # Cyclone restricted to loopback (the only interface in the namespace), with multicast on it
 # so that it finds RustDDS's multicast SPDP; peers at 127.0.0.1 as a unicast fallback.
@@ -96,6 +96,77 @@ class DiagnosticStatus_(IdlStruct, typename="diagnostic_msgs::msg::dds_::Diagnos
 class DiagnosticArray_(IdlStruct, typename="diagnostic_msgs::msg::dds_::DiagnosticArray_"):
     header: Header_ = field(default_factory=Header_)
     status: sequence[DiagnosticStatus_] = field(default_factory=list)
+
+
+@dataclass
+class ParameterValue_(IdlStruct, typename="rcl_interfaces::msg::dds_::ParameterValue_"):
+    type: uint8 = 0
+    bool_value: bool = False
+    integer_value: int64 = 0
+    double_value: float64 = 0.0
+    string_value: str = ""
+    byte_array_value: sequence[uint8] = field(default_factory=list)
+    bool_array_value: sequence[bool] = field(default_factory=list)
+    integer_array_value: sequence[int64] = field(default_factory=list)
+    double_array_value: sequence[float64] = field(default_factory=list)
+    string_array_value: sequence[str] = field(default_factory=list)
+
+
+# rcl_interfaces ParameterType values.
+PARAMETER_DOUBLE = 3
+PARAMETER_STRING = 4
+
+
+@dataclass
+class Parameter_(IdlStruct, typename="rcl_interfaces::msg::dds_::Parameter_"):
+    name: str = ""
+    value: ParameterValue_ = field(default_factory=ParameterValue_)
+
+
+@dataclass
+class SetParametersResult_(IdlStruct, typename="rcl_interfaces::msg::dds_::SetParametersResult_"):
+    successful: bool = False
+    reason: str = ""
+
+
+@dataclass
+class ParameterEvent_(IdlStruct, typename="rcl_interfaces::msg::dds_::ParameterEvent_"):
+    stamp: Time_ = field(default_factory=Time_)
+    node: str = ""
+    new_parameters: sequence[Parameter_] = field(default_factory=list)
+    changed_parameters: sequence[Parameter_] = field(default_factory=list)
+    deleted_parameters: sequence[Parameter_] = field(default_factory=list)
+
+
+# Service requests and replies the rmw_cyclonedds way: its 16-byte header (the client's
+# 64-bit id and the request's sequence number, echoed in the reply) before the ROS fields,
+# under the plain ROS 2 type names, on rq/<service>Request and rr/<service>Reply.
+@dataclass
+class GetParametersRequestCyclone_(IdlStruct, typename="rcl_interfaces::srv::dds_::GetParameters_Request_"):
+    guid: uint64 = 0
+    seq: int64 = 0
+    names: sequence[str] = field(default_factory=list)
+
+
+@dataclass
+class GetParametersReplyCyclone_(IdlStruct, typename="rcl_interfaces::srv::dds_::GetParameters_Response_"):
+    guid: uint64 = 0
+    seq: int64 = 0
+    values: sequence[ParameterValue_] = field(default_factory=list)
+
+
+@dataclass
+class SetParametersRequestCyclone_(IdlStruct, typename="rcl_interfaces::srv::dds_::SetParameters_Request_"):
+    guid: uint64 = 0
+    seq: int64 = 0
+    parameters: sequence[Parameter_] = field(default_factory=list)
+
+
+@dataclass
+class SetParametersReplyCyclone_(IdlStruct, typename="rcl_interfaces::srv::dds_::SetParameters_Response_"):
+    guid: uint64 = 0
+    seq: int64 = 0
+    results: sequence[SetParametersResult_] = field(default_factory=list)
 
 
 STATUS = {0: "OPTIMAL", 1: "PROVISIONAL", 2: "FALLBACK", 3: "REJECTED"}

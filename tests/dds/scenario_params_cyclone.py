@@ -1,0 +1,165 @@
+"""Parameter services the rmw_cyclonedds way, run inside a private network namespace by
+test_param_services.py: a Cyclone DDS client on the raw rq/.../rr/ topics, each request
+and reply carrying rmw_cyclonedds's 16-byte header (client id, sequence number), gets a
+parameter, sets it to a valid value, then to invalid ones; it reads /parameter_events and
+the advice for a field sent after the valid set. Prints one JSON object with what it saw.
+
+    usage: scenario_params_cyclone.py NODE_BINARY LOG_PATH
+Every wait is bounded; the node is stopped with SIGTERM at the end (and dies with this
+process in any case)."""
+
+import json
+import os
+import signal
+import sys
+import time
+
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+from rosdds import (CYCLONE_CONFIG, PARAMETER_DOUBLE, PARAMETER_STRING, STATUS,  # noqa: E402
+                    GetParametersReplyCyclone_, GetParametersRequestCyclone_, Parameter_,
+                    ParameterEvent_, ParameterValue_, SetParametersReplyCyclone_,
+                    SetParametersRequestCyclone_, SpeedAdvisory_, SpeedBump_,
+                    assert_in_private_netns, start_node)
+
+assert_in_private_netns()
+os.environ["CYCLONEDDS_URI"] = CYCLONE_CONFIG
+
+from cyclonedds.core import Policy, Qos  # noqa: E402
+from cyclonedds.domain import DomainParticipant  # noqa: E402
+from cyclonedds.pub import DataWriter  # noqa: E402
+from cyclonedds.sub import DataReader  # noqa: E402
+from cyclonedds.topic import Topic  # noqa: E402
+from cyclonedds.util import duration  # noqa: E402
+
+binary, log_path = sys.argv[1], sys.argv[2]
+NAME = "node.road_speed_limit_mps"
+START_LIMIT_MPS = 8.0
+NEW_LIMIT_MPS = 5.0
+# The client's 64-bit id in every request header (rmw_cyclonedds uses its writer's instance
+# handle); a reply must echo it with the request's sequence number.
+CLIENT_ID = 0x0123456789ABCDEF
+result = {"calls": [], "events": [], "advisories": [], "errors": []}
+
+
+def emit(code=0):
+    print(json.dumps(result))
+    sys.exit(code)
+
+
+def stop_node():
+    node.send_signal(signal.SIGTERM)
+    try:
+        result["node_exit"] = node.wait(timeout=10)
+    except Exception:
+        node.kill()
+        result["node_exit"] = "did not stop within 10 s of SIGTERM"
+
+
+node = start_node(binary, [
+    "-p", f"{NAME}:={START_LIMIT_MPS}",
+    "-p", "node.optimisation_budget_s:=5.0",
+    "-p", "optimiser.generations:=4",
+    "-p", "node.provisional_period_s:=0.2",
+], log_path)
+
+reliable = Policy.Reliability.Reliable(duration(seconds=1))
+volatile = Qos(reliable, Policy.Durability.Volatile, Policy.History.KeepLast(10))
+dp = DomainParticipant(0)
+
+
+def service(name, request_type, reply_type):
+    """The request writer and reply reader of /speed_advisor/NAME, rmw_cyclonedds's topics."""
+    request = Topic(dp, f"rq/speed_advisor/{name}Request", request_type)
+    reply = Topic(dp, f"rr/speed_advisor/{name}Reply", reply_type)
+    return DataWriter(dp, request, qos=volatile), DataReader(dp, reply, qos=volatile)
+
+
+get_w, get_r = service("get_parameters", GetParametersRequestCyclone_, GetParametersReplyCyclone_)
+set_w, set_r = service("set_parameters", SetParametersRequestCyclone_, SetParametersReplyCyclone_)
+events_r = DataReader(dp, Topic(dp, "rt/parameter_events", ParameterEvent_), qos=volatile)
+bump_w = DataWriter(dp, Topic(dp, "rt/speed_bump", SpeedBump_), qos=volatile)
+advice_r = DataReader(dp, Topic(dp, "rt/speed_advisory", SpeedAdvisory_),
+                      qos=Qos(reliable, Policy.Durability.TransientLocal, Policy.History.KeepLast(50)))
+
+deadline = time.monotonic() + 15.0
+while time.monotonic() < deadline:
+    writers = [get_w, set_w, bump_w]
+    readers = [get_r, set_r, events_r, advice_r]
+    if (all(w.get_publication_matched_status().current_count > 0 for w in writers)
+            and all(r.get_subscription_matched_status().current_count > 0 for r in readers)):
+        break
+    if node.poll() is not None:
+        result["errors"].append(f"node exited early with {node.returncode}")
+        emit(2)
+    time.sleep(0.05)
+else:
+    result["errors"].append("DDS discovery failed: the node's parameter services, parameter_events, "
+                            "speed_bump or speed_advisory did not match within 15 s")
+    stop_node()
+    emit(2)
+
+seq = 0
+
+
+def value_of(v):
+    return {"type": v.type, "double": v.double_value, "string": v.string_value}
+
+
+def call(kind, writer, reader, request, timeout_s=5.0):
+    """Sends one request with the next sequence number; the reply echoing its header, or None."""
+    global seq
+    seq += 1
+    request.guid, request.seq = CLIENT_ID, seq
+    writer.write(request)
+    entry = {"kind": kind, "seq": seq, "reply": None, "other_replies": []}
+    result["calls"].append(entry)
+    until = time.monotonic() + timeout_s
+    while time.monotonic() < until:
+        for r in reader.take(10):
+            if r.guid == CLIENT_ID and r.seq == seq:
+                entry["reply"] = r
+            else:
+                entry["other_replies"].append({"guid": r.guid, "seq": r.seq})
+        if entry["reply"] is not None:
+            break
+        time.sleep(0.01)
+    reply = entry["reply"]
+    if kind.startswith("get") and reply is not None:
+        entry["reply"] = [value_of(v) for v in reply.values]
+    elif kind.startswith("set") and reply is not None:
+        entry["reply"] = [{"successful": x.successful, "reason": x.reason} for x in reply.results]
+    return entry["reply"]
+
+
+def set_request(value):
+    return SetParametersRequestCyclone_(parameters=[Parameter_(name=NAME, value=value)])
+
+
+call("get_before", get_w, get_r, GetParametersRequestCyclone_(names=[NAME]))
+call("set_valid", set_w, set_r, set_request(ParameterValue_(type=PARAMETER_DOUBLE, double_value=NEW_LIMIT_MPS)))
+call("set_negative", set_w, set_r, set_request(ParameterValue_(type=PARAMETER_DOUBLE, double_value=-1.0)))
+call("set_string", set_w, set_r, set_request(ParameterValue_(type=PARAMETER_STRING, string_value="fast")))
+call("get_after", get_w, get_r, GetParametersRequestCyclone_(names=[NAME]))
+
+until = time.monotonic() + 3.0
+while time.monotonic() < until and not result["events"]:
+    for e in events_r.take(10):
+        result["events"].append({
+            "node": e.node,
+            "changed": [{"name": p.name, **value_of(p.value)} for p in e.changed_parameters],
+            "new": [{"name": p.name, **value_of(p.value)} for p in e.new_parameters],
+        })
+    time.sleep(0.02)
+
+# A field the node can cross faster than the new limit: its advice shows the limit in force.
+bump_w.write(SpeedBump_(id=1, shape=0, height=0.015, width=0.5, spacing=0.5, ramp=0.0, count=6,
+                        distance=40.0, ego_speed=12.0, confidence=0.9))
+until = time.monotonic() + 15.0
+while time.monotonic() < until and not any(a["bump_id"] == 1 for a in result["advisories"]):
+    for a in advice_r.take(50):
+        result["advisories"].append({"bump_id": a.bump_id, "status": STATUS.get(a.status, a.status),
+                                     "speed": a.speed, "reason": a.reason})
+    time.sleep(0.02)
+
+stop_node()
+emit(0)

@@ -1,0 +1,33 @@
+"""Parameter services the rmw_fastrtps way, run inside a private network namespace by
+test_param_services.py: starts the node, runs the Fast DDS peer (fastdds_params_peer.cpp,
+built by the test) against it, stops the node. Prints one JSON object: the peer's, plus the
+node's exit.
+
+    usage: scenario_params_fastdds.py NODE_BINARY LOG_PATH PEER_BINARY NAME START NEW
+Every wait is bounded; the node dies with this process in any case."""
+
+import json
+import os
+import signal
+import subprocess
+import sys
+
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+from rosdds import assert_in_private_netns, start_node  # noqa: E402
+
+assert_in_private_netns()
+binary, log_path, peer, name, start, new = sys.argv[1:7]
+node = start_node(binary, ["-p", f"{name}:={start}"], log_path)
+try:
+    proc = subprocess.run([peer, name, start, new], capture_output=True, text=True, timeout=60)
+    lines = proc.stdout.strip().splitlines()
+    result = json.loads(lines[-1]) if lines else {"errors": [f"peer printed nothing (exit {proc.returncode}): {proc.stderr[-2000:]}"]}
+except subprocess.TimeoutExpired:
+    result = {"errors": ["the Fast DDS peer did not finish within 60 s"]}
+node.send_signal(signal.SIGTERM)
+try:
+    result["node_exit"] = node.wait(timeout=10)
+except subprocess.TimeoutExpired:
+    node.kill()
+    result["node_exit"] = "did not stop within 10 s of SIGTERM"
+print(json.dumps(result))

@@ -1,0 +1,119 @@
+"""`ros2 param get/set` in both forms of ROS 2's DDS RMWs, on the same services, inside a
+private network namespace (loopback only; vendor/ros2-client/PATCH.md):
+- rmw_cyclonedds: a Cyclone DDS client puts rmw_cyclonedds's 16-byte header (client id,
+  sequence number) before each request on the raw rq/ topics and expects it echoed before
+  the reply on rr/ (scenario_params_cyclone.py); it also reads /parameter_events and the
+  advice for a field sent after the valid set;
+- rmw_fastrtps: a Fast DDS C++ peer, built here, sends no payload header and the
+  related-sample-identity inline QoS, and matches each reply by its related-sample-identity
+  (fastdds_params_peer.cpp, scenario_params_fastdds.py).
+Each gets a parameter, sets it to a valid value, to a negative one and to a string (both
+refused with the reason), and gets it again."""
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+from rosdds import PARAMETER_DOUBLE, in_netns  # noqa: E402
+
+HERE = Path(__file__).resolve().parent
+ROOT = HERE.parents[1]
+BINARY = os.environ.get("SPEED_ADVISOR_BIN", str(ROOT / "target" / "release" / "speed-advisor"))
+NAME = "node.road_speed_limit_mps"
+START_LIMIT_MPS = 8.0  # both scenarios' -p value
+NEW_LIMIT_MPS = 5.0  # both scenarios' valid set
+FORMS = ["rmw_cyclonedds", "rmw_fastrtps"]
+
+
+def scenario(argv, log):
+    proc = in_netns([sys.executable, *argv], timeout_s=120)
+    node_log = log.read_text() if log.exists() else ""
+    assert proc.stdout.strip(), f"scenario printed nothing; stderr:\n{proc.stderr[-3000:]}\nnode log:\n{node_log[-3000:]}"
+    result = json.loads(proc.stdout.strip().splitlines()[-1])
+    assert not result["errors"], f"{result['errors']}\nnode log:\n{node_log[-3000:]}"
+    assert result["node_exit"] == 0, result["node_exit"]
+    result["node_log"] = node_log
+    result["by_kind"] = {c["kind"]: c for c in result["calls"]}
+    return result
+
+
+@pytest.fixture(scope="module")
+def runs(tmp_path_factory):
+    """Each form's scenario, run once (lazily) for all tests of this module."""
+    assert Path(BINARY).exists(), f"build the node first: {BINARY} is missing"
+    tmp = tmp_path_factory.mktemp("params")
+    done = {}
+
+    def run(form):
+        if form in done:
+            return done[form]
+        log = tmp / f"node-{form}.log"
+        if form == "rmw_cyclonedds":
+            done[form] = scenario([str(HERE / "scenario_params_cyclone.py"), BINARY, str(log)], log)
+        else:
+            peer = tmp / "fastdds_params_peer"
+            build = subprocess.run(
+                ["g++", "-std=c++17", "-O1", "-Wall", "-Wextra", "-Werror", "-o", str(peer),
+                 str(HERE / "fastdds_params_peer.cpp"), "-lfastrtps", "-lfastcdr"],
+                capture_output=True, text=True, timeout=240)
+            assert build.returncode == 0, f"the Fast DDS peer does not build:\n{build.stderr[-4000:]}"
+            done[form] = scenario([str(HERE / "scenario_params_fastdds.py"), BINARY, str(log), str(peer),
+                                   NAME, str(START_LIMIT_MPS), str(NEW_LIMIT_MPS)], log)
+        return done[form]
+
+    return run
+
+
+def reply(run, kind):
+    call = run["by_kind"][kind]
+    # No reply in the client's form: the server read the request in another form (and
+    # answered nothing) or answered in another form or to another request.
+    assert call["reply"] is not None, f"{kind}: no reply matching the request; other replies {call['other_replies']}; node log:\n{run['node_log'][-2000:]}"
+    assert not call["other_replies"], call
+    return call["reply"]
+
+
+@pytest.mark.parametrize("form", FORMS)
+def test_get_answers_in_the_clients_form(runs, form):
+    values = reply(runs(form), "get_before")
+    assert len(values) == 1, values
+    assert values[0]["type"] == PARAMETER_DOUBLE and values[0]["double"] == START_LIMIT_MPS, values
+
+
+@pytest.mark.parametrize("form", FORMS)
+def test_valid_set_is_accepted_and_in_force(runs, form):
+    run = runs(form)
+    assert reply(run, "set_valid") == [{"successful": True, "reason": ""}]
+    values = reply(run, "get_after")
+    assert values[0]["type"] == PARAMETER_DOUBLE and values[0]["double"] == NEW_LIMIT_MPS, values
+
+
+@pytest.mark.parametrize("form", FORMS)
+@pytest.mark.parametrize("kind", ["set_negative", "set_string"])
+def test_invalid_set_is_refused_with_reason(runs, form, kind):
+    results = reply(runs(form), kind)
+    assert len(results) == 1 and not results[0]["successful"], results
+    assert NAME in results[0]["reason"], results
+
+
+def test_valid_set_is_announced_on_parameter_events(runs):
+    run = runs("rmw_cyclonedds")
+    changes = [p for e in run["events"] if e["node"] == "/speed_advisor" for p in e["changed"] + e["new"]]
+    assert {"name": NAME, "type": PARAMETER_DOUBLE, "double": NEW_LIMIT_MPS, "string": ""} in changes, run["events"]
+    # Refused sets announce nothing.
+    assert all(p["name"] != NAME or p["double"] == NEW_LIMIT_MPS for p in changes), changes
+
+
+def test_next_advice_respects_the_new_limit(runs):
+    # At the start limit (8 m/s) this field's advice is close to 8 m/s.
+    run = runs("rmw_cyclonedds")
+    got = [a for a in run["advisories"] if a["bump_id"] == 1]
+    assert got, f"no advisory after the set; node log:\n{run['node_log'][-2000:]}"
+    for a in got:
+        assert a["status"] != "REJECTED", a
+        assert a["speed"] <= NEW_LIMIT_MPS + 1e-9, a
