@@ -2,7 +2,8 @@
 // default RMW), run by test_param_services.py inside a private network namespace:
 //   fastdds_params_peer NAME START_VALUE NEW_VALUE
 // gets parameter NAME (a double), sets it to NEW_VALUE, then to -1 and to a string, and gets
-// it again. As rmw_fastrtps does, a request has no payload header and carries the
+// it again; then publishes a SpeedBump on /speed_bump and reads the advice for it on
+// /speed_advisory. As rmw_fastrtps does, a request has no payload header and carries the
 // related-sample-identity inline QoS naming the client's reply reader; a reply belongs to
 // the request whose writer GUID (or reply reader GUID) and sequence number its
 // related-sample-identity carries. Prints one JSON object; every wait is bounded.
@@ -277,6 +278,22 @@ public:
     return {};
   }
 
+  // A plain ROS 2 topic: rt/NAME of speed_advisor_msgs type TYPE, reliable and volatile.
+  DataWriter * topic_writer(const std::string & name, const std::string & type)
+  {
+    DataWriterQos qos = DATAWRITER_QOS_DEFAULT;
+    qos.reliability().kind = RELIABLE_RELIABILITY_QOS;
+    qos.durability().kind = VOLATILE_DURABILITY_QOS;
+    return publisher_->create_datawriter(topic(name, type), qos);
+  }
+  DataReader * topic_reader(const std::string & name, const std::string & type)
+  {
+    DataReaderQos qos = DATAREADER_QOS_DEFAULT;
+    qos.reliability().kind = RELIABLE_RELIABILITY_QOS;
+    qos.durability().kind = VOLATILE_DURABILITY_QOS;
+    return subscriber_->create_datareader(topic(name, type), qos);
+  }
+
   bool matched(const Service & s)
   {
     PublicationMatchedStatus p;
@@ -287,6 +304,13 @@ public:
   }
 
 private:
+  Topic * topic(const std::string & name, const std::string & type)
+  {
+    TypeSupport support(new RawType("speed_advisor_msgs::msg::dds_::" + type + "_"));
+    support.register_type(participant_);
+    return participant_->create_topic("rt/" + name, support.get_type_name(), TOPIC_QOS_DEFAULT);
+  }
+
   DomainParticipant * participant_ = nullptr;
   Publisher * publisher_ = nullptr;
   Subscriber * subscriber_ = nullptr;
@@ -334,6 +358,45 @@ std::string set_reply(const std::vector<uint8_t> & bytes)
   return o + "]";
 }
 
+// A SpeedBump (std_msgs/Header stamp zero, frame "base_link") of a field of COUNT bumps.
+std::vector<uint8_t> speed_bump(uint32_t id, uint32_t count)
+{
+  CdrOut out;
+  out.u32(0);  // header.stamp.sec (int32)
+  out.u32(0);  // header.stamp.nanosec
+  out.str("base_link");
+  out.u32(id);
+  out.u8(0);  // shape: trapezoid
+  out.f64(0.015);  // height
+  out.f64(0.5);  // width
+  out.f64(0.5);  // spacing
+  out.f64(0.0);  // ramp
+  out.u32(count);
+  out.f64(40.0);  // distance
+  out.f64(12.0);  // ego_speed
+  float confidence = 0.9f;
+  uint32_t bits;
+  std::memcpy(&bits, &confidence, 4);
+  out.u32(bits);
+  return out.take();
+}
+
+// The leading fields of a SpeedAdvisory as JSON {"bump_id", "status", "speed"}.
+std::string advisory(const std::vector<uint8_t> & bytes)
+{
+  CdrIn in(bytes);
+  in.u32();  // header.stamp
+  in.u32();
+  in.str();  // header.frame_id
+  const uint32_t bump_id = in.u32();
+  const uint8_t status = in.u8();
+  const double speed = in.f64();
+  std::ostringstream o;
+  o.precision(17);
+  o << "{\"bump_id\": " << bump_id << ", \"status\": " << int(status) << ", \"speed\": " << speed << "}";
+  return o.str();
+}
+
 }  // namespace
 
 int main(int argc, char ** argv)
@@ -372,6 +435,35 @@ int main(int argc, char ** argv)
         (calls[i].is_get ? get_reply(reply) : set_reply(reply));
       out += std::string(i ? ", " : "") + "{\"kind\": \"" + calls[i].kind + "\", \"reply\": " +
         decoded + ", \"other_replies\": " + (mismatch.empty() ? "[]" : "[" + json_string(mismatch) + "]") + "}";
+    }
+    out += "], \"advisories\": [";
+    // Topics both ways: a field to the node, its advice back (the new limit in force).
+    DataWriter * bumps = peer.topic_writer("speed_bump", "SpeedBump");
+    DataReader * advice = peer.topic_reader("speed_advisory", "SpeedAdvisory");
+    const auto match_until = std::chrono::steady_clock::now() + std::chrono::seconds(15);
+    for (;;) {
+      PublicationMatchedStatus p;
+      SubscriptionMatchedStatus r;
+      bumps->get_publication_matched_status(p);
+      advice->get_subscription_matched_status(r);
+      if (p.current_count > 0 && r.current_count > 0) {break;}
+      if (std::chrono::steady_clock::now() > match_until) {
+        throw std::runtime_error("no match with the node's speed_bump reader and speed_advisory writer within 15 s");
+      }
+      std::this_thread::sleep_for(std::chrono::milliseconds(50));
+    }
+    Raw bump{speed_bump(1, 6)};
+    if (!bumps->write(&bump)) {throw std::runtime_error("SpeedBump write failed");}
+    const auto advice_until = std::chrono::steady_clock::now() + std::chrono::seconds(15);
+    size_t advisories = 0;
+    while (advisories == 0 && std::chrono::steady_clock::now() < advice_until) {
+      Raw sample;
+      SampleInfo info;
+      while (advice->take_next_sample(&sample, &info) == ReturnCode_t::RETCODE_OK) {
+        if (!info.valid_data) {continue;}
+        out += std::string(advisories++ ? ", " : "") + advisory(sample.bytes);
+      }
+      std::this_thread::sleep_for(std::chrono::milliseconds(10));
     }
     std::cout << out << "]}\n";
   } catch (const std::exception & e) {

@@ -6,7 +6,8 @@ private network namespace (loopback only; vendor/ros2-client/PATCH.md):
   advice for a field sent after the valid set;
 - rmw_fastrtps: a Fast DDS C++ peer, built here, sends no payload header and the
   related-sample-identity inline QoS, and matches each reply by its related-sample-identity
-  (fastdds_params_peer.cpp, scenario_params_fastdds.py).
+  (fastdds_params_peer.cpp, scenario_params_fastdds.py); it also sends a field on
+  /speed_bump and reads its advice on /speed_advisory (UDP only).
 Each gets a parameter, sets it to a valid value, to a negative one and to a string (both
 refused with the reason), and gets it again."""
 
@@ -109,9 +110,11 @@ def test_valid_set_is_announced_on_parameter_events(runs):
     assert all(p["name"] != NAME or p["double"] == NEW_LIMIT_MPS for p in changes), changes
 
 
-def test_next_advice_respects_the_new_limit(runs):
-    # At the start limit (8 m/s) this field's advice is close to 8 m/s.
-    run = runs("rmw_cyclonedds")
+@pytest.mark.parametrize("form", FORMS)
+def test_next_advice_respects_the_new_limit(runs, form):
+    # The SpeedBump goes in and the advice comes out over the same vendor's DDS. At the start
+    # limit (8 m/s) this field's advice is close to 8 m/s.
+    run = runs(form)
     got = [a for a in run["advisories"] if a["bump_id"] == 1]
     assert got, f"no advisory after the set; node log:\n{run['node_log'][-2000:]}"
     for a in got:
