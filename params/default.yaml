@@ -24,12 +24,19 @@ speed_advisor:
       horizon_s: 120.0
       settle_s: 2.0
     objective:
+      mode: "comfort"
       weights: [0.2, 0.15, 0.15, 0.25, 0.25]
       reference_speed_mps: 11.11111111111111
       reference_damping_front_ns_per_m: 500.0
       reference_damping_rear_ns_per_m: 500.0
+    comfort:
+      seat_positions_m: [0.1, -0.8]
+      mtvv_limit_mps2: 3.0
+    safety:
+      min_tyre_load_ratio: 0.1
+      max_deflection_m: 0.08
     bounds:
-      speed_min_mps: 2.7777777777777777
+      speed_min_mps: 1.3888888888888888
       speed_max_mps: 16.666666666666668
       damping_front_min_ns_per_m: 100.0
       damping_front_max_ns_per_m: 2000.0

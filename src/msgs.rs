@@ -110,9 +110,13 @@ message! {
         damping_front: f64 = "float64",
         /// Advised rear rebound damping (N s/m).
         damping_rear: f64 = "float64",
-        /// Objective F (1 at the reference point).
+        /// `OBJECTIVE_*`: the objective minimised.
+        objective_mode: u8 = "uint8",
+        /// The objective in force (J or F; lower is better; 0 when not computed).
         objective: f64 = "float64",
-        /// 1 − F.
+        /// The paper's F at the advice, in both modes (1 at the reference point).
+        paper_objective: f64 = "float64",
+        /// 1 − paper F.
         improvement: f64 = "float64",
         /// rms body displacement (m).
         rms_body_displacement_m: f64 = "float64",
@@ -128,6 +132,20 @@ message! {
         rms_body_acceleration_mps2: f64 = "float64",
         /// Whether a tyre leaves the road.
         wheel_lift: bool = "bool",
+        /// Whether the objective, metric, comfort and safety fields were simulated.
+        metrics_computed: bool = "bool",
+        /// Worst-seat ISO 2631-1 MTVV (m/s²).
+        worst_mtvv_mps2: f64 = "float64",
+        /// Worst-seat VDV (m/s^1.75).
+        worst_vdv_mps1_75: f64 = "float64",
+        /// Least tyre load ratio, either axle (-).
+        min_tyre_load_ratio: f64 = "float64",
+        /// Largest |suspension deflection|, either axle (m).
+        max_deflection_m: f64 = "float64",
+        /// Whether every comfort and safety limit holds.
+        feasible: bool = "bool",
+        /// `LIMITED_BY_*`: what stops a faster crossing.
+        limited_by: u8 = "uint8",
         /// Front axle to first bump when advised (m).
         distance_to_bump: f64 = "float64",
         /// Deceleration needed to reach `speed` before the bump (m/s²).
@@ -154,6 +172,24 @@ impl SpeedAdvisory {
     pub const STATUS_FALLBACK: u8 = 2;
     /// `STATUS_REJECTED`: invalid input, no advice.
     pub const STATUS_REJECTED: u8 = 3;
+    /// `OBJECTIVE_COMFORT`: J, the fastest crossing within the limits.
+    pub const OBJECTIVE_COMFORT: u8 = 0;
+    /// `OBJECTIVE_PAPER`: the paper's F.
+    pub const OBJECTIVE_PAPER: u8 = 1;
+    /// `LIMITED_BY_NOT_COMPUTED`: FALLBACK or REJECTED advice.
+    pub const LIMITED_BY_NOT_COMPUTED: u8 = 0;
+    /// `LIMITED_BY_SPEED_LIMIT`: at the speed cap.
+    pub const LIMITED_BY_SPEED_LIMIT: u8 = 1;
+    /// `LIMITED_BY_COMFORT`: the MTVV limit.
+    pub const LIMITED_BY_COMFORT: u8 = 2;
+    /// `LIMITED_BY_TYRE_LOAD`: the tyre load ratio limit.
+    pub const LIMITED_BY_TYRE_LOAD: u8 = 3;
+    /// `LIMITED_BY_DEFLECTION`: the deflection limit.
+    pub const LIMITED_BY_DEFLECTION: u8 = 4;
+    /// `LIMITED_BY_INFEASIBLE`: no point meets the limits.
+    pub const LIMITED_BY_INFEASIBLE: u8 = 5;
+    /// `LIMITED_BY_PAPER_OBJECTIVE`: paper mode, F's optimum.
+    pub const LIMITED_BY_PAPER_OBJECTIVE: u8 = 6;
 }
 
 message! {

@@ -517,7 +517,10 @@ mod tests {
             Vehicle::default(),
             Road::new(BumpShape::Trapezoid),
             short(),
-            ObjectiveConfig::default(),
+            ObjectiveConfig {
+                mode: ObjectiveMode::Paper,
+                ..ObjectiveConfig::default()
+            },
         )
         .unwrap();
         let e = obj.evaluate(&OperatingPoint::paper_reference()).unwrap();

@@ -530,14 +530,14 @@ parameters! {
     "simulation.horizon_s" => simulation.horizon_s: f64, Rule::Between(0.01, 3600.0), "evaluation window for an unbounded bump field (s)";
     "simulation.settle_s" => simulation.settle_s: f64, Rule::Between(0.0, 60.0), "time after the rear wheel leaves a counted field's last bump (s)";
     "objective.mode" => objective.mode: ObjectiveMode, Rule::Any, "objective the optimiser minimises: comfort (fastest crossing within the limits) or paper (Eq. 19)";
-    "comfort.seat_positions_m" => simulation.seats: SeatPositions, Rule::Any, "seat positions forward of the CG where ISO 2631-1 comfort is taken, 1 to 4 (m)";
-    "comfort.mtvv_limit_mps2" => objective.limits.mtvv_limit_mps2: f64, Rule::Positive, "highest worst-seat MTVV (1 s running rms, Wk/We weighted) of a feasible crossing (m/s^2)";
-    "safety.min_tyre_load_ratio" => objective.limits.min_tyre_load_ratio: f64, Rule::Between(1e-6, 1.0), "least tyre load over static load, either axle, of a feasible crossing (-)";
-    "safety.max_deflection_m" => objective.limits.max_deflection_m: f64, Rule::Positive, "largest |suspension deflection|, either axle, of a feasible crossing (m)";
     "objective.weights" => objective.weights: [f64; 5], Rule::NonNegative, "weights of rms x_b, front/rear deflection, front/rear tyre load (-)";
     "objective.reference_speed_mps" => objective.reference.speed_mps: f64, Rule::Positive, "reference speed at which F = 1 (m/s)";
     "objective.reference_damping_front_ns_per_m" => objective.reference.damping_front_ns_per_m: f64, Rule::Positive, "reference front damping (N s/m)";
     "objective.reference_damping_rear_ns_per_m" => objective.reference.damping_rear_ns_per_m: f64, Rule::Positive, "reference rear damping (N s/m)";
+    "comfort.seat_positions_m" => simulation.seats: SeatPositions, Rule::Any, "seat positions forward of the CG where ISO 2631-1 comfort is taken, 1 to 4 (m)";
+    "comfort.mtvv_limit_mps2" => objective.limits.mtvv_limit_mps2: f64, Rule::Positive, "highest worst-seat MTVV (1 s running rms, Wk/We weighted) of a feasible crossing (m/s^2)";
+    "safety.min_tyre_load_ratio" => objective.limits.min_tyre_load_ratio: f64, Rule::Between(1e-6, 1.0), "least tyre load over static load, either axle, of a feasible crossing (-)";
+    "safety.max_deflection_m" => objective.limits.max_deflection_m: f64, Rule::Positive, "largest |suspension deflection|, either axle, of a feasible crossing (m)";
     "bounds.speed_min_mps" => bounds.speed_mps.min: f64, Rule::Positive, "lowest speed the optimiser may advise (m/s)";
     "bounds.speed_max_mps" => bounds.speed_mps.max: f64, Rule::Positive, "highest speed the optimiser may advise (m/s)";
     "bounds.damping_front_min_ns_per_m" => bounds.damping_front_ns_per_m.min: f64, Rule::Positive, "lowest front rebound damping (N s/m)";

@@ -205,6 +205,48 @@ fn all_metrics(m: &Metrics) -> [f64; 6] {
     ]
 }
 
+/// Every figure of a run: the rms metrics, each seat's comfort figures and the safety margins.
+fn every_figure(m: &Metrics) -> Vec<f64> {
+    let mut out = all_metrics(m).to_vec();
+    for seat in m.comfort.seats() {
+        out.extend([
+            seat.mtvv_mps2,
+            seat.vdv_mps1_75,
+            seat.rms_mps2,
+            seat.crest_factor,
+        ]);
+    }
+    let s = m.safety;
+    out.extend([
+        m.comfort.worst_mtvv_mps2,
+        s.min_tyre_load_ratio_front,
+        s.min_tyre_load_ratio_rear,
+        s.max_deflection_front_m,
+        s.max_deflection_rear_m,
+    ]);
+    out
+}
+
+/// The roads of the agreement tests: each shape counted and unbounded, and tall blocks that
+/// lift a wheel.
+fn agreement_roads() -> Vec<Road> {
+    let mut roads = Vec::new();
+    for shape in BumpShape::ALL {
+        for count in [0, 5] {
+            roads.push(Road {
+                count,
+                ..Road::new(shape)
+            });
+        }
+    }
+    roads.push(Road {
+        height_m: 0.1,
+        count: 4,
+        ..Road::new(BumpShape::Rectangular)
+    });
+    roads
+}
+
 /// Largest relative difference of the six metrics between dt = 1 ms and dt = 0.25 ms.
 fn step_size_sensitivity(road: &Road, p: &OperatingPoint) -> f64 {
     let vehicle = Vehicle::default();
@@ -283,24 +325,26 @@ fn fast_path_matches_straightforward_path() {
         horizon_s: 30.0,
         ..SimulationConfig::default()
     };
-    for shape in BumpShape::ALL {
-        for count in [0, 5] {
-            let road = Road {
-                count,
-                ..Road::new(shape)
-            };
-            let p = point(6.5, 1300.0, 800.0);
+    let mut lifted = false;
+    for road in agreement_roads() {
+        for p in [point(6.5, 1300.0, 800.0), point(20.0, 500.0, 500.0)] {
             let fast = simulate(&vehicle, &road, &p, &config).unwrap();
             let slow = simulate_baseline(&vehicle, &road, &p, &config).unwrap();
-            for (x, y) in all_metrics(&fast).iter().zip(all_metrics(&slow)) {
+            let (f, s) = (every_figure(&fast), every_figure(&slow));
+            assert_eq!(f.len(), s.len());
+            for (i, (x, y)) in f.iter().zip(&s).enumerate() {
                 assert!(
-                    rel(*x, y) < 1e-9,
-                    "{shape} count {count}: fast {x} vs baseline {y}"
+                    rel(*x, *y) < 1e-9,
+                    "{} count {} {p:?}: figure {i}: fast {x} vs baseline {y}",
+                    road.shape,
+                    road.count
                 );
             }
             assert_eq!(fast.wheel_lift, slow.wheel_lift);
+            lifted |= fast.wheel_lift;
         }
     }
+    assert!(lifted, "the agreement roads must include a wheel lift");
 }
 
 #[test]
@@ -315,41 +359,40 @@ fn batch_path_matches_straightforward_path() {
     let mut points: Vec<OperatingPoint> = (0..11)
         .map(|i| {
             point(
-                1.5 + 1.4 * i as f64,
+                1.5 + 1.8 * i as f64,
                 300.0 + 150.0 * i as f64,
                 1900.0 - 120.0 * i as f64,
             )
         })
         .collect();
     points[4].speed_mps = -1.0;
-    for shape in BumpShape::ALL {
-        for count in [0, 4] {
-            let road = Road {
-                count,
-                ..Road::new(shape)
-            };
-            let batch = speed_advisor::model::simulate_batch(&vehicle, &road, &points, &config);
-            assert_eq!(batch.len(), points.len());
-            for (p, b) in points.iter().zip(&batch) {
-                let slow = simulate_baseline(&vehicle, &road, p, &config);
-                match (b, slow) {
-                    (Ok(b), Ok(s)) => {
-                        for (x, y) in all_metrics(b).iter().zip(all_metrics(&s)) {
-                            assert!(
-                                rel(*x, y) < 1e-9,
-                                "{shape} count {count} {p:?}: batch {x} vs baseline {y}"
-                            );
-                        }
-                        assert_eq!(b.wheel_lift, s.wheel_lift);
-                        assert_eq!(b.samples, s.samples);
-                        assert!((b.window_s - s.window_s).abs() < 1e-12);
+    let mut lifted = false;
+    for road in agreement_roads() {
+        let batch = speed_advisor::model::simulate_batch(&vehicle, &road, &points, &config);
+        assert_eq!(batch.len(), points.len());
+        for (p, b) in points.iter().zip(&batch) {
+            let slow = simulate_baseline(&vehicle, &road, p, &config);
+            match (b, slow) {
+                (Ok(b), Ok(s)) => {
+                    for (i, (x, y)) in every_figure(b).iter().zip(every_figure(&s)).enumerate() {
+                        assert!(
+                            rel(*x, y) < 1e-9,
+                            "{} count {} {p:?}: figure {i}: batch {x} vs baseline {y}",
+                            road.shape,
+                            road.count
+                        );
                     }
-                    (Err(_), Err(_)) => {}
-                    (b, s) => panic!("{p:?}: batch {b:?} vs baseline {s:?}"),
+                    assert_eq!(b.wheel_lift, s.wheel_lift);
+                    assert_eq!(b.samples, s.samples);
+                    assert!((b.window_s - s.window_s).abs() < 1e-12);
+                    lifted |= b.wheel_lift;
                 }
+                (Err(_), Err(_)) => {}
+                (b, s) => panic!("{p:?}: batch {b:?} vs baseline {s:?}"),
             }
         }
     }
+    assert!(lifted, "the agreement roads must include a wheel lift");
 }
 
 #[test]
@@ -375,7 +418,10 @@ fn objective_is_one_at_the_reference_and_lower_when_better() {
             ..Road::new(BumpShape::Trapezoid)
         },
         SimulationConfig::default(),
-        ObjectiveConfig::default(),
+        ObjectiveConfig {
+            mode: speed_advisor::objective::ObjectiveMode::Paper,
+            ..ObjectiveConfig::default()
+        },
     )
     .unwrap();
     let reference = obj.evaluate(&OperatingPoint::paper_reference()).unwrap();

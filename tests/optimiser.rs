@@ -2,17 +2,30 @@
 //! grid, bounds, warm start and the stopping rules.
 
 use speed_advisor::model::{BumpShape, OperatingPoint, Road, SimulationConfig, Vehicle};
-use speed_advisor::objective::{Objective, ObjectiveConfig};
+use speed_advisor::objective::{Objective, ObjectiveConfig, ObjectiveMode, SpeedRange};
 use speed_advisor::optimiser::search::{best_of_points, grid_points};
 use speed_advisor::optimiser::{Bounds, ImmuneConfig, ImmuneOptimiser, Range, StopReason};
 use std::sync::Arc;
 
 fn objective(road: Road) -> Arc<Objective> {
+    objective_in(ObjectiveMode::Paper, road)
+}
+
+/// The objective of `mode` on `road`, J's speed range that of [`bounds`].
+fn objective_in(mode: ObjectiveMode, road: Road) -> Arc<Objective> {
     let sim = SimulationConfig {
         horizon_s: 8.0,
         ..SimulationConfig::default()
     };
-    Arc::new(Objective::new(Vehicle::default(), road, sim, ObjectiveConfig::default()).unwrap())
+    let config = ObjectiveConfig {
+        mode,
+        speed_range: SpeedRange {
+            low_mps: bounds().speed_mps.min,
+            high_mps: bounds().speed_mps.max,
+        },
+        ..ObjectiveConfig::default()
+    };
+    Arc::new(Objective::new(Vehicle::default(), road, sim, config).unwrap())
 }
 
 fn bounds() -> Bounds {
@@ -174,7 +187,7 @@ fn convergence_rule_stops_early() {
 
 #[test]
 fn abandoning_losing_mutants_changes_no_result() {
-    for road in [
+    let roads = [
         Road {
             count: 3,
             ..Road::new(BumpShape::HalfSine)
@@ -183,27 +196,49 @@ fn abandoning_losing_mutants_changes_no_result() {
             count: 0,
             ..Road::new(BumpShape::Trapezoid)
         },
-    ] {
-        let obj = objective(road);
-        let run = |abandon| {
-            let cfg = ImmuneConfig {
-                abandon_losing_mutants: abandon,
-                ..small(21, 12)
+        // Tall enough that the comfort limits bind inside the box: feasible and infeasible
+        // points, and runs abandoned on their comfort figures, not on speed alone.
+        Road {
+            height_m: 0.07,
+            width_m: 3.0,
+            spacing_m: 5.0,
+            count: 2,
+            ..Road::new(BumpShape::HalfSine)
+        },
+    ];
+    for mode in [ObjectiveMode::Paper, ObjectiveMode::Comfort] {
+        for road in roads.clone() {
+            let obj = objective_in(mode, road);
+            let run = |abandon| {
+                let cfg = ImmuneConfig {
+                    abandon_losing_mutants: abandon,
+                    ..small(21, 12)
+                };
+                let mut ia = ImmuneOptimiser::new(obj.clone(), bounds(), cfg, &[]).unwrap();
+                ia.run(|_| true);
+                (ia.trace().to_vec(), ia.population(), ia.evaluations())
             };
-            let mut ia = ImmuneOptimiser::new(obj.clone(), bounds(), cfg, &[]).unwrap();
-            ia.run(|_| true);
-            (ia.trace().to_vec(), ia.population())
-        };
-        assert_eq!(run(true), run(false));
+            let (with, without) = (run(true), run(false));
+            assert_eq!((&with.0, &with.1), (&without.0, &without.1), "{mode}");
+        }
     }
 }
 
 #[test]
 fn a_run_is_abandoned_only_when_it_must_lose() {
-    let obj = objective(Road {
-        count: 0,
-        ..Road::new(BumpShape::Trapezoid)
-    });
+    for mode in [ObjectiveMode::Paper, ObjectiveMode::Comfort] {
+        abandoned_only_when_it_must_lose(mode);
+    }
+}
+
+fn abandoned_only_when_it_must_lose(mode: ObjectiveMode) {
+    let obj = objective_in(
+        mode,
+        Road {
+            count: 0,
+            ..Road::new(BumpShape::Trapezoid)
+        },
+    );
     let points = [
         OperatingPoint {
             speed_mps: 9.0,
