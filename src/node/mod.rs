@@ -255,7 +255,7 @@ fn worker(shared: Arc<Shared>, lane: Lane, out: mpsc::UnboundedSender<Output>) {
             let config = lock(&shared.config).clone();
             // The validator already accepted this configuration.
             if let Ok(settings) = settings_of(&config) {
-                lock(&shared.advisor).set_settings(settings);
+                lock(&shared.advisor).set_settings(settings, shared.now_s());
             }
         }
         let job = lock(&shared.advisor).next_job_in(shared.now_s(), lane);
