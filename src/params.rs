@@ -311,6 +311,16 @@ pub struct ParamSpec {
 }
 
 /// The typed configuration of the whole product: what the parameters set.
+/// Largest accepted product of `simulation.dt_s` and [`Config::stiffest_rate_per_s`]
+/// (dimensionless). Classical RK4 is stable for |λ·dt| up to about 2.8 on both the real and
+/// the imaginary axis; 1 leaves a margin for the springs' stiffening beyond the reference
+/// deflection and keeps the step well resolved (the defaults give 0.15).
+pub const MAX_RATE_DT: f64 = 1.0;
+
+/// Compression at which the springs' tangent stiffness enters the RK4 step check (m): beyond
+/// any static compression (3–7 cm) plus a typical bump's excursion.
+pub const STIFFNESS_REFERENCE_DEFLECTION_M: f64 = 0.1;
+
 #[derive(Clone, Debug, PartialEq)]
 pub struct Config {
     /// Vehicle physics.
@@ -584,7 +594,52 @@ impl Config {
         self.optimiser
             .validate()
             .map_err(|e| format!("makes the optimiser invalid: {e}"))?;
+        let rate_dt = self.stiffest_rate_per_s() * self.simulation.dt_s;
+        if !(rate_dt <= MAX_RATE_DT) {
+            return Err(format!(
+                "makes fixed-step RK4 unsafe: simulation.dt_s ({} s) times the stiffest wheel mode's rate ({:.1} 1/s: sqrt(k/m) of tyre and spring at {} m compression plus the largest damping over the unsprung mass) is {rate_dt:.3}, over {MAX_RATE_DT}",
+                self.simulation.dt_s,
+                self.stiffest_rate_per_s(),
+                STIFFNESS_REFERENCE_DEFLECTION_M
+            ));
+        }
         Ok(())
+    }
+
+    /// A bound on the magnitude of the fastest eigenvalue of the linearised model (1/s): per
+    /// axle, sqrt(k/m_u) + c/m_u for the wheel between tyre and suspension spring, with k the
+    /// tangent stiffness of both springs at [`STIFFNESS_REFERENCE_DEFLECTION_M`] and c the
+    /// largest damping the bounds allow (max(1, ρ) × damper maximum, plus the tyre's). The
+    /// body modes are far slower (their mass is ~20 times the wheel's).
+    pub fn stiffest_rate_per_s(&self) -> f64 {
+        let v = &self.vehicle;
+        // Tangent stiffness of F(δ) = 100^(n−1)·k·δ^n (MODEL.md, Eq. 3) at δ_ref.
+        let tangent = |k: f64, n: f64| {
+            n * 100f64.powf(n - 1.0) * k * STIFFNESS_REFERENCE_DEFLECTION_M.powf(n - 1.0)
+        };
+        let rho = v.compression_ratio.max(1.0);
+        let axle = |m: f64, kt: f64, nt: f64, ks: f64, ns: f64, c_max: f64, ct: f64| {
+            ((tangent(kt, nt) + tangent(ks, ns)) / m).sqrt() + (rho * c_max + ct) / m
+        };
+        let front = axle(
+            v.front_unsprung_mass_kg,
+            v.front_tyre_stiffness_n_per_m,
+            v.front_tyre_exponent,
+            v.front_spring_stiffness_n_per_m,
+            v.front_spring_exponent,
+            self.bounds.damping_front_ns_per_m.max,
+            v.front_tyre_damping_ns_per_m,
+        );
+        let rear = axle(
+            v.rear_unsprung_mass_kg,
+            v.rear_tyre_stiffness_n_per_m,
+            v.rear_tyre_exponent,
+            v.rear_spring_stiffness_n_per_m,
+            v.rear_spring_exponent,
+            self.bounds.damping_rear_ns_per_m.max,
+            v.rear_tyre_damping_ns_per_m,
+        );
+        front.max(rear)
     }
 
     /// All parameters with their current values, in table order.

@@ -25,7 +25,9 @@
 //!   one's objective F agrees within a relative tolerance (default 2 %); the speed and
 //!   dampings of both are inside the bounds (speed capped at the road limit); and when the two
 //!   F agree closely (relative difference ≤ [`SAME_OPTIMUM`]: the same optimum), wheel_lift
-//!   is equal.
+//!   is equal; and when they agree to [`SAME_POINT`] (the same run: the advisor is
+//!   deterministic, ties broken by bump id), the advised speed and dampings are equal too
+//!   (relative difference ≤ [`SAME_POINT`]).
 //!
 //! FALLBACK advisories and the status of the final advice (OPTIMAL, or PROVISIONAL when the
 //! live node's wall-time budget ran out) are not compared.
@@ -41,6 +43,10 @@ use thiserror::Error;
 /// Relative difference of F under which two advisories are taken for the same optimum, and
 /// their `wheel_lift` must be equal (-).
 pub const SAME_OPTIMUM: f64 = 1e-6;
+
+/// Relative difference of F under which two advisories are taken for the same run, and their
+/// advised points must agree to the same relative difference (-).
+pub const SAME_POINT: f64 = 1e-9;
 
 /// Default relative tolerance on the final objective F in [`check`] (-, 2 %).
 pub const DEFAULT_TOLERANCE: f64 = 0.02;
@@ -205,10 +211,9 @@ impl Sim<'_> {
     fn timers(&mut self, now_ns: u64) {
         let now_s = self.seconds(now_ns);
         self.advisor.expire(now_s);
-        let mut fallbacks = self.advisor.overdue(now_s);
-        // The advisor keeps its tracks in a HashMap: give simultaneous FALLBACKs a fixed order.
-        fallbacks.sort_by_key(|a| a.bump_id);
-        self.emit(fallbacks, now_ns);
+        // In bump-id order (the advisor's own).
+        let due = self.advisor.overdue(now_s);
+        self.emit(due, now_ns);
     }
 
     /// Every detection and deadline after `from_ns` and before `until_ns`, in time order
@@ -491,6 +496,20 @@ pub fn check(
                         "same optimum (F {:.6}) but wheel_lift recorded {}, replayed {}",
                         x.objective, x.wheel_lift, y.wheel_lift
                     )));
+                }
+                if rel <= SAME_POINT {
+                    let differs = |p: f64, q: f64| {
+                        !((p - q).abs() <= SAME_POINT * p.abs().max(q.abs()).max(1e-12))
+                    };
+                    if differs(x.speed, y.speed)
+                        || differs(x.damping_front, y.damping_front)
+                        || differs(x.damping_rear, y.damping_rear)
+                    {
+                        out.push(mismatch(format!(
+                            "same F ({:.9}) but the advised point differs: recorded ({} m/s, {} N s/m, {} N s/m), replayed ({} m/s, {} N s/m, {} N s/m)",
+                            x.objective, x.speed, x.damping_front, x.damping_rear, y.speed, y.damping_front, y.damping_rear
+                        )));
+                    }
                 }
             }
         }

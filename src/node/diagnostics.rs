@@ -60,6 +60,9 @@ pub fn advisor_status(
             kv("tracked_bumps", tracks.to_string()),
             kv("warm_start_cache_entries", cache_entries.to_string()),
             kv("dropped_tracks", now.dropped_tracks.to_string()),
+            kv("stale_results", now.stale_results.to_string()),
+            kv("passed_fields", now.passed.to_string()),
+            kv("non_finite_results", now.non_finite.to_string()),
             kv("compute_time_s", format!("{:.3}", now.compute_s)),
         ],
     }

@@ -7,6 +7,7 @@
 //! advisor's state sits behind a mutex that is only held for bookkeeping, never during a job.
 
 pub mod diagnostics;
+pub mod logging;
 pub mod play;
 pub mod recorder;
 pub mod ros_args;
@@ -22,8 +23,8 @@ use futures::StreamExt;
 use ros2_client::log::LogLevel;
 use ros2_client::qos::{Durability, History, WhenFull};
 use ros2_client::{
-    Context, ContextOptions, MessageTypeName, Name, NodeLoggingHandle, NodeName, NodeOptions,
-    ParameterValue, QosProfile, RosoutRaw,
+    Context, ContextOptions, MessageTypeName, Name, NodeName, NodeOptions, ParameterValue,
+    QosProfile,
 };
 use ros_args::RosArgs;
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
@@ -31,6 +32,10 @@ use std::sync::{Arc, Condvar, Mutex, MutexGuard};
 use std::time::{Duration, Instant};
 use thiserror::Error;
 use tokio::sync::mpsc;
+
+/// Capacity of the channel from the workers to the DDS side (messages): advisories wait for
+/// room, traces beyond it are dropped and counted (`dropped_traces` on /diagnostics).
+pub const OUTPUT_CHANNEL_CAPACITY: usize = 256;
 
 /// The node's default name in the ROS graph.
 pub const DEFAULT_NODE_NAME: &str = crate::params::NODE_NAME;
@@ -69,6 +74,9 @@ pub enum NodeError {
     /// The worker thread failed.
     #[error("worker thread: {0}")]
     Worker(String),
+    /// A ROS argument asks for something this node cannot do.
+    #[error("{0}")]
+    Unsupported(String),
 }
 
 /// The domain id from `ROS_DOMAIN_ID` (unset or empty = 0), as rcl reads it.
@@ -134,31 +142,19 @@ fn lock<T>(m: &Mutex<T>) -> MutexGuard<'_, T> {
     m.lock().unwrap_or_else(|p| p.into_inner())
 }
 
-/// Logs to rosout and to stderr.
-struct Log {
-    handle: NodeLoggingHandle,
-    name: String,
-}
+/// The node's log: through the `log` facade, whose sink ([`logging`]) writes to stderr and
+/// to rosout.
+struct Log;
 
 impl Log {
     fn log(&self, level: LogLevel, msg: &str) {
-        let label = match level {
-            LogLevel::Fatal => "FATAL",
-            LogLevel::Error => "ERROR",
-            LogLevel::Warn => "WARN",
-            LogLevel::Info => "INFO",
-            LogLevel::Debug => "DEBUG",
+        let level = match level {
+            LogLevel::Fatal | LogLevel::Error => log::Level::Error,
+            LogLevel::Warn => log::Level::Warn,
+            LogLevel::Info => log::Level::Info,
+            LogLevel::Debug => log::Level::Debug,
         };
-        eprintln!("[{label}] [{}]: {msg}", self.name);
-        self.handle.rosout_raw(
-            ros2_client::builtin_interfaces::Time::now(),
-            level,
-            &self.name,
-            msg,
-            file!(),
-            "speed_advisor::node",
-            line!(),
-        );
+        log::log!(target: "speed_advisor::node", level, "{msg}");
     }
 }
 
@@ -226,6 +222,8 @@ struct Shared {
     config_version: AtomicU64,
     /// Monotonic origin of the advisor's clock.
     origin: Instant,
+    /// Outputs (traces) dropped because the channel to the DDS side was full.
+    dropped_outputs: AtomicU64,
 }
 
 impl Shared {
@@ -246,7 +244,7 @@ enum Output {
 }
 
 /// The worker: takes jobs from the advisor, runs them unlocked, hands back the results.
-fn worker(shared: Arc<Shared>, lane: Lane, out: mpsc::UnboundedSender<Output>) {
+fn worker(shared: Arc<Shared>, lane: Lane, out: mpsc::Sender<Output>) {
     let mut version = shared.config_version.load(Ordering::SeqCst);
     while !shared.stop.load(Ordering::SeqCst) {
         let v = shared.config_version.load(Ordering::SeqCst);
@@ -274,8 +272,22 @@ fn worker(shared: Arc<Shared>, lane: Lane, out: mpsc::UnboundedSender<Output>) {
                     .map(Output::Trace)
                     .chain(advisories.into_iter().map(Output::Advisory));
                 for o in outputs {
-                    if out.send(o).is_err() {
-                        return;
+                    match o {
+                        // Advice is never dropped: the worker waits for room (the DDS side
+                        // drains the channel every loop pass).
+                        Output::Advisory(_) => {
+                            if out.blocking_send(o).is_err() {
+                                return;
+                            }
+                        }
+                        // A trace may go when the channel is full: counted, on /diagnostics.
+                        Output::Trace(_) => match out.try_send(o) {
+                            Ok(()) => {}
+                            Err(mpsc::error::TrySendError::Full(_)) => {
+                                shared.dropped_outputs.fetch_add(1, Ordering::Relaxed);
+                            }
+                            Err(mpsc::error::TrySendError::Closed(_)) => return,
+                        },
                     }
                 }
             }
@@ -335,6 +347,13 @@ pub fn topic_name(raw: &str, args: &RosArgs, namespace: &str) -> Result<Name, No
 /// parameter files and `-p` already applied), `args` the ROS arguments (names, remaps,
 /// logging). Must be called inside a multi-threaded tokio runtime.
 pub async fn run(config: Config, args: RosArgs) -> Result<(), NodeError> {
+    if let Some(enclave) = &args.enclave {
+        return Err(NodeError::Unsupported(format!(
+            "DDS security is not supported (--enclave {enclave}): run without an enclave"
+        )));
+    }
+    let levels = logging::levels_of(args.log_level.as_deref()).map_err(NodeError::Unsupported)?;
+    logging::install(levels);
     let settings = settings_of(&config)?;
     let domain_id = domain_id_from_env(std::env::var("ROS_DOMAIN_ID").ok().as_deref())?;
     let node_name = args.node_name(DEFAULT_NODE_NAME).to_string();
@@ -352,6 +371,7 @@ pub async fn run(config: Config, args: RosArgs) -> Result<(), NodeError> {
         config: Mutex::new(config.clone()),
         config_version: AtomicU64::new(0),
         origin: Instant::now(),
+        dropped_outputs: AtomicU64::new(0),
     });
 
     let mut options = NodeOptions::new()
@@ -383,10 +403,8 @@ pub async fn run(config: Config, args: RosArgs) -> Result<(), NodeError> {
     let mut node = context
         .new_node(name, options)
         .map_err(|e| NodeError::Dds(format!("{e:?}")))?;
-    let log = Log {
-        handle: node.logging_handle(),
-        name: node_name.clone(),
-    };
+    logging::attach_rosout(node.logging_handle(), &node_name);
+    let log = Log;
 
     let input_qos = input_qos();
     let output_qos = output_qos();
@@ -473,7 +491,7 @@ pub async fn run(config: Config, args: RosArgs) -> Result<(), NodeError> {
     let spinner = node.spinner().map_err(dds)?;
     let spin_task = tokio::spawn(spinner.spin());
 
-    let (advice_tx, mut advice_rx) = mpsc::unbounded_channel::<Output>();
+    let (advice_tx, mut advice_rx) = mpsc::channel::<Output>(OUTPUT_CHANNEL_CAPACITY);
     // Two workers: one refines (and takes anything), the other only computes the first
     // advice of new bumps, so that a new bump never waits for another's generation.
     let mut workers = Vec::new();
@@ -491,12 +509,16 @@ pub async fn run(config: Config, args: RosArgs) -> Result<(), NodeError> {
     }
     drop(advice_tx);
 
-    let mut sigterm = tokio::signal::unix::signal(tokio::signal::unix::SignalKind::terminate())
-        .map_err(|e| NodeError::Worker(e.to_string()))?;
+    // Made once, before the loop: a signal arriving while another branch runs is kept.
+    let signal = |kind| {
+        tokio::signal::unix::signal(kind).map_err(|e| NodeError::Worker(format!("signal: {e}")))
+    };
+    let mut sigint = signal(tokio::signal::unix::SignalKind::interrupt())?;
+    let mut sigterm = signal(tokio::signal::unix::SignalKind::terminate())?;
     let mut detections = Box::pin(subscription.async_stream());
     let mut tick = tokio::time::interval(Duration::from_millis(10));
     tick.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Skip);
-    let diagnostics_period = Duration::from_secs_f64(config.node.diagnostics_period_s);
+    let mut diagnostics_period = Duration::from_secs_f64(config.node.diagnostics_period_s);
     let mut next_diagnostics = tokio::time::Instant::now() + diagnostics_period;
     let mut previous_stats = Stats::default();
     log.log(
@@ -551,7 +573,15 @@ pub async fn run(config: Config, args: RosArgs) -> Result<(), NodeError> {
                 let v = shared.config_version.load(Ordering::SeqCst);
                 if v != config_version {
                     config_version = v;
-                    let parameters = parameters_of(&lock(&shared.config));
+                    let config = lock(&shared.config).clone();
+                    // A new period applies from now on (the next report at most one new
+                    // period away).
+                    let period = Duration::from_secs_f64(config.node.diagnostics_period_s);
+                    if period != diagnostics_period {
+                        diagnostics_period = period;
+                        next_diagnostics = next_diagnostics.min(tokio::time::Instant::now() + period);
+                    }
+                    let parameters = parameters_of(&config);
                     report(&log, recorder.set_parameters(parameters, unix_ns()));
                 }
                 report(&log, recorder.tick(unix_ns()));
@@ -574,8 +604,17 @@ pub async fn run(config: Config, args: RosArgs) -> Result<(), NodeError> {
                     log.log(LogLevel::Warn, &format!("bump {}: FALLBACK: {}", a.bump_id, a.reason));
                     send_advisory(&advisory_pub, &mut recorder, &log, a).await;
                 }
-                if let Some(status) = diag {
+                if let Some(mut status) = diag {
+                    status.values.push(diagnostics::KeyValue {
+                        key: "dropped_traces".to_string(),
+                        value: shared.dropped_outputs.load(Ordering::Relaxed).to_string(),
+                    });
                     next_diagnostics += diagnostics_period;
+                    // After a stall, no burst of catch-up reports.
+                    let now = tokio::time::Instant::now();
+                    if next_diagnostics <= now {
+                        next_diagnostics = now + diagnostics_period;
+                    }
                     let mut array = DiagnosticArray { status: vec![status, recorder.status()], ..DiagnosticArray::default() };
                     array.header.stamp = ros_now();
                     let now_ns = unix_ns();
@@ -585,7 +624,7 @@ pub async fn run(config: Config, args: RosArgs) -> Result<(), NodeError> {
                     }
                 }
             },
-            _ = tokio::signal::ctrl_c() => {
+            _ = sigint.recv() => {
                 log.log(LogLevel::Info, "SIGINT: shutting down");
                 break;
             },
@@ -626,6 +665,7 @@ pub async fn run(config: Config, args: RosArgs) -> Result<(), NodeError> {
     drop(advisory_pub);
     drop(diagnostics_pub);
     drop(trace_pub);
+    logging::detach_rosout();
     node.stop_spinner();
     let _ = tokio::time::timeout(Duration::from_secs(2), spin_task).await;
     drop(node);

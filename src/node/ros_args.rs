@@ -68,6 +68,8 @@ pub struct RosArgs {
     pub log_level: Option<String>,
     /// rosout logging on (default) or off (`--disable-rosout-logs`).
     pub rosout: bool,
+    /// `-e`/`--enclave PATH`: refused by the node (no DDS security).
+    pub enclave: Option<String>,
 }
 
 /// Splits `[node:]name:=value`; a node prefix is returned apart.
@@ -138,9 +140,7 @@ impl RosArgs {
                         out.log_level =
                             Some(v.rsplit_once(":=").map(|(_, l)| l.to_string()).unwrap_or(v));
                     }
-                    "-e" | "--enclave" => {
-                        value_of(&mut i, a)?;
-                    }
+                    "-e" | "--enclave" => out.enclave = Some(value_of(&mut i, a)?),
                     "--disable-rosout-logs" => out.rosout = false,
                     "--enable-rosout-logs" => out.rosout = true,
                     "--disable-stdout-logs"

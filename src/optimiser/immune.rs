@@ -162,7 +162,10 @@ fn worst(p: OperatingPoint) -> Evaluation {
 
 /// Whether `a` is strictly better than `b` (higher affinity; NaN never wins).
 fn better(a: &Evaluation, b: &Evaluation) -> bool {
-    a.affinity > b.affinity
+    // A non-finite objective (a diverged run, a NaN metric) never wins, and any finite one
+    // beats it: otherwise a NaN first antibody would stay best, no comparison replacing it.
+    let finite = |e: &Evaluation| e.objective.is_finite() && !e.affinity.is_nan();
+    finite(a) && (!finite(b) || a.affinity > b.affinity)
 }
 
 impl ImmuneOptimiser {
@@ -244,7 +247,15 @@ impl ImmuneOptimiser {
         // Select by stimulation α·aff − β·den, best first (stable: ties keep their order).
         let den = self.concentrations();
         let mut order: Vec<usize> = (0..self.population.len()).collect();
-        let stimulation = |i: usize| cfg.alpha * self.population[i].affinity - cfg.beta * den[i];
+        let stimulation = |i: usize| {
+            let s = cfg.alpha * self.population[i].affinity - cfg.beta * den[i];
+            // A NaN (from a non-finite run) would sort first under total_cmp: last instead.
+            if s.is_nan() {
+                f64::NEG_INFINITY
+            } else {
+                s
+            }
+        };
         order.sort_by(|&a, &b| stimulation(b).total_cmp(&stimulation(a)));
         let parents: Vec<Evaluation> = order
             .iter()
@@ -455,4 +466,32 @@ fn best_of(population: &[Evaluation]) -> Evaluation {
         }
     }
     best
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn eval(objective: f64) -> Evaluation {
+        Evaluation {
+            point: OperatingPoint::paper_reference(),
+            metrics: Metrics::default(),
+            objective,
+            affinity: 1.0 / objective,
+        }
+    }
+
+    #[test]
+    fn non_finite_objectives_never_win() {
+        assert!(!better(&eval(f64::NAN), &eval(2.0)));
+        assert!(better(&eval(2.0), &eval(f64::NAN)));
+        assert!(better(&eval(2.0), &eval(f64::INFINITY)));
+        assert!(better(&eval(0.5), &eval(2.0)));
+        let best = best_of(&[eval(f64::NAN), eval(3.0), eval(f64::INFINITY), eval(1.5)]);
+        assert_eq!(best.objective, 1.5);
+        // All non-finite: the first stays (the advisor rejects it as non-finite).
+        assert!(best_of(&[eval(f64::NAN), eval(f64::NAN)])
+            .objective
+            .is_nan());
+    }
 }
