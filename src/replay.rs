@@ -709,6 +709,39 @@ mod tests {
     }
 
     #[test]
+    fn equal_urgencies_with_a_slow_worker_are_deterministic() {
+        // Two bumps detected together, same distance and speed: every urgency ties, and the
+        // order is bump id's, so every run of the replay gives the same advisories.
+        let t0 = 1_700_000_000_000_000_000u64;
+        let mut bumps = Vec::new();
+        for k in 0..4u64 {
+            for id in [7, 3] {
+                let mut b = bump(id, 0.015 + 0.01 * f64::from(id));
+                b.distance = 50.0 - 2.0 * k as f64;
+                bumps.push((t0 + k * 200_000_000, b));
+            }
+        }
+        let settings = settings_of(&fast_config()).unwrap();
+        let options = ReplayOptions { job_time_s: 0.15 };
+        let a = replay(&bumps, settings.clone(), options).unwrap();
+        for _ in 0..3 {
+            assert_eq!(a, replay(&bumps, settings.clone(), options).unwrap());
+        }
+        // The tie goes to the lower id: bump 3's first trace precedes bump 7's.
+        let first = |id: u32| a.traces.iter().position(|(_, t)| t.bump_id == id).unwrap();
+        assert!(first(3) < first(7), "{:?}", a.traces);
+        for id in [3, 7] {
+            let last = a
+                .advisories
+                .iter()
+                .rev()
+                .find(|t| t.advisory.bump_id == id)
+                .unwrap();
+            assert_eq!(last.advisory.status, SpeedAdvisory::STATUS_OPTIMAL, "{last:?}");
+        }
+    }
+
+    #[test]
     fn a_slow_worker_gets_fallbacks_and_stays_deterministic() {
         let mut c = fast_config();
         c.node.first_advice_budget_s = 0.05;

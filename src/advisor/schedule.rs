@@ -88,6 +88,11 @@ impl Job {
         self.id
     }
 
+    /// The ticket of the work it was given (track serial and epoch).
+    pub fn ticket(&self) -> Ticket {
+        self.ticket
+    }
+
     /// Whether it is a first-advice job (preview or start).
     pub fn is_first_advice(&self) -> bool {
         matches!(self.kind, JobKind::Preview { .. } | JobKind::Start { .. })
