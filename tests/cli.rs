@@ -252,3 +252,23 @@ fn readme_documents_every_parameter() {
         );
     }
 }
+
+#[test]
+fn run_refuses_an_enclave_and_an_unknown_log_level_before_any_dds() {
+    // Both refused before a DDS participant exists: no traffic, one line, exit 1.
+    let out = bin()
+        .args(["run", "--ros-args", "-e", "/tmp/enclave"])
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "{err}");
+    assert!(err.contains("DDS security is not supported"), "{err}");
+    assert_eq!(err.trim().lines().count(), 1, "{err}");
+    let out = bin()
+        .args(["run", "--ros-args", "--log-level", "loud"])
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "{err}");
+    assert!(err.contains("--log-level 'loud'"), "{err}");
+}

@@ -63,6 +63,7 @@ node = start_node(binary, [
     "-p", "node.optimisation_budget_s:=60.0",
     "-p", "node.provisional_period_s:=0.0",
     "-p", "node.track_expiry_s:=60.0",
+    "--log-level", "warn",
 ], log_path)
 
 reliable = Policy.Reliability.Reliable(duration(seconds=1))

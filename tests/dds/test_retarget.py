@@ -64,3 +64,10 @@ def test_last_advice_is_optimal_for_a_with_evaluates_objective(run):
 
 def test_node_stopped_cleanly(run):
     assert run["node_exit"] == 0, run["node_log"][-2000:]
+
+
+def test_log_level_is_honoured(run):
+    # Started with --log-level warn: the node's INFO lines (e.g. "ready on domain") are not
+    # printed; its shutdown is still clean.
+    assert "ready on domain" not in run["node_log"], run["node_log"][-2000:]
+    assert "[INFO]" not in run["node_log"], run["node_log"][-2000:]
