@@ -595,7 +595,8 @@ impl Config {
             .validate()
             .map_err(|e| format!("makes the optimiser invalid: {e}"))?;
         let rate_dt = self.stiffest_rate_per_s() * self.simulation.dt_s;
-        if !(rate_dt <= MAX_RATE_DT) {
+        // NaN (a NaN parameter) is refused as well.
+        if rate_dt.is_nan() || rate_dt > MAX_RATE_DT {
             return Err(format!(
                 "makes fixed-step RK4 unsafe: simulation.dt_s ({} s) times the stiffest wheel mode's rate ({:.1} 1/s: sqrt(k/m) of tyre and spring at {} m compression plus the largest damping over the unsprung mass) is {rate_dt:.3}, over {MAX_RATE_DT}",
                 self.simulation.dt_s,

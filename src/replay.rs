@@ -499,7 +499,8 @@ pub fn check(
                 }
                 if rel <= SAME_POINT {
                     let differs = |p: f64, q: f64| {
-                        !((p - q).abs() <= SAME_POINT * p.abs().max(q.abs()).max(1e-12))
+                        let d = (p - q).abs();
+                        d.is_nan() || d > SAME_POINT * p.abs().max(q.abs()).max(1e-12)
                     };
                     if differs(x.speed, y.speed)
                         || differs(x.damping_front, y.damping_front)
@@ -737,7 +738,11 @@ mod tests {
                 .rev()
                 .find(|t| t.advisory.bump_id == id)
                 .unwrap();
-            assert_eq!(last.advisory.status, SpeedAdvisory::STATUS_OPTIMAL, "{last:?}");
+            assert_eq!(
+                last.advisory.status,
+                SpeedAdvisory::STATUS_OPTIMAL,
+                "{last:?}"
+            );
         }
     }
 

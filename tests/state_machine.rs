@@ -271,7 +271,11 @@ fn drive(ops: &[Op]) -> Result<Driver, String> {
         match *op {
             Op::Detect { id, variant } => d.detect(&bump(id, variant))?,
             Op::Start { any_lane } => {
-                d.start(if any_lane { Lane::Any } else { Lane::FirstAdvice })?;
+                d.start(if any_lane {
+                    Lane::Any
+                } else {
+                    Lane::FirstAdvice
+                })?;
             }
             Op::Complete { index } => d.complete(index)?,
             Op::Wait { dt_s } => d.now_s += dt_s,
@@ -358,7 +362,11 @@ fn a_replaced_track_never_takes_the_old_tracks_result() {
     let before = d.published.len();
     d.complete(0).unwrap();
     assert_eq!(d.published.len(), before, "the old job's result is foreign");
-    assert_eq!(d.advisor.phase_of(1), Some("starting"), "the new job still out");
+    assert_eq!(
+        d.advisor.phase_of(1),
+        Some("starting"),
+        "the new job still out"
+    );
     drain(&mut d);
     d.check_contract().unwrap();
 }
@@ -428,7 +436,10 @@ fn a_lowered_speed_limit_retargets_to_the_new_bounds() {
     d.detect(&bump(1, 0)).unwrap();
     drain(&mut d);
     let before = d.last_for(1).unwrap().clone();
-    assert!(before.speed > 4.0, "the test needs an optimum above 4 m/s: {before:?}");
+    assert!(
+        before.speed > 4.0,
+        "the test needs an optimum above 4 m/s: {before:?}"
+    );
     d.set("node.road_speed_limit_mps", ParamValue::Double(4.0));
     assert_eq!(d.advisor.settings().bounds.speed_mps.max, 4.0);
     drain(&mut d);
@@ -487,7 +498,8 @@ fn rk4_step_rule_passes_the_shipped_configurations_and_refuses_unstable_ones() {
     assert!(e.contains("simulation.dt_s") && e.contains("RK4"), "{e}");
     assert!(c.set("simulation.dt_s", &ParamValue::Double(0.005)).is_ok());
     let mut c = Config::default();
-    c.set("simulation.dt_s", &ParamValue::Double(0.005)).unwrap();
+    c.set("simulation.dt_s", &ParamValue::Double(0.005))
+        .unwrap();
     // At 5 ms a damper bound of 20 000 N s/m on a 45 kg wheel is too fast for the step.
     let e = c
         .set(
