@@ -25,7 +25,9 @@
 //!   one's objective F agrees within a relative tolerance (default 2 %); the speed and
 //!   dampings of both are inside the bounds (speed capped at the road limit); and when the two
 //!   F agree closely (relative difference ≤ [`SAME_OPTIMUM`]: the same optimum), wheel_lift
-//!   is equal.
+//!   is equal; and when they agree to [`SAME_POINT`] (the same run: the advisor is
+//!   deterministic, ties broken by bump id), the advised speed and dampings are equal too
+//!   (relative difference ≤ [`SAME_POINT`]).
 //!
 //! FALLBACK advisories and the status of the final advice (OPTIMAL, or PROVISIONAL when the
 //! live node's wall-time budget ran out) are not compared.
@@ -41,6 +43,10 @@ use thiserror::Error;
 /// Relative difference of F under which two advisories are taken for the same optimum, and
 /// their `wheel_lift` must be equal (-).
 pub const SAME_OPTIMUM: f64 = 1e-6;
+
+/// Relative difference of F under which two advisories are taken for the same run, and their
+/// advised points must agree to the same relative difference (-).
+pub const SAME_POINT: f64 = 1e-9;
 
 /// Default relative tolerance on the final objective F in [`check`] (-, 2 %).
 pub const DEFAULT_TOLERANCE: f64 = 0.02;
@@ -205,10 +211,9 @@ impl Sim<'_> {
     fn timers(&mut self, now_ns: u64) {
         let now_s = self.seconds(now_ns);
         self.advisor.expire(now_s);
-        let mut fallbacks = self.advisor.overdue(now_s);
-        // The advisor keeps its tracks in a HashMap: give simultaneous FALLBACKs a fixed order.
-        fallbacks.sort_by_key(|a| a.bump_id);
-        self.emit(fallbacks, now_ns);
+        // In bump-id order (the advisor's own).
+        let due = self.advisor.overdue(now_s);
+        self.emit(due, now_ns);
     }
 
     /// Every detection and deadline after `from_ns` and before `until_ns`, in time order
@@ -492,6 +497,21 @@ pub fn check(
                         x.objective, x.wheel_lift, y.wheel_lift
                     )));
                 }
+                if rel <= SAME_POINT {
+                    let differs = |p: f64, q: f64| {
+                        let d = (p - q).abs();
+                        d.is_nan() || d > SAME_POINT * p.abs().max(q.abs()).max(1e-12)
+                    };
+                    if differs(x.speed, y.speed)
+                        || differs(x.damping_front, y.damping_front)
+                        || differs(x.damping_rear, y.damping_rear)
+                    {
+                        out.push(mismatch(format!(
+                            "same F ({:.9}) but the advised point differs: recorded ({} m/s, {} N s/m, {} N s/m), replayed ({} m/s, {} N s/m, {} N s/m)",
+                            x.objective, x.speed, x.damping_front, x.damping_rear, y.speed, y.damping_front, y.damping_rear
+                        )));
+                    }
+                }
             }
         }
     }
@@ -687,6 +707,43 @@ mod tests {
                 .any(|m| m.bump_id == 2 && m.what.contains("recording has none")),
             "{m:?}"
         );
+    }
+
+    #[test]
+    fn equal_urgencies_with_a_slow_worker_are_deterministic() {
+        // Two bumps detected together, same distance and speed: every urgency ties, and the
+        // order is bump id's, so every run of the replay gives the same advisories.
+        let t0 = 1_700_000_000_000_000_000u64;
+        let mut bumps = Vec::new();
+        for k in 0..4u64 {
+            for id in [7, 3] {
+                let mut b = bump(id, 0.015 + 0.01 * f64::from(id));
+                b.distance = 50.0 - 2.0 * k as f64;
+                bumps.push((t0 + k * 200_000_000, b));
+            }
+        }
+        let settings = settings_of(&fast_config()).unwrap();
+        let options = ReplayOptions { job_time_s: 0.15 };
+        let a = replay(&bumps, settings.clone(), options).unwrap();
+        for _ in 0..3 {
+            assert_eq!(a, replay(&bumps, settings.clone(), options).unwrap());
+        }
+        // The tie goes to the lower id: bump 3's first trace precedes bump 7's.
+        let first = |id: u32| a.traces.iter().position(|(_, t)| t.bump_id == id).unwrap();
+        assert!(first(3) < first(7), "{:?}", a.traces);
+        for id in [3, 7] {
+            let last = a
+                .advisories
+                .iter()
+                .rev()
+                .find(|t| t.advisory.bump_id == id)
+                .unwrap();
+            assert_eq!(
+                last.advisory.status,
+                SpeedAdvisory::STATUS_OPTIMAL,
+                "{last:?}"
+            );
+        }
     }
 
     #[test]
