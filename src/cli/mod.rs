@@ -8,6 +8,7 @@ mod plot;
 mod replay;
 pub mod report;
 mod run;
+mod tradeoff;
 
 use anyhow::Result;
 use clap::{Args, Parser, Subcommand};
@@ -46,6 +47,9 @@ enum Command {
     Replay(replay::ReplayArgs),
     /// Run the ROS 2 node: speed_bump in, speed_advisory out.
     Run(run::RunArgs),
+    /// Fastest feasible speed for each worst-seat MTVV limit, with optimised and with passive
+    /// dampers: a table, --json, or --plot.
+    Tradeoff(tradeoff::TradeoffArgs),
 }
 
 /// The bump field and road unevenness (MODEL.md "Road"); defaults are MODEL.md's.
@@ -167,5 +171,6 @@ pub fn run(cli: Cli) -> Result<ExitCode> {
         }
         Command::Replay(args) => replay::run(args),
         Command::Run(args) => run::run(args),
+        Command::Tradeoff(args) => tradeoff::run(args),
     }
 }

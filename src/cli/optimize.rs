@@ -7,7 +7,7 @@ use super::{RoadArgs, SimArgs};
 use anyhow::{Context, Result};
 use clap::Args;
 use serde::Serialize;
-use speed_advisor::model::{Road, Vehicle};
+use speed_advisor::model::{OperatingPoint, Road, Vehicle};
 use speed_advisor::objective::Objective;
 use speed_advisor::optimiser::{GenerationTrace, ImmuneOptimiser};
 use speed_advisor::params::Config;
@@ -92,13 +92,24 @@ impl OptimizeArgs {
 /// end, printing a progress line to stderr when it is a terminal. Returns the optimiser and
 /// the wall time (s).
 pub fn optimise(config: &Config, road: &Road, label: &str) -> Result<(ImmuneOptimiser, f64)> {
+    optimise_seeded(config, road, label, &[])
+}
+
+/// [`optimise`] with a warm start: the initial population begins with `seeds` (clamped into
+/// `config.bounds`, at most N of them), the rest random.
+pub fn optimise_seeded(
+    config: &Config,
+    road: &Road,
+    label: &str,
+    seeds: &[OperatingPoint],
+) -> Result<(ImmuneOptimiser, f64)> {
     let vehicle = Vehicle::new(config.vehicle.clone())?;
     let objective_config = config.objective_config(config.bounds.speed_mps.max);
     let objective = Objective::new(vehicle, road.clone(), config.simulation, objective_config)
         .map_err(explain)?;
     let start = Instant::now();
     let mut optimiser =
-        ImmuneOptimiser::new(Arc::new(objective), config.bounds, config.optimiser, &[])?;
+        ImmuneOptimiser::new(Arc::new(objective), config.bounds, config.optimiser, seeds)?;
     let terminal = std::io::stderr().is_terminal();
     let total = config.optimiser.generations;
     optimiser.run(|t: &GenerationTrace| {

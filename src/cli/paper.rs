@@ -1,5 +1,6 @@
-//! `speed-advisor paper`: the paper's experiment (its §4, Table 3 and Figs. 6, 7, 9, 10, 12,
-//! 13) for the three bump shapes: before (40 km/h, 500/500 N s/m) and after optimisation.
+//! `speed-advisor paper`: the paper's experiment (its §4, Table 3 and Figs. 6-14) for the
+//! three bump shapes: before (40 km/h, 500/500 N s/m) and after optimisation, plus the ISO
+//! 2631-1 comfort figures of both points.
 
 use super::optimize::{optimise, write_trace_csv};
 use super::plot::{self, Panel, Series};
@@ -7,8 +8,9 @@ use super::SimArgs;
 use anyhow::{Context, Result};
 use clap::Args;
 use plotters::style::RGBColor;
+use speed_advisor::model::comfort::ComfortAccumulator;
 use speed_advisor::model::metrics::{Observer, RmsAccumulator, Sample};
-use speed_advisor::model::{simulate_observed, BumpShape, Road, TimeSeries};
+use speed_advisor::model::{simulate_observed, BumpShape, OperatingPoint, Road, TimeSeries};
 use speed_advisor::objective::{Evaluation, Objective};
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
@@ -31,6 +33,12 @@ pub struct PaperArgs {
     /// Seconds of response shown in the before/after pictures.
     #[arg(long, default_value_t = 10.0)]
     response_s: f64,
+    /// Do not optimise: take each shape's "after" point from the last row of
+    /// `<out>/<shape>_trace.csv` (an earlier run's trace) and write only the comfort figures
+    /// (`<shape>_comfort.<format>`) and `comfort.md`, leaving the earlier run's files as
+    /// they are.
+    #[arg(long)]
+    comfort_from_traces: bool,
     #[command(flatten)]
     sim: SimArgs,
 }
@@ -178,6 +186,224 @@ fn response_figure(
     )
 }
 
+/// Body acceleration and the Wk-weighted vertical acceleration a_wz of one seat over time.
+struct SeatResponse {
+    comfort: ComfortAccumulator<1>,
+    seat: usize,
+    stride: u64,
+    until_s: f64,
+    seen: u64,
+    body_mps2: Vec<(f64, f64)>,
+    weighted_mps2: Vec<(f64, f64)>,
+}
+
+impl Observer for SeatResponse {
+    fn observe(&mut self, s: &Sample) {
+        // Every sample goes through the filters; only every stride-th is kept for the plot.
+        self.comfort.observe(&s.ride());
+        if s.t_s <= self.until_s && self.seen.is_multiple_of(self.stride) {
+            self.body_mps2.push((s.t_s, s.body_acceleration_mps2));
+            self.weighted_mps2
+                .push((s.t_s, self.comfort.weighted_vertical_mps2(self.seat)[0]));
+        }
+        self.seen += 1;
+    }
+}
+
+/// The rearmost seat: index and position (m forward of the CG).
+fn rear_seat(objective: &Objective) -> (usize, f64) {
+    objective
+        .simulation
+        .seats
+        .as_slice()
+        .iter()
+        .copied()
+        .enumerate()
+        .fold((0, f64::INFINITY), |best, (i, p)| {
+            if p < best.1 {
+                (i, p)
+            } else {
+                best
+            }
+        })
+}
+
+/// (body acceleration, a_wz at `seat`) of `point`'s run up to `until_s`, as (t s, m/s²).
+type SeatCurves = (Vec<(f64, f64)>, Vec<(f64, f64)>);
+
+fn seat_response(
+    objective: &Objective,
+    point: &OperatingPoint,
+    seat: usize,
+    until_s: f64,
+    stride: u64,
+) -> Result<SeatCurves> {
+    let mut r = SeatResponse {
+        comfort: ComfortAccumulator::new(objective.simulation.seats, objective.simulation.dt_s),
+        seat,
+        stride,
+        until_s,
+        seen: 0,
+        body_mps2: Vec::new(),
+        weighted_mps2: Vec::new(),
+    };
+    simulate_observed(
+        &objective.vehicle,
+        &objective.road,
+        point,
+        &objective.simulation,
+        &mut r,
+    )?;
+    Ok((r.body_mps2, r.weighted_mps2))
+}
+
+/// The paper's Figs. 8, 11 and 14 (body acceleration before and after) and the Wk-weighted
+/// rear-seat acceleration a_wz of the same runs.
+fn comfort_figure(
+    path: &Path,
+    shape: BumpShape,
+    objective: &Objective,
+    r: &ShapeResult,
+    until_s: f64,
+) -> Result<()> {
+    let stride = 5;
+    let (seat, position_m) = rear_seat(objective);
+    let (body_before, wk_before) =
+        seat_response(objective, &r.before.point, seat, until_s, stride)?;
+    let (body_after, wk_after) = seat_response(objective, &r.after.point, seat, until_s, stride)?;
+    let grey = RGBColor(140, 140, 140);
+    let blue = RGBColor(31, 119, 180);
+    let label_before = "before (40 km/h, 500/500)".to_string();
+    let label_after = format!(
+        "after ({:.2} km/h, {:.0}/{:.0})",
+        r.after.point.speed_mps * 3.6,
+        r.after.point.damping_front_ns_per_m,
+        r.after.point.damping_rear_ns_per_m
+    );
+    let pair = |before: Vec<(f64, f64)>, after: Vec<(f64, f64)>| {
+        vec![
+            Series {
+                label: label_before.clone(),
+                color: grey,
+                points: before,
+            },
+            Series {
+                label: label_after.clone(),
+                color: blue,
+                points: after,
+            },
+        ]
+    };
+    let mtvv = |e: &Evaluation| e.metrics.comfort.worst_mtvv_mps2;
+    let panels = [
+        Panel {
+            title: "(a) body acceleration at the CG".into(),
+            x_label: "t (s)",
+            y_label: "acceleration (m/s^2)",
+            series: pair(body_before, body_after),
+        },
+        Panel {
+            title: format!(
+                "(b) Wk-weighted vertical a_wz, rear seat ({position_m:+.2} m); worst-seat MTVV {:.2} before, {:.2} after",
+                mtvv(&r.before),
+                mtvv(&r.after)
+            ),
+            x_label: "t (s)",
+            y_label: "a_wz (m/s^2)",
+            series: pair(wk_before, wk_after),
+        },
+    ];
+    plot::panels(
+        path,
+        &format!("{shape} bumps: acceleration and ISO 2631-1 comfort before and after"),
+        &panels,
+    )
+}
+
+/// The comfort and safety view of the before and after points, against the limits in force.
+fn comfort_table(results: &[ShapeResult], objective: &Objective) -> String {
+    let mut out = String::from("| figure |");
+    for r in results {
+        out += &format!(" {} before | {} after |", r.shape, r.shape);
+    }
+    out += "\n|---|";
+    out += &"---|---|".repeat(results.len());
+    out += "\n";
+    type Row = (&'static str, fn(&Evaluation) -> String);
+    let rows: [Row; 8] = [
+        ("v (km/h)", |e| format!("{:.2}", e.point.speed_mps * 3.6)),
+        ("worst-seat MTVV (m/s²)", |e| {
+            format!("{:.3}", e.metrics.comfort.worst_mtvv_mps2)
+        }),
+        ("worst-seat VDV (m/s^1.75)", |e| {
+            format!("{:.3}", e.metrics.comfort.worst_vdv_mps1_75)
+        }),
+        ("least tyre load ratio", |e| {
+            let s = &e.metrics.safety;
+            format!(
+                "{:.3}",
+                s.min_tyre_load_ratio_front.min(s.min_tyre_load_ratio_rear)
+            )
+        }),
+        ("largest deflection (m)", |e| {
+            let s = &e.metrics.safety;
+            format!("{:.4}", s.max_deflection_front_m.max(s.max_deflection_rear_m))
+        }),
+        ("violation V", |e| format!("{:.3}", e.violation)),
+        ("feasible", |e| {
+            if e.feasible { "yes" } else { "no" }.to_string()
+        }),
+        ("paper F", |e| format!("{:.4}", e.paper_objective)),
+    ];
+    for (name, cell) in rows {
+        out += &format!("| {name} |");
+        for r in results {
+            out += &format!(" {} | {} |", cell(&r.before), cell(&r.after));
+        }
+        out += "\n";
+    }
+    let l = &objective.config.limits;
+    out += &format!(
+        "\nLimits: worst-seat MTVV <= {} m/s², least tyre load ratio >= {}, largest |deflection| <= {} m; seats at {:?} m from the CG.\n",
+        l.mtvv_limit_mps2,
+        l.min_tyre_load_ratio,
+        l.max_deflection_m,
+        objective.simulation.seats.as_slice()
+    );
+    out
+}
+
+/// The "after" point of an earlier run: the best antibody of the last row of its trace CSV
+/// (written by [`write_trace_csv`]).
+fn after_from_trace(path: &Path) -> Result<OperatingPoint> {
+    let text = std::fs::read_to_string(path)
+        .with_context(|| format!("--comfort-from-traces: reading {}", path.display()))?;
+    let last = text
+        .lines()
+        .skip(1)
+        .filter(|l| !l.trim().is_empty())
+        .last()
+        .with_context(|| format!("--comfort-from-traces: {} has no rows", path.display()))?;
+    let cells: Vec<&str> = last.split(',').collect();
+    let number = |i: usize| -> Result<f64> {
+        cells
+            .get(i)
+            .and_then(|c| c.trim().parse::<f64>().ok())
+            .with_context(|| {
+                format!(
+                    "--comfort-from-traces: {}: column {} of the last row is not a number",
+                    path.display(),
+                    i + 1
+                )
+            })
+    };
+    Ok(OperatingPoint {
+        speed_mps: number(3)?,
+        damping_front_ns_per_m: number(4)?,
+        damping_rear_ns_per_m: number(5)?,
+    })
+}
+
 /// Table 3's layout: one column pair (before, after) per shape.
 fn table(results: &[ShapeResult]) -> String {
     let mut out = String::from("| parameter |");
@@ -248,8 +474,34 @@ pub fn run(args: PaperArgs) -> Result<ExitCode> {
     };
     let mut results = Vec::new();
     let mut timing = String::new();
+    let mut last_objective = None;
     for shape in BumpShape::ALL {
         let road = Road::new(shape);
+        if args.comfort_from_traces {
+            let vehicle = speed_advisor::model::Vehicle::new(config.vehicle.clone())?;
+            let objective = Objective::new(
+                vehicle,
+                road,
+                config.simulation,
+                config.objective_config(config.bounds.speed_mps.max),
+            )?;
+            let after = after_from_trace(&args.out.join(format!("{shape}_trace.csv")))?;
+            let result = ShapeResult {
+                shape,
+                before: objective.evaluate(&config.objective.reference)?,
+                after: objective.evaluate(&after)?,
+            };
+            comfort_figure(
+                &args.out.join(format!("{shape}_comfort.{ext}")),
+                shape,
+                &objective,
+                &result,
+                args.response_s,
+            )?;
+            results.push(result);
+            last_objective = Some(objective);
+            continue;
+        }
         let (optimiser, elapsed_s) = optimise(&config, &road, &format!("{shape}: "))?;
         let objective = optimiser.objective().clone();
         let before = objective.evaluate(&config.objective.reference)?;
@@ -274,6 +526,13 @@ pub fn run(args: PaperArgs) -> Result<ExitCode> {
             &result,
             args.response_s,
         )?;
+        comfort_figure(
+            &args.out.join(format!("{shape}_comfort.{ext}")),
+            shape,
+            &objective,
+            &result,
+            args.response_s,
+        )?;
         timing += &format!(
             "| {shape} | {} | {} | {:.1} |\n",
             optimiser.generation(),
@@ -281,6 +540,15 @@ pub fn run(args: PaperArgs) -> Result<ExitCode> {
             elapsed_s
         );
         results.push(result);
+        last_objective = Some((*objective).clone());
+    }
+    if let Some(objective) = &last_objective {
+        let comfort = comfort_table(&results, objective);
+        std::fs::write(args.out.join("comfort.md"), &comfort)?;
+        if args.comfort_from_traces {
+            print!("{comfort}");
+            return Ok(ExitCode::SUCCESS);
+        }
     }
     let mut md = table(&results);
     md += &format!(

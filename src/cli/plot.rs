@@ -98,10 +98,7 @@ where
 /// Draws `panels` in a grid of two columns into `path` (.svg, else PNG).
 pub fn panels(path: &Path, title: &str, panels: &[Panel]) -> Result<()> {
     let size = (1200, 400 * panels.len().div_ceil(2) as u32 + 40);
-    let is_svg = path
-        .extension()
-        .is_some_and(|e| e.eq_ignore_ascii_case("svg"));
-    if is_svg {
+    if is_svg(path) {
         draw_panels(
             SVGBackend::new(path, size).into_drawing_area(),
             title,
@@ -160,4 +157,142 @@ pub fn convergence(path: &Path, title: &str, trace: &[GenerationTrace]) -> Resul
         },
     ];
     panels(path, title, &list)
+}
+
+/// A labelled interval of x, drawn as a background stripe and as its own labelled bar.
+pub struct Band {
+    pub label: String,
+    /// Lower end of x (the axis' start when below it).
+    pub from: f64,
+    /// Upper end of x (`f64::INFINITY` for an open band).
+    pub to: f64,
+    pub color: RGBColor,
+}
+
+/// One chart of curves (lines with dots) over `bands`, plus `crosses` (points drawn as ×,
+/// not joined), x over `x_range`, y from 0. Bands may overlap: each is shaded lightly over
+/// the whole height (overlaps look darker) and gets its own labelled bar in a row above the
+/// curves, so that every band's exact extent stays readable.
+pub struct BandedChart<'a> {
+    pub title: &'a str,
+    pub x_label: &'a str,
+    pub y_label: &'a str,
+    pub x_range: (f64, f64),
+    pub series: Vec<Series>,
+    pub crosses: Vec<Series>,
+    pub bands: Vec<Band>,
+}
+
+fn draw_banded<DB: DrawingBackend>(root: DrawingArea<DB, Shift>, c: &BandedChart) -> Result<()>
+where
+    DB::ErrorType: 'static,
+{
+    let e = |e: DrawingAreaErrorKind<DB::ErrorType>| anyhow!("{e}");
+    root.fill(&WHITE).map_err(e)?;
+    let (x0, x1) = c.x_range;
+    let y_max = c
+        .series
+        .iter()
+        .chain(&c.crosses)
+        .flat_map(|s| s.points.iter().map(|p| p.1))
+        .filter(|y| y.is_finite())
+        .fold(1.0_f64, f64::max);
+    // The curves use the lower part; the band rows sit above them.
+    let row_h = y_max * 0.08;
+    let rows_y0 = y_max * 1.08;
+    let top = rows_y0 + row_h * c.bands.len() as f64;
+    let mut chart = ChartBuilder::on(&root)
+        .caption(c.title, ("sans-serif", 20))
+        .margin(12)
+        .x_label_area_size(40)
+        .y_label_area_size(64)
+        .build_cartesian_2d(x0..x1, 0.0..top)
+        .map_err(e)?;
+    chart
+        .configure_mesh()
+        .x_desc(c.x_label)
+        .y_desc(c.y_label)
+        .light_line_style(WHITE.mix(0.0))
+        .draw()
+        .map_err(e)?;
+    for (i, b) in c.bands.iter().enumerate() {
+        let (a, z) = (b.from.max(x0), b.to.min(x1));
+        if a >= z {
+            continue;
+        }
+        let y = rows_y0 + row_h * i as f64;
+        chart
+            .draw_series([
+                Rectangle::new([(a, 0.0), (z, rows_y0)], b.color.mix(0.10).filled()),
+                Rectangle::new(
+                    [(a, y + 0.1 * row_h), (z, y + 0.9 * row_h)],
+                    b.color.mix(0.45).filled(),
+                ),
+            ])
+            .map_err(e)?;
+        chart
+            .draw_series(std::iter::once(Text::new(
+                b.label.clone(),
+                (a + (x1 - x0) * 0.005, y + 0.75 * row_h),
+                ("sans-serif", 13),
+            )))
+            .map_err(e)?;
+    }
+    for s in &c.series {
+        let color = s.color;
+        chart
+            .draw_series(LineSeries::new(
+                s.points.iter().copied(),
+                color.stroke_width(2),
+            ))
+            .map_err(e)?
+            .label(s.label.as_str())
+            .legend(move |(x, y)| {
+                PathElement::new(vec![(x, y), (x + 16, y)], color.stroke_width(2))
+            });
+        chart
+            .draw_series(
+                s.points
+                    .iter()
+                    .map(|&p| Circle::new(p, 3, color.filled())),
+            )
+            .map_err(e)?;
+    }
+    for s in &c.crosses {
+        let color = s.color;
+        chart
+            .draw_series(
+                s.points
+                    .iter()
+                    .map(|&p| Cross::new(p, 5, color.stroke_width(2))),
+            )
+            .map_err(e)?
+            .label(s.label.as_str())
+            .legend(move |(x, y)| Cross::new((x + 8, y), 5, color.stroke_width(2)));
+    }
+    chart
+        .configure_series_labels()
+        .position(SeriesLabelPosition::LowerRight)
+        .background_style(WHITE.mix(0.85))
+        .border_style(BLACK)
+        .draw()
+        .map_err(e)?;
+    root.present().map_err(e)?;
+    Ok(())
+}
+
+/// Draws `chart` into `path` (.svg, else PNG), 1000 × 640.
+pub fn banded(path: &Path, chart: &BandedChart) -> Result<()> {
+    let size = (1000, 640);
+    if is_svg(path) {
+        draw_banded(SVGBackend::new(path, size).into_drawing_area(), chart)
+    } else {
+        draw_banded(BitMapBackend::new(path, size).into_drawing_area(), chart)
+    }
+}
+
+/// Whether `path` names an SVG file (else PNG is written).
+fn is_svg(path: &Path) -> bool {
+    path.extension()
+        .is_some_and(|e| e.eq_ignore_ascii_case("svg"))
 }

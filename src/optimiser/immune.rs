@@ -269,7 +269,9 @@ impl ImmuneOptimiser {
                 let mut mutated = false;
                 for (xj, r) in x.iter_mut().zip(ranges) {
                     if self.rng.gen::<f64>() < cfg.mutation_probability {
-                        mutated = true;
+                        // A fixed coordinate (min = max) cannot move: the same random draws,
+                        // but no new evaluation for a clone that only "mutated" there.
+                        mutated |= r.width() > 0.0;
                         let delta = r.width() / g;
                         *xj += (self.rng.gen::<f64>() - 0.5) * delta;
                         if *xj < r.min || *xj > r.max {
