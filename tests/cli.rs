@@ -252,3 +252,160 @@ fn readme_documents_every_parameter() {
         );
     }
 }
+
+/// A quick `tradeoff` sweep: a short counted field and a tiny optimiser.
+fn tradeoff_args(limits: &str, extra: &[&str]) -> Vec<String> {
+    let mut args: Vec<String> = [
+        "tradeoff",
+        "--shape",
+        "half-sine",
+        "--height",
+        "0.05",
+        "--width",
+        "1.0",
+        "--count",
+        "2",
+        "--population",
+        "6",
+        "--generations",
+        "3",
+        "--limits",
+        limits,
+    ]
+    .iter()
+    .map(|s| s.to_string())
+    .collect();
+    args.extend(extra.iter().map(|s| s.to_string()));
+    args
+}
+
+#[test]
+fn tradeoff_json_rows_are_ordered_and_the_dampers_never_lose_speed() {
+    let args = tradeoff_args("0.5,1,1.5,2,3,4", &["--json"]);
+    let args: Vec<&str> = args.iter().map(String::as_str).collect();
+    let v = run_json(&args);
+    let rows = v.as_array().expect("an array of rows");
+    assert_eq!(rows.len(), 6);
+    // v_hi of J: the default speed bound (60 km/h); ε of J.
+    let v_hi = 60.0 / 3.6;
+    let eps = speed_advisor::objective::COMFORT_EPSILON;
+    let f = |x: &serde_json::Value| x.as_f64().expect("a number");
+    let mut feasible_rows = 0;
+    for (i, row) in rows.iter().enumerate() {
+        let limit = f(&row["mtvv_limit_mps2"]);
+        for kind in ["optimised", "passive"] {
+            let a = &row[kind];
+            for key in [
+                "speed_mps",
+                "damping_front_ns_per_m",
+                "damping_rear_ns_per_m",
+                "worst_mtvv_mps2",
+                "worst_vdv_mps1_75",
+                "violation",
+                "objective",
+            ] {
+                assert!(f(&a[key]).is_finite(), "row {i} {kind} {key}");
+            }
+            let feasible = a["feasible"].as_bool().unwrap();
+            assert_eq!(feasible, f(&a["violation"]) == 0.0);
+            assert_eq!(a["limited_by"] == "infeasible", !feasible, "row {i} {kind}");
+            if feasible {
+                assert!(f(&a["worst_mtvv_mps2"]) <= limit, "row {i} {kind}");
+            }
+        }
+        assert_eq!(f(&row["passive"]["damping_front_ns_per_m"]), 1200.0);
+        assert_eq!(f(&row["passive"]["damping_rear_ns_per_m"]), 1200.0);
+        let (o, p) = (&row["optimised"], &row["passive"]);
+        // The passive optimum seeds the optimised run of the same J: it can only do better.
+        assert!(f(&o["objective"]) <= f(&p["objective"]), "row {i}");
+        if p["feasible"] == true {
+            assert_eq!(o["feasible"], true, "row {i}");
+            // J = v_hi/v + ε·MTVV/M with ε·MTVV/M in [0, ε]: a lower J is a speed at most
+            // that much lower in v_hi/v.
+            assert!(
+                v_hi / f(&o["speed_mps"]) <= v_hi / f(&p["speed_mps"]) + eps + 1e-12,
+                "row {i}: optimised slower than passive"
+            );
+            let gain = f(&row["gain_mps"]);
+            assert!((gain - (f(&o["speed_mps"]) - f(&p["speed_mps"]))).abs() < 1e-9);
+        } else {
+            assert!(row["gain_mps"].is_null());
+        }
+        if o["feasible"] == true {
+            feasible_rows += 1;
+        }
+        // Warm start: the previous limit's best is feasible under this larger limit and
+        // seeds this run, so feasibility persists and v_hi/v rises by at most ε.
+        if i > 0 {
+            for kind in ["optimised", "passive"] {
+                let (before, now) = (&rows[i - 1][kind], &row[kind]);
+                assert!(f(&rows[i - 1]["mtvv_limit_mps2"]) < limit);
+                if before["feasible"] == true {
+                    assert_eq!(now["feasible"], true, "row {i} {kind}");
+                    assert!(
+                        v_hi / f(&now["speed_mps"]) <= v_hi / f(&before["speed_mps"]) + eps + 1e-12,
+                        "row {i} {kind}: slower at a larger limit"
+                    );
+                }
+            }
+        }
+    }
+    // The sweep crosses from infeasible limits to feasible ones, so that both branches of
+    // the checks above run.
+    assert_eq!(rows[0]["optimised"]["feasible"], false, "{rows:?}");
+    assert!(feasible_rows >= 3, "{rows:?}");
+}
+
+#[test]
+fn tradeoff_prints_a_table_and_plots() {
+    let dir = tempfile::tempdir().unwrap();
+    let plot = dir.path().join("tradeoff.svg");
+    let mut args = tradeoff_args("3,1", &["--plot"]);
+    args.push(plot.to_string_lossy().into_owned());
+    let out = bin().args(&args).output().unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(text.contains("MTVV limit"), "{text}");
+    assert!(text.contains("passive 1200"), "{text}");
+    let rows: Vec<&str> = text
+        .lines()
+        .filter(|l| l.trim_start().starts_with("1.000") || l.trim_start().starts_with("3.000"))
+        .collect();
+    assert_eq!(rows.len(), 2, "{text}");
+    let svg = std::fs::read_to_string(&plot).unwrap();
+    assert!(svg.contains("<svg"));
+    for band in [
+        "not uncomfortable",
+        "very uncomfortable",
+        "extremely uncomfortable",
+    ] {
+        assert!(svg.contains(band), "the plot has no band {band}");
+    }
+}
+
+#[test]
+fn tradeoff_bad_arguments_get_one_line_naming_them() {
+    for (extra, name) in [
+        (vec!["--limits", "-2"], "--limits"),
+        (vec!["--limits", "x"], "--limits"),
+        (vec!["--passive-damping", "5000"], "--passive-damping"),
+        (vec!["--passive-damping", "nan"], "--passive-damping"),
+        (vec!["--objective", "paper"], "--objective"),
+        (vec!["--height", "-1"], "--height"),
+        (vec!["--population", "1"], "population"),
+    ] {
+        let args = tradeoff_args("1,2", &extra);
+        let out = bin().args(&args).output().unwrap();
+        assert!(!out.status.success(), "{extra:?} succeeded");
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(err.trim().lines().count(), 1, "{extra:?}: {err}");
+        assert!(
+            err.contains(name),
+            "{extra:?}: '{err}' does not name {name}"
+        );
+    }
+}

@@ -219,13 +219,16 @@ fn rear_seat(objective: &Objective) -> (usize, f64) {
         .iter()
         .copied()
         .enumerate()
-        .fold((0, f64::INFINITY), |best, (i, p)| {
-            if p < best.1 {
-                (i, p)
-            } else {
-                best
-            }
-        })
+        .fold(
+            (0, f64::INFINITY),
+            |best, (i, p)| {
+                if p < best.1 {
+                    (i, p)
+                } else {
+                    best
+                }
+            },
+        )
 }
 
 /// (body acceleration, a_wz at `seat`) of `point`'s run up to `until_s`, as (t s, m/s²).
@@ -347,7 +350,10 @@ fn comfort_table(results: &[ShapeResult], objective: &Objective) -> String {
         }),
         ("largest deflection (m)", |e| {
             let s = &e.metrics.safety;
-            format!("{:.4}", s.max_deflection_front_m.max(s.max_deflection_rear_m))
+            format!(
+                "{:.4}",
+                s.max_deflection_front_m.max(s.max_deflection_rear_m)
+            )
         }),
         ("violation V", |e| format!("{:.3}", e.violation)),
         ("feasible", |e| {

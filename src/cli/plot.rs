@@ -251,11 +251,7 @@ where
                 PathElement::new(vec![(x, y), (x + 16, y)], color.stroke_width(2))
             });
         chart
-            .draw_series(
-                s.points
-                    .iter()
-                    .map(|&p| Circle::new(p, 3, color.filled())),
-            )
+            .draw_series(s.points.iter().map(|&p| Circle::new(p, 3, color.filled())))
             .map_err(e)?;
     }
     for s in &c.crosses {

@@ -184,12 +184,8 @@ fn sweep(config: &Config, args: &TradeoffArgs, limits: &[f64]) -> Result<Vec<Row
         passive_config.bounds.damping_front_ns_per_m = fixed;
         passive_config.bounds.damping_rear_ns_per_m = fixed;
         let label = |kind| format!("limit {limit} m/s^2 ({}/{}) {kind}: ", i + 1, limits.len());
-        let (passive, _) = optimise_seeded(
-            &passive_config,
-            &road,
-            &label("passive"),
-            &passive_seeds,
-        )?;
+        let (passive, _) =
+            optimise_seeded(&passive_config, &road, &label("passive"), &passive_seeds)?;
         let mut seeds = vec![passive.best().point];
         seeds.append(&mut optimised_seeds);
         let (optimised, _) =
