@@ -159,7 +159,12 @@ fn paper_writes_its_table_and_figures() {
         assert!(table.contains(row), "table has no row {row}");
     }
     for shape in ["trapezoid", "half_sine", "rectangular"] {
-        for file in ["convergence.png", "response.png", "trace.csv"] {
+        for file in [
+            "convergence.png",
+            "response.png",
+            "comfort.png",
+            "trace.csv",
+        ] {
             let path = dir.path().join(format!("{shape}_{file}"));
             assert!(
                 std::fs::metadata(&path)
@@ -408,4 +413,93 @@ fn tradeoff_bad_arguments_get_one_line_naming_them() {
             "{extra:?}: '{err}' does not name {name}"
         );
     }
+}
+
+/// The "paper F" row of a before/after table: the cells after the row name.
+fn paper_f_cells(table: &str, row: &str) -> Vec<String> {
+    let line = table
+        .lines()
+        .find(|l| l.starts_with(&format!("| {row} |")))
+        .unwrap_or_else(|| panic!("no row {row} in {table}"));
+    line.split('|')
+        .skip(2)
+        .map(|c| c.trim().to_string())
+        .filter(|c| !c.is_empty())
+        .collect()
+}
+
+#[test]
+fn paper_comfort_figures_from_traces_reproduce_the_run() {
+    let dir = tempfile::tempdir().unwrap();
+    let paper = |extra: &[&str]| {
+        bin()
+            .args([
+                "paper",
+                "--generations",
+                "2",
+                "--horizon",
+                "3",
+                "--response-s",
+                "2",
+            ])
+            .args(extra)
+            .arg("--out")
+            .arg(dir.path())
+            .output()
+            .unwrap()
+    };
+    let out = paper(&[]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let table = std::fs::read_to_string(dir.path().join("table.md")).unwrap();
+    let comfort = std::fs::read_to_string(dir.path().join("comfort.md")).unwrap();
+    for row in [
+        "worst-seat MTVV",
+        "worst-seat VDV",
+        "least tyre load ratio",
+        "feasible",
+    ] {
+        assert!(comfort.contains(row), "comfort.md has no row {row}");
+    }
+    // The comfort view evaluates the same points as Table 3.
+    assert_eq!(
+        paper_f_cells(&table, "objective F"),
+        paper_f_cells(&comfort, "paper F")
+    );
+    // Rebuilt from the traces alone, without optimising: the same points, the table kept.
+    for shape in ["trapezoid", "half_sine", "rectangular"] {
+        std::fs::remove_file(dir.path().join(format!("{shape}_comfort.png"))).unwrap();
+    }
+    std::fs::remove_file(dir.path().join("comfort.md")).unwrap();
+    let out = paper(&["--comfort-from-traces"]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert_eq!(
+        std::fs::read_to_string(dir.path().join("comfort.md")).unwrap(),
+        comfort
+    );
+    assert_eq!(
+        std::fs::read_to_string(dir.path().join("table.md")).unwrap(),
+        table
+    );
+    for shape in ["trapezoid", "half_sine", "rectangular"] {
+        assert!(dir.path().join(format!("{shape}_comfort.png")).exists());
+    }
+    // No traces: one clear line.
+    let empty = tempfile::tempdir().unwrap();
+    let out = bin()
+        .args(["paper", "--comfort-from-traces", "--out"])
+        .arg(empty.path())
+        .output()
+        .unwrap();
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(err.trim().lines().count(), 1, "{err}");
+    assert!(err.contains("--comfort-from-traces"), "{err}");
 }
