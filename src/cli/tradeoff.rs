@@ -195,7 +195,7 @@ fn sweep(config: &Config, args: &TradeoffArgs, limits: &[f64]) -> Result<Vec<Row
             mtvv_limit_mps2: limit,
             optimised: o,
             passive: p,
-            gain_mps: (o.feasible && p.feasible).then(|| o.speed_mps - p.speed_mps),
+            gain_mps: (o.feasible && p.feasible).then_some(o.speed_mps - p.speed_mps),
         });
         passive_seeds = warm_seeds(&passive);
         optimised_seeds = warm_seeds(&optimised);
