@@ -242,3 +242,39 @@ fn rejects_bad_settings() {
     b.speed_mps = Range::new(0.0, 10.0);
     assert!(ImmuneOptimiser::new(obj, b, ImmuneConfig::default(), &[]).is_err());
 }
+
+#[test]
+fn a_fixed_coordinate_stays_fixed_and_costs_no_evaluation() {
+    let obj = objective(Road {
+        count: 2,
+        ..Road::new(BumpShape::Trapezoid)
+    });
+    // Dampers fixed (min = max): the speed alone is searched, as `tradeoff` does for passive
+    // dampers.
+    let fixed = Bounds {
+        damping_front_ns_per_m: Range::new(1200.0, 1200.0),
+        damping_rear_ns_per_m: Range::new(1200.0, 1200.0),
+        ..bounds()
+    };
+    let cfg = ImmuneConfig {
+        population: 8,
+        ..small(3, 4)
+    };
+    let mut ia = ImmuneOptimiser::new(obj.clone(), fixed, cfg, &[]).unwrap();
+    ia.run(|_| true);
+    for p in ia.population() {
+        assert_eq!(p.damping_front_ns_per_m, 1200.0);
+        assert_eq!(p.damping_rear_ns_per_m, 1200.0);
+        assert!(fixed.contains(&p));
+    }
+    // With every coordinate fixed no clone can differ from its parent: only the refreshed
+    // antibodies are evaluated, N at the start and N − selected per generation.
+    let point = Bounds {
+        speed_mps: Range::new(5.0, 5.0),
+        ..fixed
+    };
+    let mut ia = ImmuneOptimiser::new(obj, point, cfg, &[]).unwrap();
+    ia.run(|_| true);
+    let refresh = (cfg.population - cfg.selected()) as u64;
+    assert_eq!(ia.evaluations(), cfg.population as u64 + 4 * refresh);
+}
