@@ -9,7 +9,7 @@ use super::validation::Rejection;
 use super::AdvisorSettings;
 use crate::model::OperatingPoint;
 use crate::msgs::{Header, SpeedAdvisory, SpeedBump};
-use crate::objective::Evaluation;
+use crate::objective::{Evaluation, LimitedBy, ObjectiveMode};
 use crate::optimiser::Range;
 
 /// Constant deceleration (m/s², ≥ 0) that takes the car from `ego_speed_mps` to `speed_mps`
@@ -26,12 +26,39 @@ pub fn required_deceleration_mps2(ego_speed_mps: f64, speed_mps: f64, distance_m
     }
 }
 
+/// The `OBJECTIVE_*` code of a mode.
+pub fn objective_mode_code(mode: ObjectiveMode) -> u8 {
+    match mode {
+        ObjectiveMode::Comfort => SpeedAdvisory::OBJECTIVE_COMFORT,
+        ObjectiveMode::Paper => SpeedAdvisory::OBJECTIVE_PAPER,
+    }
+}
+
+/// The `LIMITED_BY_*` code of a limit.
+pub fn limited_by_code(limit: LimitedBy) -> u8 {
+    match limit {
+        LimitedBy::SpeedLimit => SpeedAdvisory::LIMITED_BY_SPEED_LIMIT,
+        LimitedBy::Comfort => SpeedAdvisory::LIMITED_BY_COMFORT,
+        LimitedBy::TyreLoad => SpeedAdvisory::LIMITED_BY_TYRE_LOAD,
+        LimitedBy::Deflection => SpeedAdvisory::LIMITED_BY_DEFLECTION,
+        LimitedBy::Infeasible => SpeedAdvisory::LIMITED_BY_INFEASIBLE,
+        LimitedBy::PaperObjective => SpeedAdvisory::LIMITED_BY_PAPER_OBJECTIVE,
+    }
+}
+
 /// Whether every figure an optimised advisory would publish from `e` is finite: a diverged
 /// simulation or a NaN metric must never be advised (it would read as objective 0, perfect).
 pub fn is_finite_evaluation(e: &Evaluation) -> bool {
     let r = &e.metrics.rms;
     [
         e.objective,
+        e.paper_objective,
+        e.metrics.comfort.worst_mtvv_mps2,
+        e.metrics.comfort.worst_vdv_mps1_75,
+        e.metrics.safety.min_tyre_load_ratio_front,
+        e.metrics.safety.min_tyre_load_ratio_rear,
+        e.metrics.safety.max_deflection_front_m,
+        e.metrics.safety.max_deflection_rear_m,
         e.point.speed_mps,
         e.point.damping_front_ns_per_m,
         e.point.damping_rear_ns_per_m,
@@ -149,8 +176,9 @@ pub fn fallback_advisory(
         SpeedAdvisory::STATUS_FALLBACK,
         format!("{reason} (rule: {rule})"),
     );
-    a.objective = 0.0;
-    a.improvement = 0.0;
+    // Nothing simulated: every figure stays 0, metrics_computed false, limited_by
+    // NOT_COMPUTED; the mode says what the optimised advice that follows will minimise.
+    a.objective_mode = objective_mode_code(settings.objective.mode);
     with_point(a, track, &point, now_s)
 }
 
@@ -163,7 +191,7 @@ pub fn optimised_advisory(
     track: &Track,
     settings: &AdvisorSettings,
     (generations, evaluations): (usize, u64),
-    best: &Evaluation,
+    (best, limited_by): (&Evaluation, Option<LimitedBy>),
     now_s: f64,
     status: u8,
     reason: String,
@@ -171,8 +199,10 @@ pub fn optimised_advisory(
     let point = safe_point(&best.point, settings);
     let finite = |x: f64| if x.is_finite() { x } else { 0.0 };
     let mut a = base_advisory(&track.bump, status, reason);
+    a.objective_mode = objective_mode_code(settings.objective.mode);
     a.objective = finite(best.objective);
-    a.improvement = finite(1.0 - best.objective);
+    a.paper_objective = finite(best.paper_objective);
+    a.improvement = finite(1.0 - best.paper_objective);
     let rms = &best.metrics.rms;
     a.rms_body_displacement_m = finite(rms.body_displacement_m);
     a.rms_deflection_front_m = finite(rms.deflection_front_m);
@@ -181,6 +211,22 @@ pub fn optimised_advisory(
     a.rms_tyre_load_rear_n = finite(rms.tyre_load_rear_n);
     a.rms_body_acceleration_mps2 = finite(rms.body_acceleration_mps2);
     a.wheel_lift = best.metrics.wheel_lift;
+    a.metrics_computed = true;
+    let (comfort, safety) = (&best.metrics.comfort, &best.metrics.safety);
+    a.worst_mtvv_mps2 = finite(comfort.worst_mtvv_mps2);
+    a.worst_vdv_mps1_75 = finite(comfort.worst_vdv_mps1_75);
+    a.min_tyre_load_ratio = finite(
+        safety
+            .min_tyre_load_ratio_front
+            .min(safety.min_tyre_load_ratio_rear),
+    );
+    a.max_deflection_m = finite(
+        safety
+            .max_deflection_front_m
+            .max(safety.max_deflection_rear_m),
+    );
+    a.feasible = best.feasible;
+    a.limited_by = limited_by.map_or(SpeedAdvisory::LIMITED_BY_NOT_COMPUTED, limited_by_code);
     a.generations = u32::try_from(generations).unwrap_or(u32::MAX);
     a.evaluations = u32::try_from(evaluations).unwrap_or(u32::MAX);
     with_point(a, track, &point, now_s)

@@ -486,7 +486,7 @@ impl Advisor {
             track.advised == Advised::Nothing && now_s - track.first_seen_s > first_budget_s;
         let search = match result.outcome {
             Ok(Outcome::Search(search)) => search,
-            Ok(Outcome::Preview(objective, evaluation)) => {
+            Ok(Outcome::Preview(objective, evaluation, limit)) => {
                 track.preview_back(objective);
                 if !is_finite_evaluation(&evaluation)
                     || !inside_bounds(&evaluation.point, &self.settings)
@@ -502,7 +502,7 @@ impl Advisor {
                     track,
                     &self.settings,
                     (0, 1),
-                    &evaluation,
+                    (&evaluation, limit),
                     now_s,
                     SpeedAdvisory::STATUS_PROVISIONAL,
                     String::new(),
@@ -555,6 +555,7 @@ impl Advisor {
         let first = !track.advised_now();
         let improved = best.objective < track.last_objective;
         let progress = (search.generation(), search.evaluations());
+        let limit = search.best_limited_by();
         let advisory = if done || out_of_time {
             let (status, reason) = if done {
                 (SpeedAdvisory::STATUS_OPTIMAL, String::new())
@@ -569,7 +570,7 @@ impl Advisor {
                 track,
                 &self.settings,
                 progress,
-                &best,
+                (&best, limit),
                 now_s,
                 status,
                 reason,
@@ -582,7 +583,7 @@ impl Advisor {
                     track,
                     &self.settings,
                     progress,
-                    &best,
+                    (&best, limit),
                     now_s,
                     SpeedAdvisory::STATUS_PROVISIONAL,
                     String::new(),
@@ -714,7 +715,7 @@ fn budget_advisory(track: &Track, settings: &AdvisorSettings, now_s: f64) -> Spe
         track,
         settings,
         (search.generation(), search.evaluations()),
-        search.best(),
+        (search.best(), search.best_limited_by()),
         now_s,
         SpeedAdvisory::STATUS_PROVISIONAL,
         budget_reason(settings.node.optimisation_budget_s, search.generation()),

@@ -5,7 +5,7 @@
 use super::track::{Ticket, Track};
 use super::AdvisorSettings;
 use crate::model::{OperatingPoint, Road};
-use crate::objective::{Evaluation, Objective, ObjectiveError};
+use crate::objective::{Evaluation, LimitedBy, Objective, ObjectiveError};
 use crate::optimiser::ImmuneOptimiser;
 use std::cmp::Ordering;
 use std::sync::Arc;
@@ -71,8 +71,9 @@ pub(super) struct Failure {
 pub(super) enum Outcome {
     /// The optimisation, started or advanced.
     Search(Box<ImmuneOptimiser>),
-    /// The nearest earlier solution evaluated on the new road, and that road's objective.
-    Preview(Arc<Objective>, Box<Evaluation>),
+    /// The nearest earlier solution evaluated on the new road, that road's objective, and
+    /// what limits the point.
+    Preview(Arc<Objective>, Box<Evaluation>, Option<LimitedBy>),
 }
 
 fn failure(e: impl ToString) -> Failure {
@@ -112,7 +113,10 @@ impl Job {
                 None => objective_for(road, s).map_err(failure)?,
             };
             ImmuneOptimiser::new(objective, s.bounds, s.immune, seeds)
-                .map(|search| Outcome::Search(Box::new(search)))
+                .map(|mut search| {
+                    search.update_best_limited_by();
+                    Outcome::Search(Box::new(search))
+                })
                 .map_err(failure)
         };
         let outcome = match self.kind {
@@ -123,7 +127,8 @@ impl Job {
             } => objective_for(road, &settings)
                 .and_then(|objective| {
                     let evaluation = objective.evaluate(&settings.bounds.clamp(&seed))?;
-                    Ok(Outcome::Preview(objective, Box::new(evaluation)))
+                    let limit = objective.limited_by(&evaluation).ok();
+                    Ok(Outcome::Preview(objective, Box::new(evaluation), limit))
                 })
                 .map_err(failure),
             JobKind::Start {
@@ -144,6 +149,7 @@ impl Job {
             } => match objective_for(road, &settings) {
                 Ok(objective) => {
                     search.retarget(objective);
+                    search.update_best_limited_by();
                     Ok(Outcome::Search(search))
                 }
                 Err(e) => Err(Failure {
@@ -153,6 +159,7 @@ impl Job {
             },
             JobKind::Step { mut search } => {
                 search.step();
+                search.update_best_limited_by();
                 Ok(Outcome::Search(search))
             }
         };

@@ -9,7 +9,7 @@
 use super::bounds::{coordinates, point, Bounds, BoundsError};
 use crate::model::batch::LANES;
 use crate::model::{Metrics, OperatingPoint};
-use crate::objective::{Evaluation, Objective};
+use crate::objective::{Evaluation, LimitedBy, Objective};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
@@ -148,6 +148,9 @@ pub struct ImmuneOptimiser {
     generation: usize,
     evaluations: u64,
     stale_generations: usize,
+    /// What limits the best point, and the point it was found for (see
+    /// [`ImmuneOptimiser::update_best_limited_by`]).
+    best_limit: Option<(OperatingPoint, LimitedBy)>,
 }
 
 /// The evaluation of a point the simulation refuses: the worst possible score.
@@ -204,6 +207,7 @@ impl ImmuneOptimiser {
             trace: Vec::with_capacity(config.generations + 1),
             generation: 0,
             stale_generations: 0,
+            best_limit: None,
         };
         optimiser.record();
         Ok(optimiser)
@@ -280,7 +284,9 @@ impl ImmuneOptimiser {
                 let mut mutated = false;
                 for (xj, r) in x.iter_mut().zip(ranges) {
                     if self.rng.gen::<f64>() < cfg.mutation_probability {
-                        mutated = true;
+                        // A fixed coordinate (min = max) cannot move: the same random draws,
+                        // but no new evaluation for a clone that only "mutated" there.
+                        mutated |= r.width() > 0.0;
                         let delta = r.width() / g;
                         *xj += (self.rng.gen::<f64>() - 0.5) * delta;
                         if *xj < r.min || *xj > r.max {
@@ -373,11 +379,32 @@ impl ImmuneOptimiser {
         self.evaluations += points.len() as u64;
         self.best = best_of(&self.population);
         self.stale_generations = 0;
+        self.best_limit = None;
     }
 
     /// Allows `more` generations beyond the configured G (to keep refining a warm run).
     pub fn extend_generations(&mut self, more: usize) {
         self.config.generations = self.generation + more;
+    }
+
+    /// Finds what limits the best point (`Objective::limited_by`: one more simulation) unless
+    /// it is known for this point already. CPU work: call it where the optimisation runs.
+    pub fn update_best_limited_by(&mut self) {
+        let point = self.best.point;
+        if self.best_limit.map(|(p, _)| p) != Some(point) {
+            self.best_limit = self
+                .objective
+                .limited_by(&self.best)
+                .ok()
+                .map(|limit| (point, limit));
+        }
+    }
+
+    /// What limits the best point, if [`Self::update_best_limited_by`] found it for this point.
+    pub fn best_limited_by(&self) -> Option<LimitedBy> {
+        self.best_limit
+            .filter(|(p, _)| *p == self.best.point)
+            .map(|(_, limit)| limit)
     }
 
     /// The best antibody ever seen.
@@ -481,6 +508,9 @@ mod tests {
             metrics: Metrics::default(),
             objective,
             affinity: 1.0 / objective,
+            paper_objective: objective,
+            violation: 0.0,
+            feasible: true,
         }
     }
 
