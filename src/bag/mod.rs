@@ -36,12 +36,15 @@ pub mod cdr;
 pub mod datetime;
 pub mod diagnostics;
 pub mod info;
+pub mod metadata;
 pub mod reader;
 pub mod recover;
+pub mod retention;
 pub mod schema;
 pub mod writer;
 
 pub use info::{info, BagInfo};
+pub use metadata::{bag_files, reindex, BagMetadata, METADATA_FILE};
 pub use reader::{read_log, LogContents, RecordedMessage};
 pub use recover::{default_output, recover, RecoverReport};
 pub use writer::{parameters_of, LogTopics, RunLog, RunLogOptions};
@@ -89,6 +92,14 @@ pub enum BagError {
         /// The file.
         path: PathBuf,
         /// What was wrong.
+        reason: String,
+    },
+    /// A bag's `metadata.yaml` cannot be read.
+    #[error("{path}: {reason}")]
+    Metadata {
+        /// The file.
+        path: PathBuf,
+        /// What is missing or wrong.
         reason: String,
     },
     /// The options make no sense (e.g. a negative flush interval).

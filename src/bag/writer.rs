@@ -1,5 +1,10 @@
-//! [`RunLog`]: the run log writer. One MCAP file per run in a log directory, rotated by size
-//! and by duration, in rosbag2's form, and crash-safe.
+//! [`RunLog`]: the run log writer. One rosbag2 bag directory per run in a log directory
+//! (`PREFIX_YYYYMMDDTHHMMSSZ/`, its MCAP files `PREFIX_YYYYMMDDTHHMMSSZ_N.mcap` rotated by size
+//! and by duration, and its `metadata.yaml`), crash-safe, with a retention limit on the log
+//! directory's total size.
+//!
+//! `metadata.yaml` is written at each rotation (listing the files finished so far) and at
+//! [`RunLog::finish`] (all of them); after a crash, [`crate::bag::reindex`] rebuilds it.
 //!
 //! Crash safety: messages collect in an in-memory chunk that is written whole to the file
 //! (and handed to the kernel) when it is [`RunLogOptions::chunk_flush_interval_s`] old, when
@@ -13,6 +18,8 @@
 use super::schema::{
     self, DIAGNOSTIC_ARRAY, TOPIC_DIAGNOSTICS, TOPIC_SPEED_ADVISORY, TOPIC_SPEED_BUMP, TOPIC_TRACE,
 };
+use super::metadata::{BagMetadata, FileStats, TopicStats};
+use super::retention;
 use super::{cdr, datetime::UtcTime, BagError, PARAMETERS_METADATA};
 use crate::msgs::{OptimiserTrace, SpeedAdvisory, SpeedBump};
 use crate::params::Config;
@@ -73,10 +80,10 @@ impl LogTopics {
 /// How and where a [`RunLog`] writes.
 #[derive(Clone, Debug, PartialEq)]
 pub struct RunLogOptions {
-    /// Directory of the log files; created if missing.
+    /// The log directory; created if missing. Each run is a bag directory in it.
     pub dir: PathBuf,
-    /// File name prefix: files are `PREFIX_YYYYMMDDTHHMMSSZ_N.mcap` (UTC start of the run, N
-    /// the rotation index from 0).
+    /// Name prefix: a run is the directory `PREFIX_YYYYMMDDTHHMMSSZ` (UTC start of the run)
+    /// holding `PREFIX_YYYYMMDDTHHMMSSZ_N.mcap` (N the rotation index from 0).
     pub prefix: String,
     /// The open chunk is written to the file once its first message is this old (s, > 0):
     /// what a crash can lose. rosbag2's equivalent is its cache flush.
@@ -89,6 +96,12 @@ pub struct RunLogOptions {
     /// A new file is started for a message this long (s) after the file's first message
     /// (0 = no limit).
     pub max_file_duration_s: f64,
+    /// Limit on the total size of the runs in the log directory (bytes; 0 = no limit),
+    /// enforced when a run starts and at each rotation: the oldest runs are deleted first, then
+    /// the oldest finished files of the current run; the file being written never. The
+    /// directory can pass the limit by the growth of the open file, at most one file's worth
+    /// when rotation by size is on.
+    pub retention_bytes: u64,
     /// Topic names of the channels.
     pub topics: LogTopics,
     /// Also fsync the file at each chunk flush: survives a power cut, not only a killed
@@ -105,6 +118,7 @@ impl Default for RunLogOptions {
             max_chunk_bytes: 1024 * 1024,
             max_file_bytes: 0,
             max_file_duration_s: 0.0,
+            retention_bytes: 0,
             topics: LogTopics::default(),
             sync_on_flush: false,
         }
@@ -216,6 +230,10 @@ struct OpenFile {
     sequences: BTreeMap<u16, u32>,
     /// Log time of the file's first message (ns), for rotation by duration.
     first_log_ns: Option<u64>,
+    /// Log time of its last message (ns).
+    last_log_ns: u64,
+    /// Messages of each channel id.
+    counts: BTreeMap<u16, u64>,
     /// Messages in the file.
     messages: u64,
     /// Messages of the open chunk, and their bytes.
@@ -275,6 +293,8 @@ impl OpenFile {
             channels,
             sequences: BTreeMap::new(),
             first_log_ns: None,
+            last_log_ns: 0,
+            counts: BTreeMap::new(),
             messages: 0,
             pending_messages: 0,
             pending_bytes: 0,
@@ -295,8 +315,35 @@ impl OpenFile {
         Ok(())
     }
 
+    /// The file's entry in `metadata.yaml`, with its count per topic.
+    fn stats(&self) -> Done {
+        let counts = self
+            .channels
+            .iter()
+            .map(|(topic, id)| {
+                (
+                    topic.clone(),
+                    self.counts.get(id).copied().unwrap_or_default(),
+                )
+            })
+            .collect();
+        Done {
+            path: self.path.clone(),
+            stats: FileStats {
+                path: file_name(&self.path),
+                starting_time_ns: self.first_log_ns.unwrap_or(0),
+                duration_ns: self
+                    .first_log_ns
+                    .map_or(0, |f| self.last_log_ns.saturating_sub(f)),
+                message_count: self.messages,
+            },
+            counts,
+        }
+    }
+
     /// Writes the last chunk, the summary and the footer, and syncs the file to disk.
-    fn finish(mut self) -> Result<PathBuf, BagError> {
+    fn finish(mut self) -> Result<Done, BagError> {
+        let done = self.stats();
         self.writer.finish()?;
         let mut sink = self.writer.into_inner();
         sink.file.flush().map_err(|e| BagError::io(&self.path, e))?;
@@ -304,8 +351,23 @@ impl OpenFile {
             .get_ref()
             .sync_all()
             .map_err(|e| BagError::io(&self.path, e))?;
-        Ok(self.path)
+        Ok(done)
     }
+}
+
+/// A finished file of the run: its path, its `metadata.yaml` entry and its count per topic.
+#[derive(Clone, Debug)]
+struct Done {
+    path: PathBuf,
+    stats: FileStats,
+    counts: BTreeMap<String, u64>,
+}
+
+/// The file name of `path` as text.
+fn file_name(path: &Path) -> String {
+    path.file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_default()
 }
 
 /// The parameters as an MCAP metadata record.
@@ -321,22 +383,29 @@ fn secs_to_ns(seconds: f64) -> u64 {
     (seconds * 1e9).round().clamp(0.0, u64::MAX as f64) as u64
 }
 
-/// The run log: every message of a run, in MCAP files as rosbag2 writes them.
+/// The run log: every message of a run, in a rosbag2 bag directory of MCAP files.
 ///
 /// Times are the caller's clock, nanoseconds since the Unix epoch. Dropping the log without
-/// [`RunLog::finish`] still finishes the open file, but without reporting errors.
+/// [`RunLog::finish`] still finishes the open file, but without reporting errors and without
+/// the final `metadata.yaml`.
 pub struct RunLog {
     options: RunLogOptions,
     parameters: Vec<(String, String)>,
-    /// File name stem of the run, `PREFIX_YYYYMMDDTHHMMSSZ`.
+    /// Name of the run, `PREFIX_YYYYMMDDTHHMMSSZ`: its directory and its files' stem.
     stem: String,
+    /// The run's bag directory.
+    run_dir: PathBuf,
     /// Rotation index of the open file.
     index: u32,
     current: Option<OpenFile>,
-    /// Files finished so far.
-    finished: Vec<PathBuf>,
-    /// Messages in the finished files.
+    /// Files finished so far and still on disk.
+    finished: Vec<Done>,
+    /// Messages in the finished files (also those deleted by retention).
     finished_messages: u64,
+    /// Runs and files deleted by the retention limit so far.
+    removed: Vec<PathBuf>,
+    /// The last failure to delete for the retention limit (logging goes on).
+    retention_failure: Option<String>,
 }
 
 impl RunLog {
@@ -355,30 +424,136 @@ impl RunLog {
             options.prefix,
             UtcTime::from_unix_ns(now_ns).compact()
         );
-        // Two runs started within one second get distinct stems rather than clobbering.
+        // Two runs started within one second get distinct names rather than clobbering:
+        // creating the directory claims the name.
         let mut stem = base.clone();
         let mut n = 1;
-        while options.dir.join(format!("{stem}_0.mcap")).exists() {
-            n += 1;
-            if n > 10_000 {
-                return Err(BagError::InvalidOption(format!(
-                    "{}: too many runs named {base}",
-                    options.dir.display()
-                )));
+        let run_dir = loop {
+            let run_dir = options.dir.join(&stem);
+            match std::fs::create_dir(&run_dir) {
+                Ok(()) => break run_dir,
+                Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists && n < 10_000 => {
+                    n += 1;
+                    stem = format!("{base}-{n}");
+                }
+                Err(e) => return Err(BagError::io(&run_dir, e)),
             }
-            stem = format!("{base}-{n}");
-        }
-        let path = options.dir.join(format!("{stem}_0.mcap"));
-        let current = OpenFile::create(path, parameters, options)?;
-        Ok(Self {
+        };
+        let path = run_dir.join(format!("{stem}_0.mcap"));
+        let current = match OpenFile::create(path, parameters, options) {
+            Ok(file) => file,
+            Err(e) => {
+                // Leave no empty run behind.
+                let _ = std::fs::remove_dir_all(&run_dir);
+                return Err(e);
+            }
+        };
+        let mut log = Self {
             options: options.clone(),
             parameters: parameters.to_vec(),
             stem,
+            run_dir,
             index: 0,
             current: Some(current),
             finished: Vec::new(),
             finished_messages: 0,
-        })
+            removed: Vec::new(),
+            retention_failure: None,
+        };
+        log.enforce_retention()?;
+        Ok(log)
+    }
+
+    /// The run's bag directory.
+    pub fn run_dir(&self) -> &Path {
+        &self.run_dir
+    }
+
+    /// Runs and files the retention limit deleted so far.
+    pub fn removed(&self) -> &[PathBuf] {
+        &self.removed
+    }
+
+    /// The last failure to delete an old run for the retention limit, if any.
+    pub fn retention_failure(&self) -> Option<&str> {
+        self.retention_failure.as_deref()
+    }
+
+    /// The metadata of the finished files, plus the open one if `with_open` (its count then
+    /// includes the open chunk).
+    pub fn metadata(&self, with_open: bool) -> BagMetadata {
+        let open = self.current.as_ref().filter(|_| with_open).map(OpenFile::stats);
+        let done: Vec<&Done> = self.finished.iter().chain(open.as_ref()).collect();
+        let topics = self
+            .options
+            .topics
+            .channels()
+            .iter()
+            .map(|(topic, type_name)| TopicStats {
+                name: topic.to_string(),
+                type_name: type_name.to_string(),
+                serialization_format: "cdr".to_string(),
+                offered_qos_profiles: String::new(),
+                message_count: done
+                    .iter()
+                    .map(|d| d.counts.get(*topic).copied().unwrap_or_default())
+                    .sum(),
+            })
+            .collect();
+        BagMetadata {
+            files: done.iter().map(|d| d.stats.clone()).collect(),
+            topics,
+        }
+    }
+
+    /// Deletes the oldest runs of the log directory, then the oldest finished files of this
+    /// run, while the total passes [`RunLogOptions::retention_bytes`]. A failure to delete is
+    /// remembered ([`RunLog::retention_failure`]), never a reason to stop logging.
+    fn enforce_retention(&mut self) -> Result<(), BagError> {
+        let limit = self.options.retention_bytes;
+        if limit == 0 {
+            return Ok(());
+        }
+        let others: Vec<retention::RunEntry> =
+            retention::runs(&self.options.dir, &self.options.prefix)
+                .into_iter()
+                .filter(|r| r.path != self.run_dir)
+                .collect();
+        let mut total = retention::size_on_disk_bytes(&self.run_dir)
+            + others.iter().map(|r| r.size_bytes).sum::<u64>();
+        for run in others {
+            if total <= limit {
+                return Ok(());
+            }
+            match retention::remove_run(&run.path) {
+                Ok(()) => {
+                    total = total.saturating_sub(run.size_bytes);
+                    self.removed.push(run.path);
+                }
+                Err(e) => self.retention_failure = Some(e.to_string()),
+            }
+        }
+        let mut changed = false;
+        while total > limit && !self.finished.is_empty() {
+            let oldest = self.finished.remove(0);
+            let size = retention::size_on_disk_bytes(&oldest.path);
+            match std::fs::remove_file(&oldest.path) {
+                Ok(()) => {
+                    total = total.saturating_sub(size);
+                    self.removed.push(oldest.path);
+                    changed = true;
+                }
+                Err(e) => {
+                    self.retention_failure = Some(BagError::io(&oldest.path, e).to_string());
+                    self.finished.insert(0, oldest);
+                    break;
+                }
+            }
+        }
+        if changed {
+            self.metadata(false).write(&self.run_dir)?;
+        }
+        Ok(())
     }
 
     /// The file being written.
@@ -386,9 +561,9 @@ impl RunLog {
         self.current.as_ref().map(|f| f.path.as_path())
     }
 
-    /// Every file of the run so far, the open one last.
+    /// Every file of the run so far (still on disk), the open one last.
     pub fn files(&self) -> Vec<PathBuf> {
-        let mut all = self.finished.clone();
+        let mut all: Vec<PathBuf> = self.finished.iter().map(|d| d.path.clone()).collect();
         all.extend(self.current.as_ref().map(|f| f.path.clone()));
         all
     }
@@ -502,6 +677,8 @@ impl RunLog {
             file.chunk_opened_ns = log_time_ns;
         }
         file.first_log_ns.get_or_insert(log_time_ns);
+        file.last_log_ns = file.last_log_ns.max(log_time_ns);
+        *file.counts.entry(channel_id).or_insert(0) += 1;
         file.messages += 1;
         file.pending_messages += 1;
         file.pending_bytes += size;
@@ -547,14 +724,15 @@ impl RunLog {
         self.open_file()?.flush()
     }
 
-    /// Finishes the open file (last chunk, summary, footer, fsync) and returns every file of
-    /// the run, in order.
+    /// Finishes the open file (last chunk, summary, footer, fsync), writes the run's
+    /// `metadata.yaml` and returns every file of the run (still on disk), in order.
     pub fn finish(mut self) -> Result<Vec<PathBuf>, BagError> {
         if let Some(file) = self.current.take() {
             self.finished_messages += file.messages;
             self.finished.push(file.finish()?);
         }
-        Ok(std::mem::take(&mut self.finished))
+        self.metadata(false).write(&self.run_dir)?;
+        Ok(self.finished.iter().map(|d| d.path.clone()).collect())
     }
 
     fn open_file(&mut self) -> Result<&mut OpenFile, BagError> {
@@ -583,18 +761,19 @@ impl RunLog {
         by_size || by_time
     }
 
-    /// Finishes the open file and starts the next one of the run.
+    /// Finishes the open file, records it in `metadata.yaml`, starts the next file of the
+    /// run and applies the retention limit.
     fn rotate(&mut self) -> Result<(), BagError> {
         if let Some(file) = self.current.take() {
             self.finished_messages += file.messages;
             self.finished.push(file.finish()?);
         }
+        self.metadata(false).write(&self.run_dir)?;
         self.index += 1;
         let path = self
-            .options
-            .dir
+            .run_dir
             .join(format!("{}_{}.mcap", self.stem, self.index));
         self.current = Some(OpenFile::create(path, &self.parameters, &self.options)?);
-        Ok(())
+        self.enforce_retention()
     }
 }
