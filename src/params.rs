@@ -396,9 +396,20 @@ pub struct NodeConfig {
     pub max_tracks: usize,
     /// Period of the /diagnostics messages (s).
     pub diagnostics_period_s: f64,
-    /// Directory of the run logs; empty = no run log.
+    /// Directory of the run logs; empty = no run log. A leading `$ROS_HOME` is ROS_HOME
+    /// (default `~/.ros`, as ROS 2 has it) and a leading `~` is HOME, expanded at start-up.
     pub log_directory: String,
+    /// A run-log file is rotated before it passes this size (bytes; 0 = no limit).
+    pub log_max_file_size_bytes: u64,
+    /// A run-log file is rotated when it spans this long (s; 0 = no limit).
+    pub log_max_file_duration_s: f64,
+    /// Limit on the total size of the runs in the log directory; the oldest go first, the
+    /// file being written never (bytes; 0 = no limit).
+    pub log_retention_bytes: u64,
 }
+
+/// The default `node.log_directory`: `$ROS_HOME/speed_advisor`, resolved at start-up.
+pub const DEFAULT_LOG_DIRECTORY: &str = "$ROS_HOME/speed_advisor";
 
 impl Default for NodeConfig {
     fn default() -> Self {
@@ -426,7 +437,10 @@ impl Default for NodeConfig {
             track_expiry_s: 60.0,
             max_tracks: 64,
             diagnostics_period_s: 1.0,
-            log_directory: String::new(),
+            log_directory: DEFAULT_LOG_DIRECTORY.into(),
+            log_max_file_size_bytes: 64 * 1024 * 1024,
+            log_max_file_duration_s: 600.0,
+            log_retention_bytes: 1024 * 1024 * 1024,
         }
     }
 }
@@ -529,7 +543,10 @@ parameters! {
     "node.track_expiry_s" => node.track_expiry_s: f64, Rule::Positive, "time after a bump id's last detection when its state is dropped (s)";
     "node.max_tracks" => node.max_tracks: usize, Rule::Between(1.0, 100_000.0), "most bump ids tracked at once (the oldest is dropped first)";
     "node.diagnostics_period_s" => node.diagnostics_period_s: f64, Rule::Between(0.01, 3600.0), "period of the diagnostics messages (s)";
-    "node.log_directory" => node.log_directory: String, Rule::Any, "directory of the run logs; empty = none";
+    "node.log_directory" => node.log_directory: String, Rule::Any, "directory of the run logs, one bag directory per run; a leading $ROS_HOME (default ~/.ros) or ~ is expanded at start-up; empty = none";
+    "node.log_max_file_size_bytes" => node.log_max_file_size_bytes: u64, Rule::Between(0.0, 1e15), "a run-log file is rotated before it passes this size; 0 = no limit (bytes)";
+    "node.log_max_file_duration_s" => node.log_max_file_duration_s: f64, Rule::Between(0.0, 1e9), "a run-log file is rotated when it spans this long; 0 = no limit (s)";
+    "node.log_retention_bytes" => node.log_retention_bytes: u64, Rule::Between(0.0, 1e18), "limit on the total size of the runs in the log directory, oldest deleted first, never the file being written; 0 = no limit (bytes)";
 }
 
 impl Config {

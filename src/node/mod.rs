@@ -14,7 +14,7 @@ pub mod warm;
 pub mod wire;
 
 use crate::advisor::{Advisor, AdvisorSettings, Lane, SettingsError, Stats};
-use crate::bag::{parameters_of, LogTopics, RunLogOptions};
+use crate::bag::{parameters_of, LogTopics};
 use crate::msgs::{OptimiserTrace, SpeedAdvisory, SpeedBump, Time};
 use crate::params::{Config, ParamValue};
 use diagnostics::{advisor_status, DiagnosticArray};
@@ -41,6 +41,9 @@ pub const STARTUP_ONLY: &[&str] = &[
     "node.output_topic",
     "node.diagnostics_topic",
     "node.log_directory",
+    "node.log_max_file_size_bytes",
+    "node.log_max_file_duration_s",
+    "node.log_retention_bytes",
 ];
 
 /// Why the node cannot start or run.
@@ -400,15 +403,15 @@ pub async fn run(config: Config, args: RosArgs) -> Result<(), NodeError> {
         &args,
         &namespace,
     )?;
-    let log_options = (!config.node.log_directory.is_empty()).then(|| RunLogOptions {
-        dir: config.node.log_directory.clone().into(),
-        topics: LogTopics {
-            speed_bump: input_name.to_string(),
-            speed_advisory: output_name.to_string(),
-            diagnostics: diagnostics_name.to_string(),
-            trace: trace_name.to_string(),
-        },
-        ..RunLogOptions::default()
+    let topics = LogTopics {
+        speed_bump: input_name.to_string(),
+        speed_advisory: output_name.to_string(),
+        diagnostics: diagnostics_name.to_string(),
+        trace: trace_name.to_string(),
+    };
+    let log_options = recorder::run_log_options(&config.node, topics).unwrap_or_else(|e| {
+        log.log(LogLevel::Error, &format!("run log: {e}; no run log"));
+        None
     });
     if let Some(options) = &log_options {
         // Before this run's file exists: the newest run in the directory is the previous one.
