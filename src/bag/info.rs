@@ -1,9 +1,12 @@
-//! `bag info`: what `ros2 bag info` shows of a run log file: size, duration, start and end,
-//! message count, and per topic its type, count and serialization format.
+//! `bag info`: what `ros2 bag info` shows of a run log file or bag directory: size,
+//! duration, start and end, message count, and per topic its type, count and serialization
+//! format. Read as a stream, so a bag of any size takes little memory.
 
 use super::datetime::UtcTime;
-use super::reader::read_log;
+use super::metadata::bag_files;
+use super::reader::{scan_log, Item};
 use super::BagError;
+use std::collections::BTreeMap;
 use std::fmt;
 use std::path::{Path, PathBuf};
 
@@ -20,11 +23,13 @@ pub struct TopicInfo {
     pub count: u64,
 }
 
-/// What `ros2 bag info` shows of one file.
+/// What `ros2 bag info` shows of one file or bag directory.
 #[derive(Clone, Debug, PartialEq, Eq)]
 pub struct BagInfo {
-    /// The file.
+    /// The file or bag directory.
     pub path: PathBuf,
+    /// Its storage files, in order (the file itself for a file).
+    pub files: Vec<PathBuf>,
     /// Its size (bytes).
     pub size_bytes: u64,
     /// MCAP profile.
@@ -35,7 +40,7 @@ pub struct BagInfo {
     pub messages: u64,
     /// Every channel, in channel order, with its count (0 included, as ros2 bag info does).
     pub topics: Vec<TopicInfo>,
-    /// Whether the file ends properly; false for a file cut short.
+    /// Whether every file ends properly; false if one is cut short.
     pub complete: bool,
     /// Why reading stopped early, if it did.
     pub damage: Option<String>,
@@ -51,41 +56,89 @@ impl BagInfo {
     }
 }
 
-/// The summary of the run log at `path`, from a full scan (so also of a truncated file).
+/// The summary of the run log at `path`, a file or a bag directory (its `.mcap` files in
+/// rotation order), from a full scan (so also of a file cut short).
 pub fn info(path: &Path) -> Result<BagInfo, BagError> {
-    let size_bytes = std::fs::metadata(path)
-        .map_err(|e| BagError::io(path, e))?
-        .len();
-    let contents = read_log(path)?;
-    let topics = contents
-        .channels
-        .iter()
-        .map(|c| TopicInfo {
-            topic: c.topic.clone(),
-            type_name: contents
-                .schema_of(c)
-                .map(|s| s.name.clone())
-                .unwrap_or_default(),
-            serialization_format: c.message_encoding.clone(),
-            count: contents
-                .messages
-                .iter()
-                .filter(|m| m.channel_id == c.id)
-                .count() as u64,
-        })
-        .collect();
-    let start = contents.messages.iter().map(|m| m.log_time_ns).min();
-    let end = contents.messages.iter().map(|m| m.log_time_ns).max();
+    let files = if path.is_dir() {
+        let files = bag_files(path)?;
+        if files.is_empty() {
+            return Err(BagError::InvalidOption(format!(
+                "{}: no .mcap files: not a bag directory",
+                path.display()
+            )));
+        }
+        files
+    } else {
+        vec![path.to_path_buf()]
+    };
+    let mut size_bytes = 0;
+    let mut profile = String::new();
+    let mut topics: Vec<TopicInfo> = Vec::new();
+    let mut start_end_ns: Option<(u64, u64)> = None;
+    let mut messages = 0;
+    let mut complete = true;
+    let mut damage = None;
+    let mut metadata_names = Vec::new();
+    for file in &files {
+        size_bytes += std::fs::metadata(file)
+            .map_err(|e| BagError::io(file, e))?
+            .len();
+        let mut schemas: BTreeMap<u16, String> = BTreeMap::new();
+        let end = scan_log(file, &mut |item| match item {
+            Item::Header { profile: p, .. } => {
+                if profile.is_empty() {
+                    profile = p;
+                }
+            }
+            Item::Schema(s) => {
+                schemas.insert(s.id, s.name);
+            }
+            Item::Channel(c) => {
+                if !topics.iter().any(|t| t.topic == c.topic) {
+                    topics.push(TopicInfo {
+                        topic: c.topic,
+                        type_name: schemas.get(&c.schema_id).cloned().unwrap_or_default(),
+                        serialization_format: c.message_encoding,
+                        count: 0,
+                    });
+                }
+            }
+            Item::Metadata(m) => {
+                if !metadata_names.contains(&m.name) {
+                    metadata_names.push(m.name);
+                }
+            }
+            Item::Message(m) => {
+                messages += 1;
+                let t = m.log_time_ns;
+                start_end_ns = Some(start_end_ns.map_or((t, t), |(a, b)| (a.min(t), b.max(t))));
+                if let Some(topic) = topics.iter_mut().find(|x| x.topic == m.topic) {
+                    topic.count += 1;
+                }
+            }
+        })?;
+        complete &= end.complete;
+        if damage.is_none() {
+            damage = end.damage.map(|d| {
+                if files.len() > 1 {
+                    format!("{}: {d}", file.display())
+                } else {
+                    d
+                }
+            });
+        }
+    }
     Ok(BagInfo {
         path: path.to_path_buf(),
+        files,
         size_bytes,
-        profile: contents.profile.clone(),
-        start_end_ns: start.zip(end),
-        messages: contents.messages.len() as u64,
+        profile,
+        start_end_ns,
+        messages,
         topics,
-        complete: contents.complete,
-        damage: contents.damage.clone(),
-        metadata_names: contents.metadata.iter().map(|m| m.name.clone()).collect(),
+        complete,
+        damage,
+        metadata_names,
     })
 }
 
@@ -119,13 +172,15 @@ impl fmt::Display for BagInfo {
     /// The layout of `ros2 bag info` (times in UTC), plus the file's state when it is not
     /// complete.
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        let name = self
-            .path
-            .file_name()
-            .map(|n| n.to_string_lossy().into_owned())
-            .unwrap_or_default();
         writeln!(f)?;
-        writeln!(f, "Files:             {name}")?;
+        for (i, file) in self.files.iter().enumerate() {
+            let name = file
+                .file_name()
+                .map(|n| n.to_string_lossy().into_owned())
+                .unwrap_or_default();
+            let lead = if i == 0 { "Files:" } else { "" };
+            writeln!(f, "{lead:<19}{name}")?;
+        }
         writeln!(f, "Bag size:          {}", human_size(self.size_bytes))?;
         writeln!(f, "Storage id:        mcap")?;
         writeln!(f, "Profile:           {}", self.profile)?;
@@ -168,7 +223,7 @@ impl fmt::Display for BagInfo {
         }
         if !self.complete {
             let why = self.damage.as_deref().unwrap_or("no summary or footer");
-            writeln!(f, "State:             incomplete ({why}); `speed-advisor bag recover` writes a complete copy")?;
+            writeln!(f, "State:             incomplete ({why}); `speed-advisor bag recover` writes a complete copy (of a bag directory: in place, and rebuilds metadata.yaml)")?;
         }
         Ok(())
     }

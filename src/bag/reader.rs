@@ -490,3 +490,23 @@ pub fn read_log_bytes(bytes: &[u8]) -> Result<LogContents, String> {
         e => e.to_string(),
     })
 }
+
+/// Reads a run log given as a file or as a bag directory (its `.mcap` files in rotation
+/// order, appended: see [`LogContents::append`]) into memory.
+pub fn read_bag(path: &Path) -> Result<LogContents, BagError> {
+    if !path.is_dir() {
+        return read_log(path);
+    }
+    let files = super::metadata::bag_files(path)?;
+    let Some((first, rest)) = files.split_first() else {
+        return Err(BagError::InvalidOption(format!(
+            "{}: no .mcap files: not a bag directory",
+            path.display()
+        )));
+    };
+    let mut contents = read_log(first)?;
+    for file in rest {
+        contents.append(read_log(file)?);
+    }
+    Ok(contents)
+}

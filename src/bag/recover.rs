@@ -109,3 +109,30 @@ pub fn recover(input: &Path, output: &Path) -> Result<RecoverReport, BagError> {
         damage: contents.damage,
     })
 }
+
+/// Recovers a bag directory after a crash, in place: each file that is not complete is
+/// recovered into a complete one under its own name (the damaged original kept beside it as
+/// `NAME.mcap.damaged`), then `metadata.yaml` is rebuilt from the files. Returns a report per
+/// file recovered (none if every file was complete).
+pub fn recover_bag(dir: &Path) -> Result<Vec<RecoverReport>, BagError> {
+    let mut reports = Vec::new();
+    for file in super::metadata::bag_files(dir)? {
+        if super::reader::scan_log(&file, &mut |_| {})?.complete {
+            continue;
+        }
+        let mut damaged = file.clone().into_os_string();
+        damaged.push(".damaged");
+        let damaged = PathBuf::from(damaged);
+        std::fs::rename(&file, &damaged).map_err(|e| BagError::io(&file, e))?;
+        match recover(&damaged, &file) {
+            Ok(report) => reports.push(report),
+            Err(e) => {
+                // Put the original back: nothing is lost by a failed recovery.
+                let _ = std::fs::rename(&damaged, &file);
+                return Err(e);
+            }
+        }
+    }
+    super::metadata::reindex(dir)?;
+    Ok(reports)
+}

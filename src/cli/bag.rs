@@ -1,6 +1,8 @@
-//! `speed-advisor bag`: run log files. `info` shows one as `ros2 bag info` does, `recover`
-//! makes a complete file of one cut short, and the hidden `write-demo` writes a log of
-//! made-up messages without DDS, for the tests (one of them kills it mid-run).
+//! `speed-advisor bag`: run logs, as files or rosbag2 bag directories. `info` shows one as
+//! `ros2 bag info` does, `recover` makes a complete file of one cut short (or a whole bag
+//! directory complete again), `reindex` rebuilds a bag directory's `metadata.yaml`, and the
+//! hidden `write-demo` writes a log of made-up messages without DDS, for the tests (one of
+//! them kills it mid-run).
 
 use anyhow::{bail, Context, Result};
 use clap::{Args, Subcommand};
@@ -24,16 +26,24 @@ pub struct BagArgs {
 enum BagCommand {
     /// Topics, types, message counts, duration, start and end of an MCAP run log.
     Info {
-        /// The MCAP file, or a log directory (then every `.mcap` file in it).
+        /// An MCAP file, a bag directory (one run: all its files), or a log directory (then
+        /// each run in it).
         file: PathBuf,
     },
-    /// Write a complete MCAP file (summary, footer) from what survives of a file cut short.
+    /// Write a complete MCAP file (summary, footer) from what survives of a file cut short;
+    /// of a bag directory, recover each file cut short in place (the original kept as
+    /// `NAME.mcap.damaged`) and rebuild its metadata.yaml.
     Recover {
-        /// The damaged MCAP file.
+        /// The damaged MCAP file, or a bag directory.
         file: PathBuf,
-        /// Output file; default FILE's name with `.recovered.mcap`, beside it.
+        /// Output file (for a file only); default FILE's name with `.recovered.mcap`, beside it.
         #[arg(short, long)]
         output: Option<PathBuf>,
+    },
+    /// Rebuild a bag directory's metadata.yaml from its MCAP files (e.g. after a crash).
+    Reindex {
+        /// The bag directory.
+        dir: PathBuf,
     },
     /// Write a run log of made-up messages (for tests; no DDS).
     #[command(hide = true)]
@@ -71,7 +81,7 @@ pub fn run(args: BagArgs) -> Result<ExitCode> {
     match args.command {
         BagCommand::Info { file } => {
             let mut out = std::io::stdout().lock();
-            for path in mcap_files(&file)? {
+            for path in bags_of(&file)? {
                 let text = bag::info(&path)?.to_string();
                 // A closed pipe (`| head`) is the reader's choice, not an error.
                 match out.write_all(text.as_bytes()) {
@@ -79,6 +89,41 @@ pub fn run(args: BagArgs) -> Result<ExitCode> {
                     other => other.context("writing to stdout")?,
                 }
             }
+            Ok(ExitCode::SUCCESS)
+        }
+        BagCommand::Recover { file, output } if file.is_dir() => {
+            if output.is_some() {
+                bail!("--output: a bag directory is recovered in place");
+            }
+            let reports = bag::recover_bag(&file)?;
+            for report in &reports {
+                println!(
+                    "recovered {} messages ({} chunks) into {}",
+                    report.messages,
+                    report.chunks,
+                    report.output.display()
+                );
+            }
+            println!(
+                "{}: {} file(s) recovered, {} rebuilt",
+                file.display(),
+                reports.len(),
+                bag::METADATA_FILE
+            );
+            Ok(ExitCode::SUCCESS)
+        }
+        BagCommand::Reindex { dir } => {
+            if !dir.is_dir() {
+                bail!("{}: not a directory", dir.display());
+            }
+            let metadata = bag::reindex(&dir)?;
+            println!(
+                "{}: {} rebuilt: {} files, {} messages",
+                dir.display(),
+                bag::METADATA_FILE,
+                metadata.files.len(),
+                metadata.message_count()
+            );
             Ok(ExitCode::SUCCESS)
         }
         BagCommand::Recover { file, output } => {
@@ -101,23 +146,29 @@ pub fn run(args: BagArgs) -> Result<ExitCode> {
     }
 }
 
-/// `path` itself, or the `.mcap` files of the directory `path` in name order.
-fn mcap_files(path: &Path) -> Result<Vec<PathBuf>> {
-    if !path.is_dir() {
+/// What `bag info PATH` shows, in order: a file or a bag directory (a directory with `.mcap`
+/// files) itself; of a log directory, each run in it (bag directories and single files) in
+/// name order, i.e. oldest first.
+fn bags_of(path: &Path) -> Result<Vec<PathBuf>> {
+    if !path.is_dir() || !bag::bag_files(path)?.is_empty() {
         return Ok(vec![path.to_path_buf()]);
     }
-    let mut files = Vec::new();
+    let mut runs = Vec::new();
     for entry in std::fs::read_dir(path).with_context(|| format!("{}", path.display()))? {
         let p = entry.with_context(|| format!("{}", path.display()))?.path();
-        if p.extension().is_some_and(|e| e == "mcap") {
-            files.push(p);
+        let is_bag = p.is_dir() && !bag::bag_files(&p)?.is_empty();
+        if is_bag || p.extension().is_some_and(|e| e == "mcap") {
+            runs.push(p);
         }
     }
-    if files.is_empty() {
-        bail!("{}: no .mcap files in this directory", path.display());
+    if runs.is_empty() {
+        bail!(
+            "{}: neither a bag directory nor a log directory (no .mcap files, no runs)",
+            path.display()
+        );
     }
-    files.sort();
-    Ok(files)
+    runs.sort();
+    Ok(runs)
 }
 
 fn wall_ns() -> u64 {

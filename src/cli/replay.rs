@@ -1,9 +1,9 @@
-//! `speed-advisor replay FILE.mcap`: a recorded run through the advisor on a simulated clock
+//! `speed-advisor replay FILE.mcap|BAG_DIR`: a recorded run through the advisor on a simulated clock
 //! (table of advisories; `--check` against the recorded ones), or `--publish`ed onto DDS.
 
 use anyhow::{bail, Context as _, Result};
 use clap::Args;
-use speed_advisor::bag::read_log;
+use speed_advisor::bag::read_bag;
 use speed_advisor::msgs::SpeedAdvisory;
 use speed_advisor::node::play::{self, PlayOptions, PLAYER_NODE_NAME};
 use speed_advisor::node::{self, ros_args::RosArgs, DEFAULT_NODE_NAME};
@@ -36,7 +36,8 @@ line per mismatch when they disagree.";
 #[derive(Debug, Args, Clone)]
 #[command(after_long_help = AFTER_HELP)]
 pub struct ReplayArgs {
-    /// The MCAP run log (as the node writes into node.log_directory).
+    /// The run log: an MCAP file, or a run's bag directory (as the node writes into
+    /// node.log_directory; all its files in rotation order).
     pub file: PathBuf,
     /// ROS 2 parameter file applied over the recorded parameters.
     #[arg(long)]
@@ -85,7 +86,7 @@ pub fn run(args: ReplayArgs) -> Result<ExitCode> {
     }
     let ros = RosArgs::parse(&args.ros_args, DEFAULT_NODE_NAME)?;
     let contents =
-        read_log(&args.file).with_context(|| format!("reading {}", args.file.display()))?;
+        read_bag(&args.file).with_context(|| format!("reading {}", args.file.display()))?;
     let bumps = contents
         .speed_bumps()
         .with_context(|| format!("{}: SpeedBump messages", args.file.display()))?;
