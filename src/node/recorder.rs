@@ -181,9 +181,10 @@ enum Command {
     Tick(u64),
     /// Finish the run and end the thread.
     Finish,
-    /// Tests: hold the thread until the sender is dropped (a stalled disk).
+    /// Tests: say so on the first channel, then hold the thread until the second one's
+    /// sender is dropped (a stalled disk).
     #[cfg(test)]
-    Stall(Receiver<()>),
+    Stall(SyncSender<()>, Receiver<()>),
 }
 
 /// What the writer thread shows the event loop.
@@ -468,8 +469,11 @@ impl Recorder {
     #[cfg(test)]
     fn stall(&self) -> SyncSender<()> {
         let (tx, rx) = mpsc::sync_channel(0);
+        let (stalled_tx, stalled_rx) = mpsc::sync_channel(1);
         if let Some(q) = &self.queue {
-            q.send(Command::Stall(rx)).ok();
+            q.send(Command::Stall(stalled_tx, rx)).ok();
+            // Once the thread holds, the queue is empty.
+            stalled_rx.recv().ok();
         }
         tx
     }
@@ -525,7 +529,8 @@ impl Writer {
                 Command::Parameters(p, now_ns) => self.set_parameters(p, now_ns),
                 Command::Tick(now_ns) => self.tick(now_ns),
                 #[cfg(test)]
-                Command::Stall(until) => {
+                Command::Stall(stalled, until) => {
+                    let _ = stalled.send(());
                     let _ = until.recv();
                 }
                 Command::Finish => {
@@ -650,5 +655,114 @@ impl Writer {
             }
             None => {}
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::bag::{read_bag, RunLogOptions};
+    use crate::msgs::SpeedBump;
+
+    const T0: u64 = 1_700_000_000_000_000_000;
+
+    fn options(dir: &std::path::Path) -> RunLogOptions {
+        RunLogOptions {
+            dir: dir.to_path_buf(),
+            ..RunLogOptions::default()
+        }
+    }
+
+    #[test]
+    fn a_full_queue_drops_and_counts_never_blocks() {
+        let tmp = tempfile::tempdir().unwrap();
+        let (mut r, event) = Recorder::with_capacity(Some(options(tmp.path())), vec![], T0, 4);
+        assert!(matches!(event, Some(Event::Resumed(_))), "{event:?}");
+        let release = r.stall();
+        let started = std::time::Instant::now();
+        for i in 0..10u32 {
+            let bump = SpeedBump { id: i, ..SpeedBump::default() };
+            r.record(T0 + u64::from(i), "record a SpeedBump", |l| {
+                l.write_bump(&bump, T0 + u64::from(i))
+            });
+        }
+        // The event loop side never waits for the stalled writer.
+        assert!(started.elapsed() < std::time::Duration::from_secs(1));
+        assert_eq!(r.lost(), 6, "4 queued, 6 dropped");
+        drop(release);
+        let files = r.finish().unwrap();
+        let bumps = read_bag(files[0].parent().unwrap()).unwrap().speed_bumps().unwrap();
+        let ids: Vec<u32> = bumps.iter().map(|(_, b)| b.id).collect();
+        assert_eq!(ids, vec![0, 1, 2, 3], "the first four, in order");
+    }
+
+    #[test]
+    fn counts_and_status_follow_the_writer_thread() {
+        let tmp = tempfile::tempdir().unwrap();
+        let (mut r, _) = Recorder::new(Some(options(tmp.path())), vec![], T0);
+        for i in 0..25u32 {
+            let bump = SpeedBump { id: i, ..SpeedBump::default() };
+            r.record(T0, "record", |l| l.write_bump(&bump, T0 + u64::from(i)));
+        }
+        r.tick(T0 + 5_000_000_000);
+        // Bounded wait for the thread to take the queue.
+        let deadline = std::time::Instant::now() + std::time::Duration::from_secs(10);
+        while r.recorded() < 25 && std::time::Instant::now() < deadline {
+            std::thread::sleep(std::time::Duration::from_millis(5));
+        }
+        assert_eq!(r.recorded(), 25);
+        let status = r.status();
+        assert_eq!(status.level, DiagnosticStatus::OK);
+        assert!(status.values.iter().any(|kv| kv.key == "recorded_messages" && kv.value == "25"));
+        assert!(r.is_logging());
+        let files = r.finish().unwrap();
+        assert_eq!(files.len(), 1);
+        assert!(files[0].parent().unwrap().join(crate::bag::METADATA_FILE).is_file());
+    }
+
+    #[test]
+    fn an_unwritable_directory_is_reported_and_its_messages_lost() {
+        let tmp = tempfile::tempdir().unwrap();
+        let blocker = tmp.path().join("a_file");
+        std::fs::write(&blocker, b"not a directory").unwrap();
+        let (mut r, event) = Recorder::new(Some(options(&blocker)), vec![], T0);
+        assert!(matches!(event, Some(Event::Failed(_))), "{event:?}");
+        for _ in 0..3 {
+            r.record(T0, "record", |l| l.write_bump(&SpeedBump::default(), T0));
+        }
+        let deadline = std::time::Instant::now() + std::time::Duration::from_secs(10);
+        while r.lost() < 3 && std::time::Instant::now() < deadline {
+            std::thread::sleep(std::time::Duration::from_millis(5));
+        }
+        assert_eq!(r.lost(), 3);
+        assert_eq!(r.recorded(), 0);
+        assert_eq!(r.status().level, DiagnosticStatus::ERROR);
+        assert!(!r.is_logging());
+    }
+
+    #[test]
+    fn no_directory_means_no_log_and_nothing_lost() {
+        let (mut r, event) = Recorder::new(None, vec![], T0);
+        assert_eq!(event, None);
+        assert_eq!(r.record(T0, "record", |l| l.write_bump(&SpeedBump::default(), T0)), None);
+        assert_eq!(r.lost(), 0);
+        assert!(r.finish().unwrap().is_empty());
+    }
+
+    #[test]
+    fn log_directory_resolution_follows_ros_home_then_home() {
+        let d = crate::params::DEFAULT_LOG_DIRECTORY;
+        let p = |s: &str| Some(PathBuf::from(s));
+        assert_eq!(resolve_log_directory(d, Some("/r"), Some("/h")), Ok(p("/r/speed_advisor")));
+        assert_eq!(resolve_log_directory(d, None, Some("/h")), Ok(p("/h/.ros/speed_advisor")));
+        assert_eq!(resolve_log_directory(d, Some(""), Some("/h")), Ok(p("/h/.ros/speed_advisor")));
+        assert_eq!(resolve_log_directory("${ROS_HOME}/x", Some("/r"), None), Ok(p("/r/x")));
+        assert_eq!(resolve_log_directory("~/logs", None, Some("/h")), Ok(p("/h/logs")));
+        assert_eq!(resolve_log_directory("/abs/logs", None, None), Ok(p("/abs/logs")));
+        // Not a prefix of a longer name.
+        assert_eq!(resolve_log_directory("$ROS_HOMEX/a", Some("/r"), None), Ok(p("$ROS_HOMEX/a")));
+        assert_eq!(resolve_log_directory("", Some("/r"), Some("/h")), Ok(None));
+        let err = resolve_log_directory(d, None, None).unwrap_err();
+        assert!(err.contains("HOME"), "{err}");
     }
 }
