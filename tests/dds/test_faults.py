@@ -56,7 +56,7 @@ def soak(tmp_path_factory):
     tmp = tmp_path_factory.mktemp("soak")
     rate, seconds = soak_load()
     result = scenario(tmp, "soak", str(tmp / "runlogs"), str(rate), str(seconds), timeout_s=seconds + 90)
-    result["run_logs"] = sorted((tmp / "runlogs").glob("speed_advisor_*.mcap"))
+    result["run_logs"] = sorted((tmp / "runlogs").glob("speed_advisor_*/speed_advisor_*.mcap"))
     return result
 
 

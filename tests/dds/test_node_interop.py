@@ -89,7 +89,7 @@ def test_clean_shutdown_on_sigterm(run):
 
 
 def test_run_log_finished_on_sigterm(run):
-    files = sorted(run["run_logs"].glob("speed_advisor_*.mcap"))
+    files = sorted(run["run_logs"].glob("speed_advisor_*/speed_advisor_*.mcap"))
     assert len(files) == 1, files
     info = subprocess.run([BINARY, "bag", "info", str(files[0])], capture_output=True, text=True, timeout=30)
     assert info.returncode == 0, info.stderr

@@ -138,7 +138,8 @@ def read_stream(path):
 
 
 def mcap_files(directory):
-    return sorted(Path(directory).glob("*.mcap"), key=lambda p: int(p.stem.rsplit("_", 1)[1]))
+    """The files of the one run in a log directory (its bag directory), in rotation order."""
+    return sorted(Path(directory).glob("speed_advisor_*/*.mcap"), key=lambda p: int(p.stem.rsplit("_", 1)[1]))
 
 
 def test_every_message_decodes_with_the_independent_reader(tmp_path):
