@@ -4,8 +4,8 @@
 
 use speed_advisor::bag::metadata::metadata_of_files;
 use speed_advisor::bag::{
-    bag_files, info, read_bag, read_log, recover_bag, reindex, BagMetadata, RunLog,
-    RunLogOptions, METADATA_FILE,
+    bag_files, info, read_bag, read_log, recover_bag, reindex, BagMetadata, RunLog, RunLogOptions,
+    METADATA_FILE,
 };
 use speed_advisor::msgs::{SpeedAdvisory, SpeedBump};
 use std::path::{Path, PathBuf};
@@ -73,7 +73,10 @@ fn rotation_and_retention_hold_on_a_long_synthetic_run() {
         old_runs.push(log.run_dir().to_path_buf());
         log.finish().unwrap();
     }
-    assert!(dir_size(tmp.path()) - 100_000 > retention, "the old runs pass the limit");
+    assert!(
+        dir_size(tmp.path()) - 100_000 > retention,
+        "the old runs pass the limit"
+    );
     // The long run: two hours of simulated time at 10 Hz, in pieces.
     let start = T0 + 10 * 3600 * S;
     let mut log = RunLog::create(&options, &[], start).unwrap();
@@ -106,15 +109,26 @@ fn rotation_and_retention_hold_on_a_long_synthetic_run() {
     );
     assert!(dir_size(tmp.path()) - 100_000 <= retention + 16 * 1024);
     // The old runs went first, oldest first, then the oldest files of this run.
-    assert_eq!(&removed[..3], &old_runs[..], "{:?}", &removed[..5.min(removed.len())]);
-    assert!(removed[3..].iter().all(|p| p.parent() == Some(run_dir.as_path())));
+    assert_eq!(
+        &removed[..3],
+        &old_runs[..],
+        "{:?}",
+        &removed[..5.min(removed.len())]
+    );
+    assert!(removed[3..]
+        .iter()
+        .all(|p| p.parent() == Some(run_dir.as_path())));
     assert!(old_runs.iter().all(|r| !r.exists()));
     assert!(tmp.path().join("notes.txt").is_file());
     // Every file rotated by size or duration.
     for f in &files {
         let i = info(f).unwrap();
         assert!(i.complete, "{f:?}");
-        assert!(i.size_bytes <= max_file + 16 * 1024, "{f:?}: {}", i.size_bytes);
+        assert!(
+            i.size_bytes <= max_file + 16 * 1024,
+            "{f:?}: {}",
+            i.size_bytes
+        );
         assert!(i.duration_s() < 60.0, "{f:?}: {} s", i.duration_s());
     }
     // metadata.yaml lists exactly the files left, with the counts a scan finds.
@@ -124,7 +138,11 @@ fn rotation_and_retention_hold_on_a_long_synthetic_run() {
         .map(|f| f.file_name().unwrap().to_string_lossy().into_owned())
         .collect();
     assert_eq!(
-        metadata.files.iter().map(|f| f.path.clone()).collect::<Vec<_>>(),
+        metadata
+            .files
+            .iter()
+            .map(|f| f.path.clone())
+            .collect::<Vec<_>>(),
         names
     );
     assert_eq!(bag_files(&run_dir).unwrap(), files);
@@ -228,12 +246,18 @@ fn metadata_yaml_text_is_rosbag2s_layout() {
         "  relative_file_paths:",
         "    - \"speed_advisor_20231114T221320Z_0.mcap\"",
     ] {
-        assert!(text.lines().any(|l| l == line), "no line {line:?} in\n{text}");
+        assert!(
+            text.lines().any(|l| l == line),
+            "no line {line:?} in\n{text}"
+        );
     }
     // Bad metadata is an error that names the problem, not a panic.
     for (bad, want) in [
         ("", "rosbag2_bagfile_information"),
-        ("rosbag2_bagfile_information:\n  storage_identifier: sqlite3\n", "sqlite3"),
+        (
+            "rosbag2_bagfile_information:\n  storage_identifier: sqlite3\n",
+            "sqlite3",
+        ),
         ("rosbag2_bagfile_information: [1, 2", "while"),
     ] {
         let err = BagMetadata::parse(bad).unwrap_err();

@@ -101,7 +101,11 @@ impl BagMetadata {
         writeln!(y, "  duration:")?;
         writeln!(y, "    nanoseconds: {}", self.duration_ns())?;
         writeln!(y, "  starting_time:")?;
-        writeln!(y, "    nanoseconds_since_epoch: {}", self.starting_time_ns())?;
+        writeln!(
+            y,
+            "    nanoseconds_since_epoch: {}",
+            self.starting_time_ns()
+        )?;
         writeln!(y, "  message_count: {}", self.message_count())?;
         if self.topics.is_empty() {
             writeln!(y, "  topics_with_message_count: []")?;
@@ -186,16 +190,16 @@ impl BagMetadata {
                 .ok_or_else(|| format!("{what}: not a string"))
         };
         let mut topics = Vec::new();
-        for t in root["topics_with_message_count"].as_vec().ok_or("no topics")? {
+        for t in root["topics_with_message_count"]
+            .as_vec()
+            .ok_or("no topics")?
+        {
             let m = &t["topic_metadata"];
             topics.push(TopicStats {
                 name: text(&m["name"], "topic name")?,
                 type_name: text(&m["type"], "topic type")?,
                 serialization_format: text(&m["serialization_format"], "serialization_format")?,
-                offered_qos_profiles: m["offered_qos_profiles"]
-                    .as_str()
-                    .unwrap_or("")
-                    .to_string(),
+                offered_qos_profiles: m["offered_qos_profiles"].as_str().unwrap_or("").to_string(),
                 message_count: int(&t["message_count"], "topic message_count")?,
             });
         }
@@ -284,24 +288,22 @@ pub fn metadata_of_files(files: &[PathBuf]) -> Result<BagMetadata, BagError> {
             Item::Schema(s) => {
                 schemas.insert(s.id, s.name);
             }
-            Item::Channel(c) => {
-                if !topics.contains_key(&c.topic) {
-                    order.push(c.topic.clone());
-                    topics.insert(
-                        c.topic.clone(),
-                        TopicStats {
-                            name: c.topic.clone(),
-                            type_name: schemas.get(&c.schema_id).cloned().unwrap_or_default(),
-                            serialization_format: c.message_encoding.clone(),
-                            offered_qos_profiles: c
-                                .metadata
-                                .get("offered_qos_profiles")
-                                .cloned()
-                                .unwrap_or_default(),
-                            message_count: 0,
-                        },
-                    );
-                }
+            Item::Channel(c) if !topics.contains_key(&c.topic) => {
+                order.push(c.topic.clone());
+                topics.insert(
+                    c.topic.clone(),
+                    TopicStats {
+                        name: c.topic.clone(),
+                        type_name: schemas.get(&c.schema_id).cloned().unwrap_or_default(),
+                        serialization_format: c.message_encoding.clone(),
+                        offered_qos_profiles: c
+                            .metadata
+                            .get("offered_qos_profiles")
+                            .cloned()
+                            .unwrap_or_default(),
+                        message_count: 0,
+                    },
+                );
             }
             Item::Message(m) => {
                 count += 1;

@@ -15,11 +15,11 @@
 //! library puts them) and the parameters are written and handed to the kernel when the file
 //! is created, so they survive whatever happens later.
 
+use super::metadata::{BagMetadata, FileStats, TopicStats};
+use super::retention;
 use super::schema::{
     self, DIAGNOSTIC_ARRAY, TOPIC_DIAGNOSTICS, TOPIC_SPEED_ADVISORY, TOPIC_SPEED_BUMP, TOPIC_TRACE,
 };
-use super::metadata::{BagMetadata, FileStats, TopicStats};
-use super::retention;
 use super::{cdr, datetime::UtcTime, BagError, PARAMETERS_METADATA};
 use crate::msgs::{OptimiserTrace, SpeedAdvisory, SpeedBump};
 use crate::params::Config;
@@ -482,7 +482,11 @@ impl RunLog {
     /// The metadata of the finished files, plus the open one if `with_open` (its count then
     /// includes the open chunk).
     pub fn metadata(&self, with_open: bool) -> BagMetadata {
-        let open = self.current.as_ref().filter(|_| with_open).map(OpenFile::stats);
+        let open = self
+            .current
+            .as_ref()
+            .filter(|_| with_open)
+            .map(OpenFile::stats);
         let done: Vec<&Done> = self.finished.iter().chain(open.as_ref()).collect();
         let topics = self
             .options

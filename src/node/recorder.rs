@@ -127,7 +127,12 @@ pub struct Entry {
 }
 
 impl Entry {
-    fn put<M: Serialize>(&mut self, topic: Topic, message: &M, log_time_ns: u64) -> Result<(), BagError> {
+    fn put<M: Serialize>(
+        &mut self,
+        topic: Topic,
+        message: &M,
+        log_time_ns: u64,
+    ) -> Result<(), BagError> {
         self.encoded = Some(Encoded {
             topic,
             cdr: cdr::encode(message)?,
@@ -621,7 +626,10 @@ impl Writer {
                 } else {
                     self.shared.lost.fetch_add(1, Ordering::Relaxed);
                 }
-                let event = self.fail(format!("cannot record a message on {topic}: {e}"), m.log_time_ns);
+                let event = self.fail(
+                    format!("cannot record a message on {topic}: {e}"),
+                    m.log_time_ns,
+                );
                 self.shared.push_event(event);
             }
         }
@@ -681,7 +689,10 @@ mod tests {
         let release = r.stall();
         let started = std::time::Instant::now();
         for i in 0..10u32 {
-            let bump = SpeedBump { id: i, ..SpeedBump::default() };
+            let bump = SpeedBump {
+                id: i,
+                ..SpeedBump::default()
+            };
             r.record(T0 + u64::from(i), "record a SpeedBump", |l| {
                 l.write_bump(&bump, T0 + u64::from(i))
             });
@@ -691,7 +702,10 @@ mod tests {
         assert_eq!(r.lost(), 6, "4 queued, 6 dropped");
         drop(release);
         let files = r.finish().unwrap();
-        let bumps = read_bag(files[0].parent().unwrap()).unwrap().speed_bumps().unwrap();
+        let bumps = read_bag(files[0].parent().unwrap())
+            .unwrap()
+            .speed_bumps()
+            .unwrap();
         let ids: Vec<u32> = bumps.iter().map(|(_, b)| b.id).collect();
         assert_eq!(ids, vec![0, 1, 2, 3], "the first four, in order");
     }
@@ -701,7 +715,10 @@ mod tests {
         let tmp = tempfile::tempdir().unwrap();
         let (mut r, _) = Recorder::new(Some(options(tmp.path())), vec![], T0);
         for i in 0..25u32 {
-            let bump = SpeedBump { id: i, ..SpeedBump::default() };
+            let bump = SpeedBump {
+                id: i,
+                ..SpeedBump::default()
+            };
             r.record(T0, "record", |l| l.write_bump(&bump, T0 + u64::from(i)));
         }
         r.tick(T0 + 5_000_000_000);
@@ -713,11 +730,18 @@ mod tests {
         assert_eq!(r.recorded(), 25);
         let status = r.status();
         assert_eq!(status.level, DiagnosticStatus::OK);
-        assert!(status.values.iter().any(|kv| kv.key == "recorded_messages" && kv.value == "25"));
+        assert!(status
+            .values
+            .iter()
+            .any(|kv| kv.key == "recorded_messages" && kv.value == "25"));
         assert!(r.is_logging());
         let files = r.finish().unwrap();
         assert_eq!(files.len(), 1);
-        assert!(files[0].parent().unwrap().join(crate::bag::METADATA_FILE).is_file());
+        assert!(files[0]
+            .parent()
+            .unwrap()
+            .join(crate::bag::METADATA_FILE)
+            .is_file());
     }
 
     #[test]
@@ -744,7 +768,10 @@ mod tests {
     fn no_directory_means_no_log_and_nothing_lost() {
         let (mut r, event) = Recorder::new(None, vec![], T0);
         assert_eq!(event, None);
-        assert_eq!(r.record(T0, "record", |l| l.write_bump(&SpeedBump::default(), T0)), None);
+        assert_eq!(
+            r.record(T0, "record", |l| l.write_bump(&SpeedBump::default(), T0)),
+            None
+        );
         assert_eq!(r.lost(), 0);
         assert!(r.finish().unwrap().is_empty());
     }
@@ -753,14 +780,35 @@ mod tests {
     fn log_directory_resolution_follows_ros_home_then_home() {
         let d = crate::params::DEFAULT_LOG_DIRECTORY;
         let p = |s: &str| Some(PathBuf::from(s));
-        assert_eq!(resolve_log_directory(d, Some("/r"), Some("/h")), Ok(p("/r/speed_advisor")));
-        assert_eq!(resolve_log_directory(d, None, Some("/h")), Ok(p("/h/.ros/speed_advisor")));
-        assert_eq!(resolve_log_directory(d, Some(""), Some("/h")), Ok(p("/h/.ros/speed_advisor")));
-        assert_eq!(resolve_log_directory("${ROS_HOME}/x", Some("/r"), None), Ok(p("/r/x")));
-        assert_eq!(resolve_log_directory("~/logs", None, Some("/h")), Ok(p("/h/logs")));
-        assert_eq!(resolve_log_directory("/abs/logs", None, None), Ok(p("/abs/logs")));
+        assert_eq!(
+            resolve_log_directory(d, Some("/r"), Some("/h")),
+            Ok(p("/r/speed_advisor"))
+        );
+        assert_eq!(
+            resolve_log_directory(d, None, Some("/h")),
+            Ok(p("/h/.ros/speed_advisor"))
+        );
+        assert_eq!(
+            resolve_log_directory(d, Some(""), Some("/h")),
+            Ok(p("/h/.ros/speed_advisor"))
+        );
+        assert_eq!(
+            resolve_log_directory("${ROS_HOME}/x", Some("/r"), None),
+            Ok(p("/r/x"))
+        );
+        assert_eq!(
+            resolve_log_directory("~/logs", None, Some("/h")),
+            Ok(p("/h/logs"))
+        );
+        assert_eq!(
+            resolve_log_directory("/abs/logs", None, None),
+            Ok(p("/abs/logs"))
+        );
         // Not a prefix of a longer name.
-        assert_eq!(resolve_log_directory("$ROS_HOMEX/a", Some("/r"), None), Ok(p("$ROS_HOMEX/a")));
+        assert_eq!(
+            resolve_log_directory("$ROS_HOMEX/a", Some("/r"), None),
+            Ok(p("$ROS_HOMEX/a"))
+        );
         assert_eq!(resolve_log_directory("", Some("/r"), Some("/h")), Ok(None));
         let err = resolve_log_directory(d, None, None).unwrap_err();
         assert!(err.contains("HOME"), "{err}");

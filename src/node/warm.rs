@@ -33,7 +33,11 @@ pub fn newest_run_files(dir: &Path, prefix: &str) -> Vec<PathBuf> {
     // (stem, index, path); stems hold a UTC stamp, so the newest run sorts last.
     let mut files: Vec<(String, u32, PathBuf)> = Vec::new();
     for path in entries.filter_map(Result::ok).map(|e| e.path()) {
-        let Some(name) = path.file_name().and_then(|n| n.to_str()).map(str::to_string) else {
+        let Some(name) = path
+            .file_name()
+            .and_then(|n| n.to_str())
+            .map(str::to_string)
+        else {
             continue;
         };
         let Some(rest) = name.strip_prefix(prefix).and_then(|r| r.strip_prefix('_')) else {
@@ -46,7 +50,9 @@ pub fn newest_run_files(dir: &Path, prefix: &str) -> Vec<PathBuf> {
                     .enumerate()
                     .map(|(k, f)| (rest.to_string(), k as u32, f)),
             );
-        } else if let Some((stem, index)) = rest.strip_suffix(".mcap").and_then(|r| r.rsplit_once('_')) {
+        } else if let Some((stem, index)) =
+            rest.strip_suffix(".mcap").and_then(|r| r.rsplit_once('_'))
+        {
             if let Ok(index) = index.parse() {
                 files.push((stem.to_string(), index, path.clone()));
             }
@@ -126,8 +132,11 @@ pub fn cache_from_run_logs(files: &[PathBuf], node: &NodeConfig) -> Vec<CacheEnt
         // The type of each channel, from the schemas: messages are decoded by type.
         let mut schema_names: HashMap<u16, String> = HashMap::new();
         let mut channel_types: HashMap<u16, String> = HashMap::new();
-        let mut take = |m: RecordedMessage, channel_types: &HashMap<u16, String>| {
-            match channel_types.get(&m.channel_id).map(String::as_str) {
+        let mut take =
+            |m: RecordedMessage, channel_types: &HashMap<u16, String>| match channel_types
+                .get(&m.channel_id)
+                .map(String::as_str)
+            {
                 Some(SpeedBump::TYPE_NAME) => {
                     if let Ok(b) = cdr::decode::<SpeedBump>(&m.data) {
                         last_bump.insert(b.id, b);
@@ -141,8 +150,7 @@ pub fn cache_from_run_logs(files: &[PathBuf], node: &NodeConfig) -> Vec<CacheEnt
                     }
                 }
                 _ => {}
-            }
-        };
+            };
         // A file that cannot be read gives what it gave until then.
         let _ = scan_log(file, &mut |item| match item {
             Item::Schema(s) => {
