@@ -753,20 +753,29 @@ fn unwritable_log_directory_is_reported_and_logging_resumes() {
             None
         );
     }
+    // The run log has its own thread: wait (bounded) until it has taken the queue.
+    let idle = Duration::from_secs(10);
+    assert!(recorder.wait_idle(idle));
     assert_eq!(recorder.lost(), 5);
     assert_eq!(
         recorder.tick(T0_NS + RETRY_INTERVAL_NS / 2),
         None,
         "no retry before the interval"
     );
+    assert!(recorder.wait_idle(idle));
+    assert_eq!(recorder.poll_event(), None);
     assert!(!recorder.is_logging());
     // Still blocked at the retry: still down, not reported again.
     assert_eq!(recorder.tick(T0_NS + RETRY_INTERVAL_NS), None);
+    assert!(recorder.wait_idle(idle));
+    assert_eq!(recorder.poll_event(), None);
     assert!(!recorder.is_logging());
     // The fault goes away: the next retry resumes logging.
     std::fs::remove_file(&blocker).unwrap();
     let now = T0_NS + 3 * RETRY_INTERVAL_NS;
-    let event = recorder.tick(now);
+    let _ = recorder.tick(now);
+    assert!(recorder.wait_idle(idle));
+    let event = recorder.poll_event();
     assert!(matches!(event, Some(Event::Resumed(_))), "{event:?}");
     assert_eq!(recorder.status().level, DiagnosticStatus::OK);
     for i in 0..3 {

@@ -186,6 +186,8 @@ enum Command {
     Tick(u64),
     /// Finish the run and end the thread.
     Finish,
+    /// Say when everything queued before has been handled.
+    Sync(SyncSender<()>),
     /// Tests: say so on the first channel, then hold the thread until the second one's
     /// sender is dropped (a stalled disk).
     #[cfg(test)]
@@ -326,6 +328,25 @@ impl Recorder {
     /// The current fault, if logging is down.
     pub fn error(&self) -> Option<String> {
         self.shared.status().error.clone()
+    }
+
+    /// Waits, at most `timeout`, until the writer thread has handled everything queued so far;
+    /// false on time-out. For tests and shutdown paths: the event loop never waits.
+    pub fn wait_idle(&self, timeout: std::time::Duration) -> bool {
+        let (done, wait) = mpsc::sync_channel(1);
+        let Some(q) = &self.queue else {
+            return true;
+        };
+        if q.send(Command::Sync(done)).is_err() {
+            return false;
+        }
+        wait.recv_timeout(timeout).is_ok()
+    }
+
+    /// The oldest event of the writer thread not reported yet (also returned by
+    /// [`Recorder::record`], [`Recorder::tick`] and [`Recorder::set_parameters`]).
+    pub fn poll_event(&mut self) -> Option<Event> {
+        self.next_event()
     }
 
     /// The oldest event of the writer thread not reported yet.
@@ -533,6 +554,9 @@ impl Writer {
                 Command::Message(m) => self.write(m),
                 Command::Parameters(p, now_ns) => self.set_parameters(p, now_ns),
                 Command::Tick(now_ns) => self.tick(now_ns),
+                Command::Sync(done) => {
+                    let _ = done.send(());
+                }
                 #[cfg(test)]
                 Command::Stall(stalled, until) => {
                     let _ = stalled.send(());
