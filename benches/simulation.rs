@@ -2,10 +2,9 @@
 //! Run: `cargo bench --bench simulation` (prints ns per RK4 step and ms per evaluation,
 //! median of the repeats).
 
-use speed_advisor::model::batch::LANES;
+use speed_advisor::model::batch::{simulate_batch_on, Kernel, LANES};
 use speed_advisor::model::{
-    simulate, simulate_baseline, simulate_batch, BumpShape, OperatingPoint, Road, SimulationConfig,
-    Vehicle,
+    simulate, simulate_baseline, BumpShape, OperatingPoint, Road, SimulationConfig, Vehicle,
 };
 use std::time::Instant;
 
@@ -65,20 +64,40 @@ fn main() {
                 ..point
             })
             .collect();
-        let mut times = Vec::new();
-        for _ in 0..repeats {
-            let start = Instant::now();
-            let m = simulate_batch(&vehicle, &road, &points, &config);
-            times.push(start.elapsed().as_secs_f64() / LANES as f64);
-            std::hint::black_box(m);
-        }
-        let t = median(times);
         let steps = config.steps(config.horizon_s);
-        println!(
-            "| {shape} | core, {LANES} lanes (per antibody) | {steps} | {:.1} | {:.2} | {:.2}x |",
-            t * 1e9 / steps as f64,
-            t * 1e3,
-            baseline_s / t
-        );
+        // Every kernel this processor has, with the comfort figures (as the optimiser runs
+        // them) and, for the best kernel, without them: their price per step.
+        let best = Kernel::best();
+        let mut rows: Vec<(Kernel, bool)> =
+            Kernel::available().into_iter().map(|k| (k, true)).collect();
+        rows.push((best, false));
+        let mut with_comfort_s = 0.0;
+        for (kernel, comfort) in rows {
+            let mut times = Vec::new();
+            for _ in 0..repeats {
+                let start = Instant::now();
+                let m = simulate_batch_on(kernel, comfort, &vehicle, &road, &points, &config);
+                times.push(start.elapsed().as_secs_f64() / LANES as f64);
+                std::hint::black_box(m);
+            }
+            let t = median(times);
+            if comfort && kernel == best {
+                with_comfort_s = t;
+            }
+            let extra = if comfort {
+                String::new()
+            } else {
+                format!(
+                    ", no comfort figures (comfort costs {:.1} %)",
+                    (with_comfort_s / t - 1.0) * 100.0
+                )
+            };
+            println!(
+                "| {shape} | core, {LANES} lanes, {kernel:?} (per antibody){extra} | {steps} | {:.1} | {:.2} | {:.2}x |",
+                t * 1e9 / steps as f64,
+                t * 1e3,
+                baseline_s / t
+            );
+        }
     }
 }

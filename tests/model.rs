@@ -387,3 +387,123 @@ fn objective_is_one_at_the_reference_and_lower_when_better() {
         harsh.objective
     );
 }
+
+// ---------------------------------------------------------------------------------------------
+// Performance (issue 12): every batch kernel against the straightforward path, comfort and
+// safety figures included, with and without wheel lift.
+
+/// Every figure of a run that a fast path must reproduce: rms, comfort per seat, safety.
+fn every_figure(m: &Metrics) -> Vec<f64> {
+    let mut v = all_metrics(m).to_vec();
+    v.push(m.comfort.worst_mtvv_mps2);
+    v.push(m.comfort.worst_vdv_mps1_75);
+    for s in m.comfort.seats() {
+        v.extend([s.mtvv_mps2, s.vdv_mps1_75, s.rms_mps2, s.crest_factor]);
+    }
+    let s = m.safety;
+    v.extend([
+        s.min_tyre_load_ratio_front,
+        s.min_tyre_load_ratio_rear,
+        s.max_deflection_front_m,
+        s.max_deflection_rear_m,
+    ]);
+    v
+}
+
+/// Relative difference that treats two exact zeros (e.g. a lifted wheel's least load) as equal.
+fn rel_or_zero(a: f64, b: f64) -> f64 {
+    if a == b {
+        0.0
+    } else {
+        rel(a, b)
+    }
+}
+
+#[test]
+fn every_batch_kernel_matches_straightforward_path() {
+    use speed_advisor::model::batch::{simulate_batch_on, Kernel};
+    let vehicle = Vehicle::default();
+    let config = SimulationConfig {
+        horizon_s: 6.0,
+        ..SimulationConfig::default()
+    };
+    let kernels = Kernel::available();
+    assert!(kernels.contains(&Kernel::Baseline));
+    // Nine points: a full batch and one more, different speeds (so windows) and dampers.
+    let points: Vec<OperatingPoint> = (0..9)
+        .map(|i| {
+            point(
+                2.0 + 2.1 * i as f64,
+                250.0 + 190.0 * i as f64,
+                1950.0 - 170.0 * i as f64,
+            )
+        })
+        .collect();
+    let mut lifted = 0;
+    for shape in BumpShape::ALL {
+        // The paper's bumps (no lift), and 10 cm ones that lift a wheel at speed.
+        for (count, height_m) in [(0, None), (3, None), (3, Some(0.1))] {
+            let mut road = Road {
+                count,
+                ..Road::new(shape)
+            };
+            if let Some(h) = height_m {
+                road.height_m = h;
+            }
+            let slow: Vec<Metrics> = points
+                .iter()
+                .map(|p| simulate_baseline(&vehicle, &road, p, &config).unwrap())
+                .collect();
+            lifted += slow.iter().filter(|m| m.wheel_lift).count();
+            let mut first: Option<Vec<Metrics>> = None;
+            for &kernel in &kernels {
+                let fast: Vec<Metrics> =
+                    simulate_batch_on(kernel, true, &vehicle, &road, &points, &config)
+                        .into_iter()
+                        .map(|r| r.unwrap())
+                        .collect();
+                for ((p, f), s) in points.iter().zip(&fast).zip(&slow) {
+                    for (x, y) in every_figure(f).iter().zip(every_figure(s)) {
+                        assert!(
+                            rel_or_zero(*x, y) < 1e-9,
+                            "{kernel:?} {shape} count {count} h {height_m:?} {p:?}: {x} vs baseline {y}"
+                        );
+                    }
+                    assert_eq!(f.wheel_lift, s.wheel_lift);
+                    assert_eq!(f.samples, s.samples);
+                }
+                // The kernels do the same arithmetic: bit-identical results.
+                match &first {
+                    None => first = Some(fast),
+                    Some(reference) => {
+                        assert_eq!(&fast, reference, "{kernel:?} vs baseline kernel")
+                    }
+                }
+            }
+        }
+    }
+    assert!(
+        lifted > 0,
+        "no case lifted a wheel: the wheel-lift branch went untested"
+    );
+}
+
+#[test]
+fn batch_without_comfort_changes_only_the_comfort_figures() {
+    use speed_advisor::model::batch::{simulate_batch_on, Kernel};
+    let vehicle = Vehicle::default();
+    let config = SimulationConfig {
+        horizon_s: 3.0,
+        ..SimulationConfig::default()
+    };
+    let road = Road::new(BumpShape::HalfSine);
+    let points = [point(4.0, 900.0, 700.0), point(9.0, 400.0, 1500.0)];
+    let with = simulate_batch_on(Kernel::best(), true, &vehicle, &road, &points, &config);
+    let without = simulate_batch_on(Kernel::best(), false, &vehicle, &road, &points, &config);
+    for (a, b) in with.iter().zip(&without) {
+        let (a, b) = (a.as_ref().unwrap(), b.as_ref().unwrap());
+        assert_eq!(a.rms, b.rms);
+        assert!(a.comfort.worst_mtvv_mps2 > 0.0);
+        assert_eq!(b.comfort.worst_mtvv_mps2, 0.0);
+    }
+}

@@ -58,6 +58,10 @@ struct BatchForces {
     tyre_rear: Lanes,
     deflection_front: Lanes,
     deflection_rear: Lanes,
+    /// sin θ and cos θ of the state's pitch, as the derivative computed them; the comfort
+    /// figures reuse them (the same values `small_angle_sin_cos` gives).
+    pitch_sin: Lanes,
+    pitch_cos: Lanes,
 }
 
 /// The half-car with one damper setting per lane: everything but the damping is shared.
@@ -96,6 +100,8 @@ impl<PT: Power, PS: Power> BatchCar<PT, PS> {
             tyre_rear: [0.0; LANES],
             deflection_front: [0.0; LANES],
             deflection_rear: [0.0; LANES],
+            pitch_sin: [0.0; LANES],
+            pitch_cos: [0.0; LANES],
         };
         let c = &self.car;
         let (l_f, l_r) = (c.cg_to_front_m, c.cg_to_rear_m);
@@ -153,6 +159,8 @@ impl<PT: Power, PS: Power> BatchCar<PT, PS> {
             forces.deflection_front[l] = z_bf - x_f;
             forces.deflection_rear[l] = z_br - x_r;
         }
+        forces.pitch_sin = sin;
+        forces.pitch_cos = cos;
         (d, forces)
     }
 }
@@ -217,6 +225,103 @@ pub fn simulate_batch_below<R: RunBound>(
     bound: &R,
     thresholds: &[f64],
 ) -> Vec<Result<Option<Metrics>, SimulationError>> {
+    simulate_batch_with::<R, true>(
+        Kernel::best(),
+        vehicle,
+        road,
+        points,
+        config,
+        bound,
+        thresholds,
+    )
+}
+
+/// The instruction sets the batch loop is compiled for; the best one present is chosen at
+/// run time. Every kernel does the same arithmetic in the same order (no fused multiply-add
+/// is enabled), so all give the same results.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Kernel {
+    /// The target's baseline (SSE2 on x86_64: 2 lanes of f64 per instruction).
+    Baseline,
+    /// AVX2 (4 lanes per instruction).
+    Avx2,
+    /// AVX-512 F/DQ/VL (8 lanes per instruction: one batch per register).
+    Avx512,
+}
+
+impl Kernel {
+    /// Every kernel this processor can run, baseline first.
+    pub fn available() -> Vec<Kernel> {
+        [Kernel::Baseline, Kernel::Avx2, Kernel::Avx512]
+            .into_iter()
+            .filter(|k| k.is_available())
+            .collect()
+    }
+
+    /// Whether this processor can run the kernel.
+    pub fn is_available(self) -> bool {
+        match self {
+            Kernel::Baseline => true,
+            #[cfg(target_arch = "x86_64")]
+            Kernel::Avx2 => std::arch::is_x86_feature_detected!("avx2"),
+            #[cfg(target_arch = "x86_64")]
+            Kernel::Avx512 => {
+                std::arch::is_x86_feature_detected!("avx512f")
+                    && std::arch::is_x86_feature_detected!("avx512dq")
+                    && std::arch::is_x86_feature_detected!("avx512vl")
+            }
+            #[cfg(not(target_arch = "x86_64"))]
+            _ => false,
+        }
+    }
+
+    /// The widest kernel this processor can run.
+    pub fn best() -> Kernel {
+        // Detected once: the feature checks are cached by std, but the order is fixed here.
+        *Kernel::available().last().unwrap_or(&Kernel::Baseline)
+    }
+}
+
+/// [`simulate_batch`] on the given kernel (falling back to the baseline one if the processor
+/// lacks it), with or without the comfort figures (`comfort` = false leaves them zero): for
+/// the tests that compare kernels and the benchmarks that price the comfort figures.
+#[doc(hidden)]
+pub fn simulate_batch_on(
+    kernel: Kernel,
+    comfort: bool,
+    vehicle: &Vehicle,
+    road: &Road,
+    points: &[OperatingPoint],
+    config: &SimulationConfig,
+) -> Vec<Result<Metrics, SimulationError>> {
+    let kernel = if kernel.is_available() {
+        kernel
+    } else {
+        Kernel::Baseline
+    };
+    let none = vec![f64::INFINITY; points.len()];
+    let run = if comfort {
+        simulate_batch_with::<NoBound, true>
+    } else {
+        simulate_batch_with::<NoBound, false>
+    };
+    run(kernel, vehicle, road, points, config, &NoBound, &none)
+        .into_iter()
+        .map(|r| r.map(|m| m.expect("an infinite threshold never abandons a run")))
+        .collect()
+}
+
+/// [`simulate_batch_below`] on `kernel` (which the caller has checked is available);
+/// `COMFORT` = false skips the comfort accumulator (benchmarks only).
+fn simulate_batch_with<R: RunBound, const COMFORT: bool>(
+    kernel: Kernel,
+    vehicle: &Vehicle,
+    road: &Road,
+    points: &[OperatingPoint],
+    config: &SimulationConfig,
+    bound: &R,
+    thresholds: &[f64],
+) -> Vec<Result<Option<Metrics>, SimulationError>> {
     let mut out = Vec::with_capacity(points.len());
     for (index, chunk) in points.chunks(LANES).enumerate() {
         let thresholds: [f64; LANES] = std::array::from_fn(|l| {
@@ -255,7 +360,8 @@ pub fn simulate_batch_below<R: RunBound>(
                     let samplers: [RoadSampler<_>; LANES] = std::array::from_fn(|l| {
                         road.sampler_with(bump, lane_points[l].speed_mps, vehicle.wheelbase_m)
                     });
-                    run_batch_best(
+                    run_batch_on::<_, _, _, _, COMFORT>(
+                        kernel,
                         vehicle,
                         &car,
                         &samplers,
@@ -274,10 +380,11 @@ pub fn simulate_batch_below<R: RunBound>(
     out
 }
 
-/// [`run_batch`] compiled for the widest vector unit this processor has: AVX2 (4 lanes of
-/// f64 per instruction) where present, else the target's baseline (SSE2: 2 lanes). The
-/// arithmetic is the same, so the results are too (no fused multiply-add is enabled).
-fn run_batch_best<PT: Power, PS: Power, B: BumpProfile, R: RunBound>(
+/// [`run_batch`] compiled for `kernel`'s instruction set. The arithmetic is the same in
+/// every kernel, so the results are too (no fused multiply-add is enabled).
+#[allow(clippy::too_many_arguments)]
+fn run_batch_on<PT: Power, PS: Power, B: BumpProfile, R: RunBound, const COMFORT: bool>(
+    kernel: Kernel,
     vehicle: &Vehicle,
     car: &BatchCar<PT, PS>,
     samplers: &[RoadSampler<B>; LANES],
@@ -287,18 +394,32 @@ fn run_batch_best<PT: Power, PS: Power, B: BumpProfile, R: RunBound>(
     thresholds: &[f64; LANES],
 ) -> [Option<Metrics>; LANES] {
     #[cfg(target_arch = "x86_64")]
-    if std::arch::is_x86_feature_detected!("avx2") {
-        // SAFETY: the processor has just been found to support AVX2.
-        return unsafe {
-            run_batch_avx2(vehicle, car, samplers, windows, config, bound, thresholds)
-        };
+    match kernel {
+        // SAFETY: `Kernel::is_available` has found the processor's support for it.
+        Kernel::Avx512 if kernel.is_available() => {
+            return unsafe {
+                run_batch_avx512::<_, _, _, _, COMFORT>(
+                    vehicle, car, samplers, windows, config, bound, thresholds,
+                )
+            };
+        }
+        // SAFETY: as above.
+        Kernel::Avx2 if kernel.is_available() => {
+            return unsafe {
+                run_batch_avx2::<_, _, _, _, COMFORT>(
+                    vehicle, car, samplers, windows, config, bound, thresholds,
+                )
+            };
+        }
+        _ => {}
     }
-    run_batch(vehicle, car, samplers, windows, config, bound, thresholds)
+    let _ = kernel;
+    run_batch::<_, _, _, _, COMFORT>(vehicle, car, samplers, windows, config, bound, thresholds)
 }
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
-unsafe fn run_batch_avx2<PT: Power, PS: Power, B: BumpProfile, R: RunBound>(
+unsafe fn run_batch_avx2<PT: Power, PS: Power, B: BumpProfile, R: RunBound, const COMFORT: bool>(
     vehicle: &Vehicle,
     car: &BatchCar<PT, PS>,
     samplers: &[RoadSampler<B>; LANES],
@@ -307,12 +428,34 @@ unsafe fn run_batch_avx2<PT: Power, PS: Power, B: BumpProfile, R: RunBound>(
     bound: &R,
     thresholds: &[f64; LANES],
 ) -> [Option<Metrics>; LANES] {
-    run_batch(vehicle, car, samplers, windows, config, bound, thresholds)
+    run_batch::<_, _, _, _, COMFORT>(vehicle, car, samplers, windows, config, bound, thresholds)
+}
+
+// AVX-512 implies FMA in the target-feature sense, but Rust never contracts a multiply and an
+// add into one, so the rounding is still that of the other kernels.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f,avx512dq,avx512vl")]
+unsafe fn run_batch_avx512<
+    PT: Power,
+    PS: Power,
+    B: BumpProfile,
+    R: RunBound,
+    const COMFORT: bool,
+>(
+    vehicle: &Vehicle,
+    car: &BatchCar<PT, PS>,
+    samplers: &[RoadSampler<B>; LANES],
+    windows: &[f64; LANES],
+    config: &SimulationConfig,
+    bound: &R,
+    thresholds: &[f64; LANES],
+) -> [Option<Metrics>; LANES] {
+    run_batch::<_, _, _, _, COMFORT>(vehicle, car, samplers, windows, config, bound, thresholds)
 }
 
 /// The batch integration loop: every lane from rest, each sampled over its own window.
 #[inline(always)]
-fn run_batch<PT: Power, PS: Power, B: BumpProfile, R: RunBound>(
+fn run_batch<PT: Power, PS: Power, B: BumpProfile, R: RunBound, const COMFORT: bool>(
     vehicle: &Vehicle,
     car: &BatchCar<PT, PS>,
     samplers: &[RoadSampler<B>; LANES],
@@ -406,16 +549,22 @@ fn run_batch<PT: Power, PS: Power, B: BumpProfile, R: RunBound>(
                 });
             }
         }
-        ride.observe(&RideSample {
-            body_acceleration_mps2: derivative[1],
-            pitch_rad: x[2],
-            pitch_rate_radps: x[3],
-            pitch_acceleration_radps2: derivative[3],
-            tyre_load_ratio_front: lanes(|l| forces.tyre_front[l] / static_front),
-            tyre_load_ratio_rear: lanes(|l| forces.tyre_rear[l] / static_rear),
-            deflection_front_m: forces.deflection_front,
-            deflection_rear_m: forces.deflection_rear,
-        });
+        if COMFORT {
+            ride.observe_with_trig(
+                &RideSample {
+                    body_acceleration_mps2: derivative[1],
+                    pitch_rad: x[2],
+                    pitch_rate_radps: x[3],
+                    pitch_acceleration_radps2: derivative[3],
+                    tyre_load_ratio_front: lanes(|l| forces.tyre_front[l] / static_front),
+                    tyre_load_ratio_rear: lanes(|l| forces.tyre_rear[l] / static_rear),
+                    deflection_front_m: forces.deflection_front,
+                    deflection_rear_m: forces.deflection_rear,
+                },
+                &forces.pitch_sin,
+                &forces.pitch_cos,
+            );
+        }
         for l in 0..LANES {
             if step + 1 == steps[l] {
                 ride_done[l] = Some(ride.finish(l, steps[l]));

@@ -416,6 +416,19 @@ impl<const L: usize> ComfortAccumulator<L> {
     /// Takes one sample of every lane.
     #[inline(always)]
     pub fn observe(&mut self, s: &RideSample<L>) {
+        let mut sin = [0.0; L];
+        let mut cos = [0.0; L];
+        for l in 0..L {
+            (sin[l], cos[l]) = small_angle_sin_cos(s.pitch_rad[l]);
+        }
+        self.observe_with_trig(s, &sin, &cos);
+    }
+
+    /// [`Self::observe`] with sin θ and cos θ of the sample's pitch given, exactly as
+    /// [`small_angle_sin_cos`] computes them: the batch path has them from its derivative
+    /// already, and a branch-free loop here vectorises.
+    #[inline(always)]
+    pub fn observe_with_trig(&mut self, s: &RideSample<L>, sin: &Lanes<L>, cos: &Lanes<L>) {
         for l in 0..L {
             self.min_ratio_front[l] = self.min_ratio_front[l].min(s.tyre_load_ratio_front[l]);
             self.min_ratio_rear[l] = self.min_ratio_rear[l].min(s.tyre_load_ratio_rear[l]);
@@ -434,9 +447,8 @@ impl<const L: usize> ComfortAccumulator<L> {
             a_wtheta[l] = PITCH_SEAT_FACTOR_M_PER_RAD * weighted_pitch[l];
             a_wtheta2[l] = a_wtheta[l] * a_wtheta[l];
             a_wtheta4[l] = a_wtheta2[l] * a_wtheta2[l];
-            let (sin, cos) = small_angle_sin_cos(s.pitch_rad[l]);
             let rate = s.pitch_rate_radps[l];
-            rotation[l] = s.pitch_acceleration_radps2[l] * cos - rate * rate * sin;
+            rotation[l] = s.pitch_acceleration_radps2[l] * cos[l] - rate * rate * sin[l];
         }
         let n = self.window;
         for seat in 0..self.seats.len() {
