@@ -2,7 +2,7 @@
 //! grid, bounds, warm start and the stopping rules.
 
 use speed_advisor::model::{BumpShape, OperatingPoint, Road, SimulationConfig, Vehicle};
-use speed_advisor::objective::{Objective, ObjectiveConfig};
+use speed_advisor::objective::{Objective, ObjectiveConfig, ObjectiveMode};
 use speed_advisor::optimiser::search::{best_of_points, grid_points};
 use speed_advisor::optimiser::{Bounds, ImmuneConfig, ImmuneOptimiser, Range, StopReason};
 use std::sync::Arc;
@@ -184,17 +184,28 @@ fn abandoning_losing_mutants_changes_no_result() {
             ..Road::new(BumpShape::Trapezoid)
         },
     ] {
-        let obj = objective(road);
-        let run = |abandon| {
-            let cfg = ImmuneConfig {
-                abandon_losing_mutants: abandon,
-                ..small(21, 12)
+        for mode in [ObjectiveMode::Comfort, ObjectiveMode::Paper] {
+            let sim = SimulationConfig {
+                horizon_s: 8.0,
+                ..SimulationConfig::default()
             };
-            let mut ia = ImmuneOptimiser::new(obj.clone(), bounds(), cfg, &[]).unwrap();
-            ia.run(|_| true);
-            (ia.trace().to_vec(), ia.population())
-        };
-        assert_eq!(run(true), run(false));
+            let config = ObjectiveConfig {
+                mode,
+                ..ObjectiveConfig::default()
+            };
+            let obj =
+                Arc::new(Objective::new(Vehicle::default(), road.clone(), sim, config).unwrap());
+            let run = |abandon| {
+                let cfg = ImmuneConfig {
+                    abandon_losing_mutants: abandon,
+                    ..small(21, 12)
+                };
+                let mut ia = ImmuneOptimiser::new(obj.clone(), bounds(), cfg, &[]).unwrap();
+                ia.run(|_| true);
+                (ia.trace().to_vec(), ia.population())
+            };
+            assert_eq!(run(true), run(false), "{mode:?}");
+        }
     }
 }
 
