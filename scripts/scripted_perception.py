@@ -129,7 +129,8 @@ def main():
         print(f"warning: not every field reached OPTIMAL within 90 s: {seen[-5:]}", file=sys.stderr)
     node.send_signal(signal.SIGTERM)
     code = node.wait(timeout=20)
-    files = sorted(run_log_dir.glob("speed_advisor_*.mcap"))
+    # One bag directory per run (rosbag2 layout), one file in it for a run this short.
+    files = sorted(run_log_dir.glob("speed_advisor_*/speed_advisor_*.mcap"))
     if code != 0 or len(files) != 1:
         sys.exit(f"node exit {code}, run log files {files}; log {log_path}")
     shutil.copyfile(files[0], out_path)

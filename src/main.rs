@@ -19,12 +19,15 @@ fn main() -> ExitCode {
                 let _ = e.print();
                 return ExitCode::SUCCESS;
             }
-            // One clear line: clap's first line names the argument and the reason.
+            // clap's first paragraph: the reason and every argument it concerns (a list of
+            // missing arguments included), without the usage block that follows.
             let text = e.render().to_string();
-            eprintln!(
-                "{}",
-                text.lines().next().unwrap_or("error: invalid arguments")
-            );
+            let reason: Vec<&str> = text.lines().take_while(|l| !l.trim().is_empty()).collect();
+            if reason.is_empty() {
+                eprintln!("error: invalid arguments");
+            } else {
+                eprintln!("{}", reason.join("\n"));
+            }
             return ExitCode::from(2);
         }
     };

@@ -187,6 +187,10 @@ fn cdr_bytes_of_a_speed_advisory_tail_match_the_hand_layout() {
             stamp: Time { sec: 1, nanosec: 2 },
             frame_id: String::new(),
         },
+        objective_mode: SpeedAdvisory::OBJECTIVE_PAPER,
+        feasible: true,
+        limited_by: SpeedAdvisory::LIMITED_BY_INFEASIBLE,
+        worst_mtvv_mps2: 1.5,
         warm_started: true,
         reason: "ab".into(),
         compute_time: 0.25,
@@ -194,17 +198,23 @@ fn cdr_bytes_of_a_speed_advisory_tail_match_the_hand_layout() {
     };
     let got = cdr::encode(&msg).unwrap();
     // Body: sec 0, nanosec 4, frame_id len 8 (=1) + NUL at 12, bump_id at 16, status at 20,
-    // 11 f64 at 24..112, wheel_lift at 112, distance_to_bump at 120, required_deceleration
-    // 128, generations 136, evaluations 140, compute_time 144, warm_started 152, reason length
-    // at 156 (=3), "ab\0" at 160..163.
+    // speed and dampings at 24..48, objective_mode 48, 9 f64 at 56..128 (objective .. rms),
+    // wheel_lift 128, metrics_computed 129, 4 f64 at 136..168 (worst_mtvv first), feasible
+    // 168, limited_by 169, distance_to_bump 176, required_deceleration 184, generations 192,
+    // evaluations 196, compute_time 200, warm_started 208, reason length at 212 (=3), "ab\0"
+    // at 216..219.
     let body = &got[4..];
-    assert_eq!(body.len(), 163);
+    assert_eq!(body.len(), 219);
     assert_eq!(&body[8..13], &[1, 0, 0, 0, 0]);
-    assert_eq!(&body[144..152], &0.25f64.to_le_bytes());
-    assert_eq!(body[152], 1);
-    assert_eq!(&body[153..156], &[0, 0, 0]);
-    assert_eq!(&body[156..160], &3u32.to_le_bytes());
-    assert_eq!(&body[160..], b"ab\0");
+    assert_eq!(body[48], 1);
+    assert_eq!(&body[136..144], &1.5f64.to_le_bytes());
+    assert_eq!(&body[168..170], &[1, 5]);
+    assert_eq!(&body[200..208], &0.25f64.to_le_bytes());
+    assert_eq!(body[208], 1);
+    assert_eq!(&body[209..212], &[0, 0, 0]);
+    assert_eq!(&body[212..216], &3u32.to_le_bytes());
+    assert_eq!(&body[216..], b"ab\0");
+    assert_eq!(cdr::decode::<SpeedAdvisory>(&got).unwrap(), msg);
 }
 
 #[test]

@@ -523,3 +523,84 @@ fn paper_comfort_figures_from_traces_reproduce_the_run() {
     assert_eq!(err.trim().lines().count(), 1, "{err}");
     assert!(err.contains("--comfort-from-traces"), "{err}");
 }
+
+#[test]
+fn a_missing_argument_error_names_every_missing_argument() {
+    // clap lists the missing arguments below its first line: all of them must be printed.
+    let out = bin()
+        .args(["evaluate", "--shape", "trapezoid"])
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&out.stderr);
+    for flag in ["--speed", "--damping-front", "--damping-rear"] {
+        assert!(err.contains(flag), "{flag} missing from: {err}");
+    }
+    assert!(!err.contains("Usage:"), "{err}");
+}
+
+#[test]
+fn evaluate_reports_the_comfort_objective_and_paper_mode_keeps_eq_19() {
+    let run = |extra: &[&str]| {
+        let mut args = vec![
+            "evaluate",
+            "--shape",
+            "half-sine",
+            "--height",
+            "0.07",
+            "--width",
+            "3",
+            "--spacing",
+            "5",
+            "--count",
+            "2",
+            "--speed",
+            "4",
+            "--damping-front",
+            "800",
+            "--damping-rear",
+            "800",
+            "--json",
+        ];
+        args.extend_from_slice(extra);
+        let out = bin().args(&args).output().unwrap();
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        serde_json::from_slice::<serde_json::Value>(&out.stdout).unwrap()
+    };
+    let comfort = run(&["--speed-min", "2", "--speed-max", "16"]);
+    assert_eq!(comfort["objective_mode"], "comfort");
+    assert_eq!(comfort["feasible"], true);
+    let mtvv = comfort["comfort"]["worst_mtvv_mps2"].as_f64().unwrap();
+    // Feasible: J = v_hi/v + 0.01 MTVV/M with v_hi 16, v 4, M 3.
+    let j = comfort["objective"].as_f64().unwrap();
+    assert!(
+        (j - (16.0 / 4.0 + 0.01 * mtvv / 3.0)).abs() < 1e-12,
+        "J {j}"
+    );
+    assert_eq!(comfort["comfort"]["seats"].as_array().unwrap().len(), 2);
+    let paper = run(&["--objective", "paper"]);
+    assert_eq!(paper["objective_mode"], "paper");
+    assert_eq!(paper["objective"], paper["paper_objective"]);
+    assert_eq!(paper["paper_objective"], comfort["paper_objective"]);
+    // A bad mode is one clear line.
+    let out = bin()
+        .args([
+            "evaluate",
+            "--objective",
+            "fast",
+            "--speed",
+            "4",
+            "--damping-front",
+            "800",
+            "--damping-rear",
+            "800",
+        ])
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("unknown objective mode"));
+}
