@@ -535,3 +535,31 @@ fn batch_without_comfort_changes_only_the_comfort_figures() {
         assert_eq!(b.comfort.worst_mtvv_mps2, 0.0);
     }
 }
+
+#[test]
+fn absurd_speeds_are_refused_not_simulated() {
+    // Found by tests/properties.rs: at 2e89 m/s the road's rate input overflowed the run.
+    let road = Road {
+        unevenness_amplitude_m: 0.0075,
+        unevenness_wavelength_m: 506.0,
+        ..Road::new(BumpShape::Trapezoid)
+    };
+    let config = SimulationConfig::default();
+    for speed in [150.5, 2.3e89, f64::INFINITY] {
+        let err = simulate(
+            &Vehicle::default(),
+            &road,
+            &point(speed, 800.0, 600.0),
+            &config,
+        )
+        .unwrap_err();
+        assert!(err.to_string().contains("speed"), "{err}");
+    }
+    assert!(simulate(
+        &Vehicle::default(),
+        &road,
+        &point(150.0, 800.0, 600.0),
+        &config
+    )
+    .is_ok());
+}

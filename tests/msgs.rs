@@ -62,6 +62,30 @@ fn speed_advisory_matches_msg() {
         ("STATUS_PROVISIONAL", SpeedAdvisory::STATUS_PROVISIONAL),
         ("STATUS_FALLBACK", SpeedAdvisory::STATUS_FALLBACK),
         ("STATUS_REJECTED", SpeedAdvisory::STATUS_REJECTED),
+        ("OBJECTIVE_COMFORT", SpeedAdvisory::OBJECTIVE_COMFORT),
+        ("OBJECTIVE_PAPER", SpeedAdvisory::OBJECTIVE_PAPER),
+        (
+            "LIMITED_BY_NOT_COMPUTED",
+            SpeedAdvisory::LIMITED_BY_NOT_COMPUTED,
+        ),
+        (
+            "LIMITED_BY_SPEED_LIMIT",
+            SpeedAdvisory::LIMITED_BY_SPEED_LIMIT,
+        ),
+        ("LIMITED_BY_COMFORT", SpeedAdvisory::LIMITED_BY_COMFORT),
+        ("LIMITED_BY_TYRE_LOAD", SpeedAdvisory::LIMITED_BY_TYRE_LOAD),
+        (
+            "LIMITED_BY_DEFLECTION",
+            SpeedAdvisory::LIMITED_BY_DEFLECTION,
+        ),
+        (
+            "LIMITED_BY_INFEASIBLE",
+            SpeedAdvisory::LIMITED_BY_INFEASIBLE,
+        ),
+        (
+            "LIMITED_BY_PAPER_OBJECTIVE",
+            SpeedAdvisory::LIMITED_BY_PAPER_OBJECTIVE,
+        ),
     ];
     let want: Vec<(String, String)> = want
         .iter()

@@ -39,6 +39,10 @@ impl Default for SimulationConfig {
 /// Most steps one run may take, so that an absurd window fails fast instead of hanging.
 pub const MAX_STEPS: u64 = 100_000_000;
 
+/// Highest speed a run may be simulated at (m/s, 540 km/h): far above any road vehicle, and
+/// low enough that the road's rate inputs (v·dy/ds) cannot overflow the integration.
+pub const MAX_SPEED_MPS: f64 = 150.0;
+
 impl SimulationConfig {
     /// The window T (s) for `road` at `speed_mps` with wheelbase L: the horizon for an
     /// unbounded field, else until the rear wheel has left the last bump, plus settle.
@@ -127,6 +131,13 @@ pub fn check_run(
 ) -> Result<f64, SimulationError> {
     road.validate()?;
     positive("speed", point.speed_mps)?;
+    if point.speed_mps > MAX_SPEED_MPS {
+        return Err(SimulationError::OutOfRange {
+            field: "speed",
+            rule: "at most 150 m/s (540 km/h)",
+            value: point.speed_mps,
+        });
+    }
     positive("damping_front", point.damping_front_ns_per_m)?;
     positive("damping_rear", point.damping_rear_ns_per_m)?;
     positive("dt", config.dt_s)?;
