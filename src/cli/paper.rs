@@ -325,13 +325,7 @@ fn comfort_figure(
 
 /// The comfort and safety view of the before and after points, against the limits in force.
 fn comfort_table(results: &[ShapeResult], objective: &Objective) -> String {
-    let mut out = String::from("| figure |");
-    for r in results {
-        out += &format!(" {} before | {} after |", r.shape, r.shape);
-    }
-    out += "\n|---|";
-    out += &"---|---|".repeat(results.len());
-    out += "\n";
+    let mut out = table_head("figure", results);
     type Row = (&'static str, fn(&Evaluation) -> String);
     let rows: [Row; 8] = [
         ("v (km/h)", |e| format!("{:.2}", e.point.speed_mps * 3.6)),
@@ -410,15 +404,22 @@ fn after_from_trace(path: &Path) -> Result<OperatingPoint> {
     })
 }
 
-/// Table 3's layout: one column pair (before, after) per shape.
-fn table(results: &[ShapeResult]) -> String {
-    let mut out = String::from("| parameter |");
+/// The head of a markdown table with a first column `first` and one column pair (before,
+/// after) per shape.
+fn table_head(first: &str, results: &[ShapeResult]) -> String {
+    let mut out = format!("| {first} |");
     for r in results {
         out += &format!(" {} before | {} after |", r.shape, r.shape);
     }
     out += "\n|---|";
     out += &"---|---|".repeat(results.len());
     out += "\n";
+    out
+}
+
+/// Table 3's layout: one column pair (before, after) per shape.
+fn table(results: &[ShapeResult]) -> String {
+    let mut out = table_head("parameter", results);
     type Row = (&'static str, fn(&Evaluation) -> String);
     let rows: [Row; 11] = [
         ("v (km/h)", |e| format!("{:.2}", e.point.speed_mps * 3.6)),

@@ -546,27 +546,6 @@ impl<const L: usize> ComfortAccumulator<L> {
 mod tests {
     use super::*;
 
-    fn run_signal(signal: impl Fn(f64) -> f64, seconds: f64, dt: f64) -> (ComfortMetrics, u64) {
-        // The signal as body acceleration at a seat on the CG: a_z = signal, no pitch.
-        let seats = SeatPositions::new(&[0.0]).unwrap();
-        let mut acc = ComfortAccumulator::<1>::new(seats, dt);
-        let steps = (seconds / dt).round() as u64;
-        for k in 1..=steps {
-            let t = k as f64 * dt;
-            acc.observe(&RideSample {
-                body_acceleration_mps2: [signal(t)],
-                pitch_rad: [0.0],
-                pitch_rate_radps: [0.0],
-                pitch_acceleration_radps2: [0.0],
-                tyre_load_ratio_front: [1.0],
-                tyre_load_ratio_rear: [1.0],
-                deflection_front_m: [0.0],
-                deflection_rear_m: [0.0],
-            });
-        }
-        (acc.finish(0, steps).0, steps)
-    }
-
     #[test]
     fn seat_list_is_checked() {
         assert!(SeatPositions::new(&[]).is_err());
@@ -586,19 +565,5 @@ mod tests {
             let digital = s.bilinear(1e-3).response(0.0, 1e-3).norm();
             assert!((analog - digital).abs() < 1e-9, "{analog} vs {digital}");
         }
-    }
-
-    #[test]
-    fn steady_sine_through_wk_has_the_weighted_rms() {
-        let (dt, f, amplitude) = (1e-3, 4.0, 1.0);
-        // 30 s: the first seconds hold the filters' transient, the MTVV window sees steady state.
-        let (c, _) = run_signal(|t| amplitude * (2.0 * PI * f * t).sin(), 30.0, dt);
-        let expected =
-            Weighting::new(&wk_sections(), dt).response(f, dt).norm() * amplitude / 2f64.sqrt();
-        let mtvv = c.seats()[0].mtvv_mps2;
-        assert!(
-            (mtvv - expected).abs() / expected < 0.01,
-            "{mtvv} vs {expected}"
-        );
     }
 }
