@@ -82,3 +82,11 @@ speed_advisor:
       log_max_file_size_bytes: 67108864
       log_max_file_duration_s: 600.0
       log_retention_bytes: 1073741824
+      velocity_limit_topic: ""
+      velocity_limit_clear_topic: "/planning/scenario_planning/clear_velocity_limit"
+      velocity_limit_margin_m: 5.0
+      velocity_limit_use_constraints: false
+      velocity_limit_min_acceleration_mps2: -1.0
+      velocity_limit_max_acceleration_mps2: 1.0
+      velocity_limit_min_jerk_mps3: -1.0
+      velocity_limit_max_jerk_mps3: 1.0

@@ -460,6 +460,22 @@ pub struct NodeConfig {
     /// Limit on the total size of the runs in the log directory; the oldest go first, the
     /// file being written never (bytes; 0 = no limit).
     pub log_retention_bytes: u64,
+    /// Topic of the optional Autoware `VelocityLimit` output; empty = off.
+    pub velocity_limit_topic: String,
+    /// Topic of its `VelocityLimitClearCommand` output (used when the output is on).
+    pub velocity_limit_clear_topic: String,
+    /// Distance added to the braking distance before a field's limit is published (m).
+    pub velocity_limit_margin_m: f64,
+    /// `use_constraints` of the published limits: the planner applies the constraints below.
+    pub velocity_limit_use_constraints: bool,
+    /// `constraints.min_acceleration` of the published limits (m/s^2, ≤ 0).
+    pub velocity_limit_min_acceleration_mps2: f64,
+    /// `constraints.max_acceleration` (m/s^2, ≥ 0).
+    pub velocity_limit_max_acceleration_mps2: f64,
+    /// `constraints.min_jerk` (m/s^3, ≤ 0).
+    pub velocity_limit_min_jerk_mps3: f64,
+    /// `constraints.max_jerk` (m/s^3, ≥ 0).
+    pub velocity_limit_max_jerk_mps3: f64,
 }
 
 /// The default `node.log_directory`: `$ROS_HOME/speed_advisor`, resolved at start-up.
@@ -495,6 +511,14 @@ impl Default for NodeConfig {
             log_max_file_size_bytes: 64 * 1024 * 1024,
             log_max_file_duration_s: 600.0,
             log_retention_bytes: 1024 * 1024 * 1024,
+            velocity_limit_topic: String::new(),
+            velocity_limit_clear_topic: "/planning/scenario_planning/clear_velocity_limit".into(),
+            velocity_limit_margin_m: 5.0,
+            velocity_limit_use_constraints: false,
+            velocity_limit_min_acceleration_mps2: -1.0,
+            velocity_limit_max_acceleration_mps2: 1.0,
+            velocity_limit_min_jerk_mps3: -1.0,
+            velocity_limit_max_jerk_mps3: 1.0,
         }
     }
 }
@@ -606,6 +630,14 @@ parameters! {
     "node.log_max_file_size_bytes" => node.log_max_file_size_bytes: u64, Rule::Between(0.0, 1e15), "a run-log file is rotated before it passes this size; 0 = no limit (bytes)";
     "node.log_max_file_duration_s" => node.log_max_file_duration_s: f64, Rule::Between(0.0, 1e9), "a run-log file is rotated when it spans this long; 0 = no limit (s)";
     "node.log_retention_bytes" => node.log_retention_bytes: u64, Rule::Between(0.0, 1e18), "limit on the total size of the runs in the log directory, oldest deleted first, never the file being written; 0 = no limit (bytes)";
+    "node.velocity_limit_topic" => node.velocity_limit_topic: String, Rule::Any, "topic of the optional Autoware autoware_internal_planning_msgs/VelocityLimit output, e.g. /planning/scenario_planning/max_velocity_candidates; empty = off";
+    "node.velocity_limit_clear_topic" => node.velocity_limit_clear_topic: String, Rule::Any, "topic of its VelocityLimitClearCommand output, sent when the car has passed the field";
+    "node.velocity_limit_margin_m" => node.velocity_limit_margin_m: f64, Rule::Between(0.0, 1000.0), "distance added to the braking distance at node.comfortable_deceleration_mps2 before a limit is sent (m)";
+    "node.velocity_limit_use_constraints" => node.velocity_limit_use_constraints: bool, Rule::Any, "use_constraints of the limits sent: the planner applies the acceleration and jerk constraints below";
+    "node.velocity_limit_min_acceleration_mps2" => node.velocity_limit_min_acceleration_mps2: f64, Rule::Between(-20.0, 0.0), "constraints.min_acceleration of the limits sent (m/s^2)";
+    "node.velocity_limit_max_acceleration_mps2" => node.velocity_limit_max_acceleration_mps2: f64, Rule::Between(0.0, 20.0), "constraints.max_acceleration of the limits sent (m/s^2)";
+    "node.velocity_limit_min_jerk_mps3" => node.velocity_limit_min_jerk_mps3: f64, Rule::Between(-50.0, 0.0), "constraints.min_jerk of the limits sent (m/s^3)";
+    "node.velocity_limit_max_jerk_mps3" => node.velocity_limit_max_jerk_mps3: f64, Rule::Between(0.0, 50.0), "constraints.max_jerk of the limits sent (m/s^3)";
 }
 
 impl Config {

@@ -29,6 +29,7 @@
 
 pub mod advisory;
 pub mod cache;
+pub mod limit;
 pub mod schedule;
 pub mod track;
 pub mod validation;
@@ -38,6 +39,7 @@ pub use advisory::{
     required_deceleration_mps2,
 };
 pub use cache::{field_distance, CacheEntry, WarmStartCache};
+pub use limit::{braking_distance_m, FieldApproach, LimitCommand, VelocityLimiter};
 pub use schedule::{objective_for, Job, JobResult, Lane};
 pub use track::{field_length_m, moved, Advised, Phase, Ticket, Track};
 pub use validation::{shape_of, validate, Rejection, MAX_EGO_SPEED_MPS, MAX_FRAME_ID_BYTES};
@@ -261,6 +263,21 @@ impl Advisor {
     /// The phase name of bump `id`'s track (see [`Phase::name`]), if tracked.
     pub fn phase_of(&self, id: u32) -> Option<&'static str> {
         self.tracks.get(&id).map(|t| t.phase.name())
+    }
+
+    /// Where the car is at `now_s` relative to every tracked field, dead-reckoned from each
+    /// field's latest detection, in bump-id order (for [`VelocityLimiter::update`]).
+    pub fn approaches(&self, now_s: f64) -> Vec<FieldApproach> {
+        let wheelbase_m = self.settings.vehicle.wheelbase_m;
+        self.tracks
+            .iter()
+            .map(|(id, t)| FieldApproach {
+                bump_id: *id,
+                distance_m: t.distance_now_m(now_s),
+                ego_speed_mps: t.bump.ego_speed,
+                passed: matches!(t.phase, Phase::Passed) || t.is_passed(now_s, wheelbase_m),
+            })
+            .collect()
     }
 
     /// The latest valid estimate of bump `id`, if tracked.

@@ -6,6 +6,7 @@
 //! CPU-heavy jobs (which spread over rayon's pool), so the runtime never blocks on them. The
 //! advisor's state sits behind a mutex that is only held for bookkeeping, never during a job.
 
+pub mod autoware;
 pub mod diagnostics;
 pub mod logging;
 pub mod play;
@@ -49,6 +50,8 @@ pub const STARTUP_ONLY: &[&str] = &[
     "node.log_max_file_size_bytes",
     "node.log_max_file_duration_s",
     "node.log_retention_bytes",
+    "node.velocity_limit_topic",
+    "node.velocity_limit_clear_topic",
 ];
 
 /// Why the node cannot start or run.
@@ -491,6 +494,10 @@ pub async fn run(config: Config, args: RosArgs) -> Result<(), NodeError> {
         .create_publisher::<OptimiserTrace>(&trace_topic, None)
         .map_err(dds)?;
 
+    let mut velocity_limit =
+        autoware::VelocityLimitOutput::new(&mut node, &config.node, &args, &namespace)?;
+    let mut limit_config = config.node.clone();
+
     let spinner = node.spinner().map_err(dds)?;
     let spin_task = tokio::spawn(spinner.spin());
 
@@ -561,6 +568,7 @@ pub async fn run(config: Config, args: RosArgs) -> Result<(), NodeError> {
                     if a.status == SpeedAdvisory::STATUS_FALLBACK {
                         log.log(LogLevel::Warn, &format!("bump {}: FALLBACK: {}", a.bump_id, a.reason));
                     }
+                    velocity_limit.on_advisory(&a);
                     send_advisory(&advisory_pub, &mut recorder, &log, a).await;
                 }
                 Output::Trace(mut trace) => {
@@ -584,14 +592,16 @@ pub async fn run(config: Config, args: RosArgs) -> Result<(), NodeError> {
                         diagnostics_period = period;
                         next_diagnostics = next_diagnostics.min(tokio::time::Instant::now() + period);
                     }
+                    limit_config = config.node.clone();
                     let parameters = parameters_of(&config);
                     report(&log, recorder.set_parameters(parameters, unix_ns()));
                 }
                 report(&log, recorder.tick(unix_ns()));
                 let now_s = shared.now_s();
-                let (fallbacks, diag) = {
+                let (fallbacks, diag, approaches) = {
                     let mut advisor = lock(&shared.advisor);
                     advisor.expire(now_s);
+                    let approaches = advisor.approaches(now_s);
                     let fallbacks = advisor.overdue(now_s);
                     let diag = if tokio::time::Instant::now() >= next_diagnostics {
                         let stats = advisor.stats().clone();
@@ -601,12 +611,14 @@ pub async fn run(config: Config, args: RosArgs) -> Result<(), NodeError> {
                     } else {
                         None
                     };
-                    (fallbacks, diag)
+                    (fallbacks, diag, approaches)
                 };
                 for a in fallbacks {
                     log.log(LogLevel::Warn, &format!("bump {}: FALLBACK: {}", a.bump_id, a.reason));
+                    velocity_limit.on_advisory(&a);
                     send_advisory(&advisory_pub, &mut recorder, &log, a).await;
                 }
+                velocity_limit.update(&approaches, &limit_config, &log).await;
                 if let Some(mut status) = diag {
                     status.values.push(diagnostics::KeyValue {
                         key: "dropped_traces".to_string(),
@@ -668,6 +680,7 @@ pub async fn run(config: Config, args: RosArgs) -> Result<(), NodeError> {
     drop(advisory_pub);
     drop(diagnostics_pub);
     drop(trace_pub);
+    drop(velocity_limit);
     logging::detach_rosout();
     node.stop_spinner();
     let _ = tokio::time::timeout(Duration::from_secs(2), spin_task).await;
