@@ -1,0 +1,167 @@
+"""Autoware velocity-limit output, run inside a private network namespace by
+test_velocity_limit.py: a Cyclone "perception" writer detects one field at 10 Hz, far away
+until the node's advice for it has settled, then approaching (the distance shrinking 0.5 m per
+detection at 5 m/s), then stops detecting so that the dead reckoning carries the car past it.
+A Cyclone reader with Autoware's DDS names takes the VelocityLimit and VelocityLimitClearCommand
+samples. Prints one JSON object with what it saw.
+
+    usage: scenario_velocity_limit.py NODE_BINARY LOG_PATH on|off
+Every wait is bounded; the node is stopped with SIGTERM at the end."""
+
+import json
+import os
+import signal
+import sys
+import time
+from dataclasses import dataclass, field
+
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+from rosdds import CYCLONE_CONFIG, STATUS, SpeedAdvisory_, SpeedBump_, Time_, assert_in_private_netns, start_node
+
+assert_in_private_netns()
+os.environ["CYCLONEDDS_URI"] = CYCLONE_CONFIG
+
+from cyclonedds.core import Policy, Qos  # noqa: E402
+from cyclonedds.domain import DomainParticipant  # noqa: E402
+from cyclonedds.idl import IdlStruct  # noqa: E402
+from cyclonedds.idl.types import float32  # noqa: E402
+from cyclonedds.pub import DataWriter  # noqa: E402
+from cyclonedds.sub import DataReader  # noqa: E402
+from cyclonedds.topic import Topic  # noqa: E402
+from cyclonedds.util import duration  # noqa: E402
+
+
+# autoware_internal_planning_msgs, as in autowarefoundation/autoware_internal_msgs.
+@dataclass
+class VelocityLimitConstraints_(IdlStruct, typename="autoware_internal_planning_msgs::msg::dds_::VelocityLimitConstraints_"):
+    max_acceleration: float32 = 0.0
+    min_acceleration: float32 = 0.0
+    max_jerk: float32 = 0.0
+    min_jerk: float32 = 0.0
+
+
+@dataclass
+class VelocityLimit_(IdlStruct, typename="autoware_internal_planning_msgs::msg::dds_::VelocityLimit_"):
+    stamp: Time_ = field(default_factory=Time_)
+    max_velocity: float32 = 0.0
+    use_constraints: bool = False
+    constraints: VelocityLimitConstraints_ = field(default_factory=VelocityLimitConstraints_)
+    sender: str = ""
+
+
+@dataclass
+class VelocityLimitClearCommand_(IdlStruct, typename="autoware_internal_planning_msgs::msg::dds_::VelocityLimitClearCommand_"):
+    stamp: Time_ = field(default_factory=Time_)
+    command: bool = False
+    sender: str = ""
+
+
+binary, log_path, mode = sys.argv[1], sys.argv[2], sys.argv[3]
+result = {"advisories": [], "limits": [], "clears": [], "errors": [], "events": {}}
+ROAD = dict(shape=0, height=0.015, width=0.5, spacing=0.5, ramp=0.0, count=3)
+EGO_MPS = 5.0
+MARGIN_M = 15.0
+LIMIT_TOPIC = "/planning/scenario_planning/max_velocity_candidates"
+CLEAR_TOPIC = "/planning/scenario_planning/clear_velocity_limit"
+
+
+def emit(code=0):
+    print(json.dumps(result))
+    sys.exit(code)
+
+
+args = [
+    "-p", "optimiser.generations:=6",
+    "-p", "optimiser.population:=10",
+    "-p", "node.provisional_period_s:=0.0",
+    "-p", f"node.velocity_limit_margin_m:={MARGIN_M}",
+    "-p", "node.velocity_limit_use_constraints:=true",
+    "-p", "node.velocity_limit_min_acceleration_mps2:=-1.5",
+    "-p", "node.log_directory:=",
+]
+if mode == "on":
+    args += ["-p", f"node.velocity_limit_topic:={LIMIT_TOPIC}"]
+node = start_node(binary, args, log_path)
+
+reliable = Policy.Reliability.Reliable(duration(seconds=1))
+latched = Qos(reliable, Policy.Durability.TransientLocal, Policy.History.KeepLast(100))
+dp = DomainParticipant(0)
+writer = DataWriter(dp, Topic(dp, "rt/speed_bump", SpeedBump_),
+                    qos=Qos(reliable, Policy.Durability.Volatile, Policy.History.KeepLast(10)))
+advice = DataReader(dp, Topic(dp, "rt/speed_advisory", SpeedAdvisory_), qos=latched)
+limits = DataReader(dp, Topic(dp, "rt" + LIMIT_TOPIC, VelocityLimit_), qos=latched)
+clears = DataReader(dp, Topic(dp, "rt" + CLEAR_TOPIC, VelocityLimitClearCommand_), qos=latched)
+
+deadline = time.monotonic() + 15.0
+while time.monotonic() < deadline:
+    matched = (writer.get_publication_matched_status().current_count > 0
+               and advice.get_subscription_matched_status().current_count > 0)
+    if mode == "on":
+        matched = (matched and limits.get_subscription_matched_status().current_count > 0
+                   and clears.get_subscription_matched_status().current_count > 0)
+    if matched:
+        break
+    if node.poll() is not None:
+        result["errors"].append(f"node exited early with {node.returncode}")
+        emit(2)
+    time.sleep(0.05)
+else:
+    result["errors"].append("DDS discovery failed within 15 s")
+    node.send_signal(signal.SIGTERM)
+    emit(2)
+# Off: give the node's (absent) writers time to be discovered before watching.
+result["limit_writers"] = limits.get_subscription_matched_status().current_count
+
+
+def take(distance):
+    now = time.monotonic()
+    for a in advice.take(100):
+        result["advisories"].append({"bump_id": a.bump_id, "status": STATUS.get(a.status, a.status),
+                                     "speed": a.speed, "t": now, "distance": distance})
+    for m in limits.take(100):
+        result["limits"].append({"max_velocity": m.max_velocity, "sender": m.sender,
+                                 "use_constraints": m.use_constraints,
+                                 "min_acceleration": m.constraints.min_acceleration,
+                                 "t": now, "distance": distance,
+                                 "advice_count": len(result["advisories"])})
+    for c in clears.take(100):
+        result["clears"].append({"command": c.command, "sender": c.sender, "t": now, "distance": distance})
+
+
+def detect(distance):
+    writer.write(SpeedBump_(id=1, distance=distance, ego_speed=EGO_MPS, confidence=0.9, **ROAD))
+
+
+# 1. Far away until OPTIMAL advice (at most 30 s).
+deadline = time.monotonic() + 30.0
+while time.monotonic() < deadline and not any(a["status"] == "OPTIMAL" for a in result["advisories"]):
+    detect(200.0)
+    take(200.0)
+    time.sleep(0.1)
+if not any(a["status"] == "OPTIMAL" for a in result["advisories"]):
+    result["errors"].append("no OPTIMAL advice within 30 s")
+# 2. Approach at 5 m/s, detected at 10 Hz, from 40 m to 2 m.
+distance = 40.0
+result["events"]["approach"] = time.monotonic()
+while distance >= 2.0:
+    detect(distance)
+    t_end = time.monotonic() + 0.1
+    while time.monotonic() < t_end:
+        take(distance)
+        time.sleep(0.01)
+    distance -= EGO_MPS * 0.1
+# 3. No more detections: dead reckoning passes the field (2 m + 2.5 m field + wheelbase at
+# 5 m/s: about 1.5 s); watch for 4 s.
+result["events"]["last_detection"] = time.monotonic()
+t_end = time.monotonic() + 4.0
+while time.monotonic() < t_end:
+    take(None)
+    time.sleep(0.02)
+
+node.send_signal(signal.SIGTERM)
+try:
+    result["node_exit"] = node.wait(timeout=10)
+except Exception:
+    node.kill()
+    result["node_exit"] = "did not stop within 10 s of SIGTERM"
+emit(0)
