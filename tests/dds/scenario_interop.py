@@ -43,6 +43,10 @@ def as_dict(a):
         "required_deceleration": a.required_deceleration, "distance_to_bump": a.distance_to_bump,
         "generations": a.generations, "evaluations": a.evaluations, "warm_started": a.warm_started,
         "reason": a.reason, "t": time.monotonic(),
+        "objective_mode": a.objective_mode, "paper_objective": a.paper_objective,
+        "metrics_computed": a.metrics_computed, "worst_mtvv_mps2": a.worst_mtvv_mps2,
+        "worst_vdv_mps1_75": a.worst_vdv_mps1_75, "min_tyre_load_ratio": a.min_tyre_load_ratio,
+        "max_deflection_m": a.max_deflection_m, "feasible": a.feasible, "limited_by": a.limited_by,
     }
 
 

@@ -3,6 +3,7 @@
 late joiners, diagnostics, clean SIGTERM."""
 
 import json
+import math
 import os
 import subprocess
 import sys
@@ -15,7 +16,7 @@ from rosdds import in_netns  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[2]
 BINARY = os.environ.get("SPEED_ADVISOR_BIN", str(ROOT / "target" / "release" / "speed-advisor"))
-SPEED_MIN_MPS = 10.0 / 3.6  # bounds.speed_min_mps default (10 km/h floor)
+SPEED_MIN_MPS = 5.0 / 3.6  # bounds.speed_min_mps default (5 km/h floor)
 SPEED_LIMIT_MPS = 8.0  # the scenario's node.road_speed_limit_mps
 DAMPING = (100.0, 2000.0)  # default damping bounds (N s/m)
 
@@ -101,3 +102,27 @@ def test_run_log_finished_on_sigterm(run):
     import re
     count = re.search(r"/speed_advisor/trace\s*\|.*?Count: (\d+)", info.stdout)
     assert count and int(count.group(1)) >= 10, info.stdout
+
+
+def test_comfort_mode_advice_carries_the_comfort_fields(run):
+    """The default objective is comfort: every optimised advisory carries its comfort and safety
+    figures, and its objective is J with v_hi the road limit (8 m/s) and v_lo the speed floor."""
+    optimised = [a for a in run["advisories"] if a["bump_id"] in (1, 2) and a["status"] in ("PROVISIONAL", "OPTIMAL")]
+    assert optimised, "no optimised advisory"
+    v_lo, v_hi, mtvv_limit = SPEED_MIN_MPS, SPEED_LIMIT_MPS, 3.0
+    for a in optimised:
+        assert a["objective_mode"] == 0, a  # OBJECTIVE_COMFORT
+        assert a["metrics_computed"], a
+        assert math.isfinite(a["worst_mtvv_mps2"]) and a["worst_mtvv_mps2"] > 0.0, a
+        assert a["worst_vdv_mps1_75"] > 0.0, a
+        assert 0.0 <= a["min_tyre_load_ratio"] <= 3.0 and 0.0 < a["max_deflection_m"] < 0.5, a
+        assert a["paper_objective"] > 0.0, a
+        assert 1 <= a["limited_by"] <= 5, a  # SPEED_LIMIT .. INFEASIBLE
+        if a["feasible"]:
+            j = v_hi / a["speed"] + 0.01 * a["worst_mtvv_mps2"] / mtvv_limit
+            assert abs(a["objective"] - j) <= 1e-9 * j, (a, j)
+        else:
+            assert a["limited_by"] == 5 and a["objective"] > v_hi / v_lo + 1.0, a
+    for a in run["advisories"]:
+        if a["status"] in ("FALLBACK", "REJECTED"):
+            assert not a["metrics_computed"] and a["limited_by"] == 0 and a["worst_mtvv_mps2"] == 0.0, a

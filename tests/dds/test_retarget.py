@@ -41,7 +41,10 @@ def evaluate(road, advice):
             "--spacing", repr(road["spacing"]), "--ramp", repr(road["ramp"]),
             "--count", str(road["count"]),
             "--speed", repr(advice["speed"]), "--damping-front", repr(advice["damping_front"]),
-            "--damping-rear", repr(advice["damping_rear"])]
+            "--damping-rear", repr(advice["damping_rear"]),
+            # J's v_hi in the node is min(bounds.speed_max_mps, node.road_speed_limit_mps):
+            # the scenario keeps the default road limit, 50 km/h.
+            "--speed-max", repr(50.0 / 3.6)]
     out = subprocess.run(argv, capture_output=True, text=True, timeout=60, check=True)
     return json.loads(out.stdout)["objective"]
 
