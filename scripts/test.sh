@@ -3,6 +3,8 @@
 # with apt-get where missing, Python packages in a virtual environment it creates), builds,
 # runs the Rust tests and the Python interop checks.
 #   usage: scripts/test.sh
+# Installing a missing system package needs root (apt-get; CI runs this script as root). Run as
+# another user it installs nothing: it stops with the list of missing packages instead.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 root=$(pwd)
@@ -25,6 +27,12 @@ for pkg in cmake g++ ament-cmake rosidl-core python3-rosidl rosidl-generator-c-c
   [ "$(dpkg-query -W -f='${Status}' "$pkg" 2>/dev/null)" = "install ok installed" ] || need+=("$pkg")
 done
 if [ ${#need[@]} -gt 0 ]; then
+  if [ "$(id -u)" -ne 0 ]; then
+    echo "error: missing system packages: ${need[*]}" >&2
+    echo "installing them needs root (apt-get): run scripts/test.sh as root, or first" >&2
+    echo "  sudo apt-get install ${need[*]}" >&2
+    exit 1
+  fi
   echo "installing: ${need[*]}"
   export DEBIAN_FRONTEND=noninteractive
   apt-get update -qq && apt-get install -y -qq "${need[@]}" >/dev/null
