@@ -37,6 +37,7 @@ use crate::bag::{BagError, LogContents};
 use crate::msgs::{OptimiserTrace, SpeedAdvisory, SpeedBump, Time};
 use crate::optimiser::Bounds;
 use crate::params::{Config, ParamError, ParamSet, ParamValue};
+use serde::Serialize;
 use std::collections::BTreeMap;
 use thiserror::Error;
 
@@ -94,10 +95,46 @@ pub struct TimedAdvisory {
     pub log_time_ns: u64,
     /// When it was issued (s since the first SpeedBump).
     pub time_s: f64,
-    /// Shape code of the bump's last detection before it (`SpeedBump::SHAPE_*`).
-    pub shape: u8,
+    /// The bump's last detection before it (`None` if there was none).
+    pub detection: Option<Detection>,
     /// The advisory.
     pub advisory: SpeedAdvisory,
+}
+
+/// What a bump's last detection said, as the replay table shows it beside the advice.
+#[derive(Clone, Copy, Debug)]
+pub struct Detection {
+    /// Shape code (`SpeedBump::SHAPE_*`).
+    pub shape: u8,
+    /// Estimated bump height h (m).
+    pub height_m: f64,
+    /// Estimated bump width w (m).
+    pub width_m: f64,
+    /// Vehicle speed at the detection (m/s).
+    pub ego_speed_mps: f64,
+}
+
+/// Equal when every figure has the same bits: a rejected detection's NaN equals itself, so
+/// that a replay compares equal to its repetition.
+impl PartialEq for Detection {
+    fn eq(&self, other: &Self) -> bool {
+        self.shape == other.shape
+            && self.height_m.to_bits() == other.height_m.to_bits()
+            && self.width_m.to_bits() == other.width_m.to_bits()
+            && self.ego_speed_mps.to_bits() == other.ego_speed_mps.to_bits()
+    }
+}
+
+impl Detection {
+    /// The figures of one SpeedBump.
+    pub fn of(bump: &SpeedBump) -> Self {
+        Self {
+            shape: bump.shape,
+            height_m: bump.height,
+            width_m: bump.width,
+            ego_speed_mps: bump.ego_speed,
+        }
+    }
 }
 
 /// What a replay produced.
@@ -156,7 +193,7 @@ struct Sim<'a> {
     next: usize,
     start_ns: u64,
     advisor: Advisor,
-    shapes: BTreeMap<u32, u8>,
+    detections: BTreeMap<u32, Detection>,
     out: Vec<TimedAdvisory>,
     traces: Vec<(u64, OptimiserTrace)>,
 }
@@ -172,11 +209,7 @@ impl Sim<'_> {
             self.out.push(TimedAdvisory {
                 log_time_ns: now_ns,
                 time_s: self.seconds(now_ns),
-                shape: self
-                    .shapes
-                    .get(&advisory.bump_id)
-                    .copied()
-                    .unwrap_or(u8::MAX),
+                detection: self.detections.get(&advisory.bump_id).copied(),
                 advisory,
             });
         }
@@ -200,7 +233,7 @@ impl Sim<'_> {
     fn detect(&mut self, now_ns: u64) {
         let (_, bump) = &self.bumps[self.next];
         self.next += 1;
-        self.shapes.insert(bump.id, bump.shape);
+        self.detections.insert(bump.id, Detection::of(bump));
         let now_s = self.seconds(now_ns);
         if let Some(rejected) = self.advisor.on_detection(bump, now_s) {
             self.emit(vec![rejected], now_ns);
@@ -257,7 +290,7 @@ pub fn replay(
         next: 0,
         start_ns,
         advisor: Advisor::new(settings),
-        shapes: BTreeMap::new(),
+        detections: BTreeMap::new(),
         out: Vec::new(),
         traces: Vec::new(),
     };
@@ -313,7 +346,7 @@ pub fn replay(
 pub fn recorded(contents: &LogContents) -> Result<Vec<TimedAdvisory>, BagError> {
     let bumps = contents.speed_bumps()?;
     let start_ns = bumps.first().map_or(0, |(t, _)| *t);
-    let mut shapes: BTreeMap<u32, u8> = BTreeMap::new();
+    let mut detections: BTreeMap<u32, Detection> = BTreeMap::new();
     let mut bump_iter = bumps.iter().peekable();
     let mut out = Vec::new();
     for (t, advisory) in contents.advisories()? {
@@ -321,13 +354,13 @@ pub fn recorded(contents: &LogContents) -> Result<Vec<TimedAdvisory>, BagError> 
             if *tb > t {
                 break;
             }
-            shapes.insert(b.id, b.shape);
+            detections.insert(b.id, Detection::of(b));
             bump_iter.next();
         }
         out.push(TimedAdvisory {
             log_time_ns: t,
             time_s: t.saturating_sub(start_ns) as f64 * 1e-9,
-            shape: shapes.get(&advisory.bump_id).copied().unwrap_or(u8::MAX),
+            detection: detections.get(&advisory.bump_id).copied(),
             advisory,
         });
     }
@@ -537,56 +570,229 @@ pub fn status_name(code: u8) -> &'static str {
     }
 }
 
-/// The advisories as a text table: time (s since the first SpeedBump), bump id, shape,
-/// status, speed (km/h), front and rear damping (N s/m), F, improvement (1 − F, %), and the
-/// reason where there is one.
+/// What the table's columns mean, printed below it.
+pub const TABLE_LEGEND: &str = "\
+legend: h, w: the bump's last detected height and width; dist: front axle to the first bump,
+  dead-reckoned; ego: speed at the last detection; v: advised speed, to reach at the first bump
+  and hold over the field; c_f, c_r: dampers in rebound; decel: constant deceleration from ego
+  to v within dist (inf: no distance left); obj: the objective minimised (J in comfort mode, F
+  in paper mode); improv: 1 - the paper's F, against 40 km/h with 500/500 N s/m on the same road;
+  lift: a tyre leaves the road; feas: every comfort and safety limit met; limited_by: what
+  stops a faster crossing; -: not computed (FALLBACK, REJECTED).
+";
+
+/// The table's name of a detection's shape (`?` when no detection preceded the advisory).
+fn detection_shape(d: Option<&Detection>) -> String {
+    d.map_or_else(|| "?".to_string(), |d| shape_name(d.shape))
+}
+
+/// The advisories as a text table, one row per advisory, then [`TABLE_LEGEND`]: time (s
+/// since the first SpeedBump), bump id, shape, status, the detection's h and w (m), distance
+/// to the bump (m), ego speed and advised speed (m/s and km/h), front and rear damping
+/// (N s/m), required deceleration (m/s²), objective, improvement (1 − F, %), wheel lift,
+/// feasible, limited_by, and the reason where there is one. Figures not computed are `-`.
 pub fn table(advisories: &[TimedAdvisory]) -> String {
-    let mut out = format!(
-        "{:>8}  {:>5}  {:<11}  {:<11}  {:>6}  {:>7}  {:>7}  {:>7}  {:>7}  {}\n",
-        "time_s", "bump", "shape", "status", "km/h", "c_f", "c_r", "F", "improv", "reason"
-    );
-    out.push_str(&format!(
-        "{:>8}  {:>5}  {:<11}  {:<11}  {:>6}  {:>7}  {:>7}  {:>7}  {:>7}\n",
-        "", "", "", "", "", "N s/m", "N s/m", "", "%"
-    ));
+    const HEAD: [&str; 20] = [
+        "time_s",
+        "bump",
+        "shape",
+        "status",
+        "h",
+        "w",
+        "dist",
+        "ego",
+        "ego",
+        "v",
+        "v",
+        "c_f",
+        "c_r",
+        "decel",
+        "obj",
+        "improv",
+        "lift",
+        "feas",
+        "limited_by",
+        "reason",
+    ];
+    const UNITS: [&str; 20] = [
+        "", "", "", "", "m", "m", "m", "m/s", "km/h", "m/s", "km/h", "N s/m", "N s/m", "m/s2", "",
+        "%", "", "", "", "",
+    ];
+    let line = |c: &[String]| {
+        let row = format!(
+            "{:>8}  {:>5}  {:<11}  {:<11}  {:>6}  {:>5}  {:>7}  {:>5}  {:>6}  {:>5}  {:>6}  {:>6}  {:>6}  {:>6}  {:>7}  {:>6}  {:<4}  {:<4}  {:<15}  {}",
+            c[0], c[1], c[2], c[3], c[4], c[5], c[6], c[7], c[8], c[9], c[10], c[11], c[12],
+            c[13], c[14], c[15], c[16], c[17], c[18], c[19]
+        );
+        format!("{}\n", row.trim_end())
+    };
+    let strings = |c: [&str; 20]| c.map(str::to_string);
+    let mut out = line(&strings(HEAD));
+    out.push_str(&line(&strings(UNITS)));
+    let dash = || "-".to_string();
+    let yes_no = |b: bool| if b { "yes" } else { "no" }.to_string();
     for t in advisories {
         let a = &t.advisory;
-        let (speed, cf, cr, f, imp) = match a.status {
-            SpeedAdvisory::STATUS_REJECTED => {
-                ("-".into(), "-".into(), "-".into(), "-".into(), "-".into())
-            }
-            SpeedAdvisory::STATUS_FALLBACK => (
-                format!("{:.2}", a.speed * 3.6),
-                format!("{:.0}", a.damping_front),
-                format!("{:.0}", a.damping_rear),
-                "-".into(),
-                "-".into(),
+        let d = t.detection.as_ref();
+        let (h, w, ego, ego_kmh) = match d {
+            Some(d) => (
+                format!("{:.4}", d.height_m),
+                format!("{:.3}", d.width_m),
+                format!("{:.2}", d.ego_speed_mps),
+                format!("{:.1}", d.ego_speed_mps * 3.6),
             ),
-            _ => (
+            None => (dash(), dash(), dash(), dash()),
+        };
+        let advised = a.status != SpeedAdvisory::STATUS_REJECTED;
+        let (v, v_kmh, cf, cr, decel) = if advised {
+            (
+                format!("{:.2}", a.speed),
                 format!("{:.2}", a.speed * 3.6),
                 format!("{:.0}", a.damping_front),
                 format!("{:.0}", a.damping_rear),
+                format!("{:.2}", a.required_deceleration),
+            )
+        } else {
+            (dash(), dash(), dash(), dash(), dash())
+        };
+        let (obj, imp, lift, feas, limited) = if a.metrics_computed {
+            (
                 format!("{:.4}", a.objective),
                 format!("{:.1}", a.improvement * 100.0),
-            ),
+                yes_no(a.wheel_lift),
+                yes_no(a.feasible),
+                limited_by_name(a.limited_by).to_string(),
+            )
+        } else {
+            (dash(), dash(), dash(), dash(), dash())
         };
-        let row = format!(
-            "{:>8.3}  {:>5}  {:<11}  {:<11}  {:>6}  {:>7}  {:>7}  {:>7}  {:>7}  {}",
-            t.time_s,
-            a.bump_id,
-            shape_name(t.shape),
-            status_name(a.status),
-            speed,
+        out.push_str(&line(&[
+            format!("{:.3}", t.time_s),
+            a.bump_id.to_string(),
+            detection_shape(d),
+            status_name(a.status).to_string(),
+            h,
+            w,
+            format!("{:.1}", a.distance_to_bump),
+            ego,
+            ego_kmh,
+            v,
+            v_kmh,
             cf,
             cr,
-            f,
+            decel,
+            obj,
             imp,
-            a.reason
-        );
-        out.push_str(row.trim_end());
+            lift,
+            feas,
+            limited,
+            a.reason.clone(),
+        ]));
+    }
+    out.push_str(TABLE_LEGEND);
+    out
+}
+
+/// Name of a `LIMITED_BY_*` code, as the table and the JSON print it.
+pub fn limited_by_name(code: u8) -> &'static str {
+    match crate::advisor::advisory::limited_by_of_code(code) {
+        Some(l) => l.name(),
+        None if code == SpeedAdvisory::LIMITED_BY_NOT_COMPUTED => "not_computed",
+        None => "?",
+    }
+}
+
+/// One advisory of a replay as `replay --json` prints it: SI units, keys carry them; `null`
+/// where a figure is not computed (FALLBACK and REJECTED: `metrics_computed` false; no speed,
+/// dampings or deceleration for REJECTED), where no detection preceded it, and where a value
+/// is not finite (a required deceleration with no distance left, a NaN estimate of a rejected
+/// detection).
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct AdvisoryRow {
+    /// When it was issued (s since the first SpeedBump).
+    pub time_s: f64,
+    /// The SpeedBump id it is for.
+    pub bump_id: u32,
+    /// Shape of the bump's last detection (`trapezoid`, `half_sine`, `rectangular`).
+    pub shape: Option<String>,
+    /// `OPTIMAL`, `PROVISIONAL`, `FALLBACK` or `REJECTED`.
+    pub status: &'static str,
+    /// The last detection's height estimate (m).
+    pub height_m: Option<f64>,
+    /// The last detection's width estimate (m).
+    pub width_m: Option<f64>,
+    /// The vehicle speed at the last detection (m/s).
+    pub ego_speed_mps: Option<f64>,
+    /// Front axle to the first bump, dead-reckoned (m).
+    pub distance_to_bump_m: f64,
+    /// Advised speed (m/s).
+    pub speed_mps: Option<f64>,
+    /// Advised front damper coefficient in rebound (N s/m).
+    pub damping_front_ns_per_m: Option<f64>,
+    /// Advised rear damper coefficient in rebound (N s/m).
+    pub damping_rear_ns_per_m: Option<f64>,
+    /// Constant deceleration from the ego speed to the advised one within the distance (m/s²).
+    pub required_deceleration_mps2: Option<f64>,
+    /// Whether the figures below were computed (simulated at the advised point).
+    pub metrics_computed: bool,
+    /// The objective minimised (J in comfort mode, F in paper mode).
+    pub objective: Option<f64>,
+    /// The paper's F at the advice (1 = the reference point).
+    pub paper_objective: Option<f64>,
+    /// 1 − the paper's F (a fraction, not %).
+    pub improvement: Option<f64>,
+    /// Whether a tyre leaves the road at the advice.
+    pub wheel_lift: Option<bool>,
+    /// Whether every comfort and safety limit is met.
+    pub feasible: Option<bool>,
+    /// What stops a faster crossing (`speed_limit`, `comfort`, ...).
+    pub limited_by: Option<&'static str>,
+    /// Why rejected, fallback or stopped; empty otherwise.
+    pub reason: String,
+}
+
+impl AdvisoryRow {
+    /// The row of one replayed (or recorded) advisory.
+    pub fn of(t: &TimedAdvisory) -> Self {
+        let a = &t.advisory;
+        let finite = |x: f64| x.is_finite().then_some(x);
+        let advised = a.status != SpeedAdvisory::STATUS_REJECTED;
+        let given = |x: f64| if advised { finite(x) } else { None };
+        let computed = |x: f64| if a.metrics_computed { finite(x) } else { None };
+        let d = t.detection.as_ref();
+        Self {
+            time_s: t.time_s,
+            bump_id: a.bump_id,
+            shape: d.map(|d| shape_name(d.shape)),
+            status: status_name(a.status),
+            height_m: d.and_then(|d| finite(d.height_m)),
+            width_m: d.and_then(|d| finite(d.width_m)),
+            ego_speed_mps: d.and_then(|d| finite(d.ego_speed_mps)),
+            distance_to_bump_m: a.distance_to_bump,
+            speed_mps: given(a.speed),
+            damping_front_ns_per_m: given(a.damping_front),
+            damping_rear_ns_per_m: given(a.damping_rear),
+            required_deceleration_mps2: given(a.required_deceleration),
+            metrics_computed: a.metrics_computed,
+            objective: computed(a.objective),
+            paper_objective: computed(a.paper_objective),
+            improvement: computed(a.improvement),
+            wheel_lift: a.metrics_computed.then_some(a.wheel_lift),
+            feasible: a.metrics_computed.then_some(a.feasible),
+            limited_by: a.metrics_computed.then(|| limited_by_name(a.limited_by)),
+            reason: a.reason.clone(),
+        }
+    }
+}
+
+/// The advisories as JSON lines: one [`AdvisoryRow`] object per line, in issue order.
+pub fn json_lines(advisories: &[TimedAdvisory]) -> Result<String, serde_json::Error> {
+    let mut out = String::new();
+    for t in advisories {
+        out.push_str(&serde_json::to_string(&AdvisoryRow::of(t))?);
         out.push('\n');
     }
-    out
+    Ok(out)
 }
 
 #[cfg(test)]

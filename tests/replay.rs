@@ -89,3 +89,140 @@ fn a_bag_made_by_replay_replays_identically() {
     )
     .is_empty());
 }
+
+/// The replay of the first bag with its recorded parameters, with the SpeedBumps it read.
+fn first_bag_replay() -> (
+    Vec<(u64, speed_advisor::msgs::SpeedBump)>,
+    Vec<replay::TimedAdvisory>,
+) {
+    let contents = read_log(&bags()[0]).unwrap();
+    let (config, _) = recorded_config(&contents, &Config::default()).unwrap();
+    let bumps = contents.speed_bumps().unwrap();
+    let r = replay::replay(
+        &bumps,
+        settings_of(&config).unwrap(),
+        ReplayOptions::default(),
+    )
+    .unwrap();
+    (bumps, r.advisories)
+}
+
+/// The last SpeedBump of `id` logged at or before `log_time_ns`, found from the input alone.
+fn last_detection(
+    bumps: &[(u64, speed_advisor::msgs::SpeedBump)],
+    id: u32,
+    log_time_ns: u64,
+) -> &speed_advisor::msgs::SpeedBump {
+    bumps
+        .iter()
+        .filter(|(t, b)| b.id == id && *t <= log_time_ns)
+        .last()
+        .map(|(_, b)| b)
+        .expect("a detection before each advisory")
+}
+
+#[test]
+fn table_shows_detection_distance_speeds_in_both_units_and_a_legend() {
+    let (bumps, advisories) = first_bag_replay();
+    let text = replay::table(&advisories);
+    let lines: Vec<&str> = text.lines().collect();
+    let head: Vec<&str> = lines[0].split_whitespace().collect();
+    for col in [
+        "h",
+        "w",
+        "dist",
+        "ego",
+        "v",
+        "decel",
+        "lift",
+        "feas",
+        "limited_by",
+    ] {
+        assert!(head.contains(&col), "column {col}: {}", lines[0]);
+    }
+    assert!(lines[1].contains("km/h") && lines[1].contains("m/s"));
+    let rows: Vec<Vec<&str>> = lines[2..2 + advisories.len()]
+        .iter()
+        .map(|l| l.split_whitespace().collect())
+        .collect();
+    assert!(
+        lines[2 + advisories.len()].starts_with("legend: "),
+        "{text}"
+    );
+    let mut seen_rejected = false;
+    for (row, t) in rows.iter().zip(&advisories) {
+        let a = &t.advisory;
+        let b = last_detection(&bumps, a.bump_id, t.log_time_ns);
+        assert_eq!(row[1], a.bump_id.to_string());
+        assert_eq!(row[4], format!("{:.4}", b.height), "{row:?}");
+        assert_eq!(row[5], format!("{:.3}", b.width), "{row:?}");
+        assert_eq!(row[6], format!("{:.1}", a.distance_to_bump), "{row:?}");
+        assert_eq!(row[7], format!("{:.2}", b.ego_speed), "{row:?}");
+        assert_eq!(row[8], format!("{:.1}", b.ego_speed * 3.6), "{row:?}");
+        if a.status == SpeedAdvisory::STATUS_REJECTED {
+            seen_rejected = true;
+            assert!(row[9..19].iter().all(|c| *c == "-"), "{row:?}");
+            assert!(
+                row[19..].join(" ").starts_with("invalid input: "),
+                "{row:?}"
+            );
+        } else {
+            assert_eq!(row[9], format!("{:.2}", a.speed), "{row:?}");
+            assert_eq!(row[10], format!("{:.2}", a.speed * 3.6), "{row:?}");
+            assert_eq!(row[13], format!("{:.2}", a.required_deceleration));
+            assert!(a.metrics_computed, "{row:?}");
+            assert_eq!(row[16], if a.wheel_lift { "yes" } else { "no" });
+            assert_eq!(row[17], if a.feasible { "yes" } else { "no" });
+            assert_eq!(row[18], replay::limited_by_name(a.limited_by));
+            assert_ne!(row[18], "not_computed");
+        }
+    }
+    assert!(seen_rejected, "the bag holds an invalid detection: {text}");
+}
+
+/// A JSON number equals `x` up to the last bit or two (serde_json's parser rounds).
+fn assert_close(v: &serde_json::Value, x: f64) {
+    let got = v
+        .as_f64()
+        .unwrap_or_else(|| panic!("{v} is no number, want {x}"));
+    assert!((got - x).abs() <= 1e-12 * x.abs().max(1.0), "{got} != {x}");
+}
+
+#[test]
+fn json_is_one_object_per_advisory_with_si_keys() {
+    let (bumps, advisories) = first_bag_replay();
+    let text = replay::json_lines(&advisories).unwrap();
+    let objects: Vec<serde_json::Value> = text
+        .lines()
+        .map(|l| serde_json::from_str(l).expect("each line one JSON object"))
+        .collect();
+    assert_eq!(objects.len(), advisories.len());
+    for (o, t) in objects.iter().zip(&advisories) {
+        let a = &t.advisory;
+        let b = last_detection(&bumps, a.bump_id, t.log_time_ns);
+        assert_eq!(o["bump_id"], a.bump_id);
+        assert_close(&o["time_s"], t.time_s);
+        assert_close(&o["distance_to_bump_m"], a.distance_to_bump);
+        assert_close(&o["ego_speed_mps"], b.ego_speed);
+        assert_close(&o["width_m"], b.width);
+        assert_eq!(o["metrics_computed"], a.metrics_computed);
+        if a.status == SpeedAdvisory::STATUS_REJECTED {
+            assert_eq!(o["status"], "REJECTED");
+            // The rejected detection's NaN height is no number: null.
+            assert!(o["speed_mps"].is_null() && o["objective"].is_null(), "{o}");
+            assert_eq!(o["height_m"].is_null(), !b.height.is_finite(), "{o}");
+        } else {
+            assert_close(&o["height_m"], b.height);
+            assert_close(&o["speed_mps"], a.speed);
+            assert_close(&o["damping_front_ns_per_m"], a.damping_front);
+            assert_close(&o["damping_rear_ns_per_m"], a.damping_rear);
+            assert_close(&o["required_deceleration_mps2"], a.required_deceleration);
+            assert_close(&o["objective"], a.objective);
+            assert_close(&o["paper_objective"], a.paper_objective);
+            assert_close(&o["improvement"], a.improvement);
+            assert_eq!(o["feasible"], a.feasible);
+            assert_eq!(o["wheel_lift"], a.wheel_lift);
+            assert_eq!(o["limited_by"], replay::limited_by_name(a.limited_by));
+        }
+    }
+}

@@ -46,6 +46,20 @@ pub fn limited_by_code(limit: LimitedBy) -> u8 {
     }
 }
 
+/// The limit of a `LIMITED_BY_*` code; `None` for NOT_COMPUTED or an unknown code.
+pub fn limited_by_of_code(code: u8) -> Option<LimitedBy> {
+    [
+        LimitedBy::SpeedLimit,
+        LimitedBy::Comfort,
+        LimitedBy::TyreLoad,
+        LimitedBy::Deflection,
+        LimitedBy::Infeasible,
+        LimitedBy::PaperObjective,
+    ]
+    .into_iter()
+    .find(|l| limited_by_code(*l) == code)
+}
+
 /// Whether every figure an optimised advisory would publish from `e` is finite: a diverged
 /// simulation or a NaN metric must never be advised (it would read as objective 0, perfect).
 pub fn is_finite_evaluation(e: &Evaluation) -> bool {

@@ -49,6 +49,10 @@ pub struct ReplayArgs {
     /// Relative tolerance on the final objective F for --check (%).
     #[arg(long, default_value_t = 100.0 * replay::DEFAULT_TOLERANCE, value_name = "PERCENT")]
     pub tolerance: f64,
+    /// Print one JSON object per advisory (one per line, SI keys) instead of the table; with
+    /// --check, the check's summary goes to stderr.
+    #[arg(long, conflicts_with = "publish")]
+    pub json: bool,
     /// Simulated time each optimiser job takes (s).
     #[arg(long, default_value_t = 0.0, value_name = "S")]
     pub job_time: f64,
@@ -142,7 +146,11 @@ pub fn run(args: ReplayArgs) -> Result<ExitCode> {
         }
     }
     let mut out = std::io::stdout().lock();
-    let text = replay::table(&result.advisories);
+    let text = if args.json {
+        replay::json_lines(&result.advisories)?
+    } else {
+        replay::table(&result.advisories)
+    };
     match out.write_all(text.as_bytes()) {
         Err(e) if e.kind() == std::io::ErrorKind::BrokenPipe => return Ok(ExitCode::SUCCESS),
         other => other.context("writing to stdout")?,
@@ -163,12 +171,18 @@ pub fn run(args: ReplayArgs) -> Result<ExitCode> {
         .collect();
     let mismatches = replay::check(&recorded, &replayed, &bounds, args.tolerance / 100.0);
     if mismatches.is_empty() {
-        println!(
+        let summary = format!(
             "check: OK: {} recorded and {} replayed advisories agree (tolerance {} % on F)",
             recorded.len(),
             replayed.len(),
             args.tolerance
         );
+        // With --json, stdout holds only the JSON lines.
+        if args.json {
+            eprintln!("{summary}");
+        } else {
+            println!("{summary}");
+        }
         return Ok(ExitCode::SUCCESS);
     }
     for m in &mismatches {
