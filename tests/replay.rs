@@ -115,8 +115,8 @@ fn last_detection(
 ) -> &speed_advisor::msgs::SpeedBump {
     bumps
         .iter()
-        .filter(|(t, b)| b.id == id && *t <= log_time_ns)
-        .last()
+        .rev()
+        .find(|(t, b)| b.id == id && *t <= log_time_ns)
         .map(|(_, b)| b)
         .expect("a detection before each advisory")
 }
