@@ -773,9 +773,18 @@ fn unwritable_log_directory_is_reported_and_logging_resumes() {
     // The fault goes away: the next retry resumes logging.
     std::fs::remove_file(&blocker).unwrap();
     let now = T0_NS + 3 * RETRY_INTERVAL_NS;
-    let _ = recorder.tick(now);
+    // The writer thread reports the new file once it has opened it: the tick itself may
+    // already return the event (a fast thread), else it comes later; wait for it, bounded.
+    let mut event = recorder.tick(now);
     assert!(recorder.wait_idle(idle));
-    let event = recorder.poll_event();
+    let deadline = std::time::Instant::now() + idle;
+    if event.is_none() {
+        event = recorder.poll_event();
+    }
+    while event.is_none() && std::time::Instant::now() < deadline {
+        std::thread::sleep(std::time::Duration::from_millis(5));
+        event = recorder.poll_event();
+    }
     assert!(matches!(event, Some(Event::Resumed(_))), "{event:?}");
     assert_eq!(recorder.status().level, DiagnosticStatus::OK);
     for i in 0..3 {
