@@ -6,6 +6,7 @@ a script inside a private network namespace."""
 import os
 import socket
 import subprocess
+import time
 import sys
 from dataclasses import dataclass, field
 
@@ -205,6 +206,25 @@ def _die_with_parent() -> None:
     import signal
     PR_SET_PDEATHSIG = 1
     ctypes.CDLL("libc.so.6", use_errno=True).prctl(PR_SET_PDEATHSIG, signal.SIGTERM)
+
+
+class DiscoveryError(Exception):
+    """The node's endpoints did not match ours in time, or the node exited first."""
+
+
+def wait_for_discovery(node: subprocess.Popen, writers=(), readers=(), timeout_s: float = 15.0,
+                       what: str = "the node's endpoints") -> float:
+    """Waits, bounded in time, until every writer and reader has matched the node; returns the
+    seconds it took. Raises DiscoveryError (with a reason) on timeout or if the node exits."""
+    start = time.monotonic()
+    while time.monotonic() - start < timeout_s:
+        if (all(w.get_publication_matched_status().current_count > 0 for w in writers)
+                and all(r.get_subscription_matched_status().current_count > 0 for r in readers)):
+            return time.monotonic() - start
+        if node.poll() is not None:
+            raise DiscoveryError(f"node exited early with {node.returncode}")
+        time.sleep(0.05)
+    raise DiscoveryError(f"DDS discovery failed: {what} did not match within {timeout_s:g} s")
 
 
 def start_node(binary: str, ros_args: list[str], log_path: str) -> subprocess.Popen:

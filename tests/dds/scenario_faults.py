@@ -26,7 +26,7 @@ import time
 from dataclasses import dataclass
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-from rosdds import (CYCLONE_CONFIG, STATUS, DiagnosticArray_, Header_, SpeedAdvisory_, SpeedBump_,
+from rosdds import (DiscoveryError, wait_for_discovery, CYCLONE_CONFIG, STATUS, DiagnosticArray_, Header_, SpeedAdvisory_, SpeedBump_,
                     assert_in_private_netns, start_node)
 
 assert_in_private_netns()
@@ -79,17 +79,12 @@ diag_reader = DataReader(dp, Topic(dp, "rt/diagnostics", DiagnosticArray_),
 
 
 def wait_match(w, what, timeout_s=15.0):
-    deadline = time.monotonic() + timeout_s
-    while time.monotonic() < deadline:
-        if w.get_publication_matched_status().current_count > 0:
-            return True
-        if node.poll() is not None:
-            result["errors"].append(f"node exited early with {node.returncode}")
-            emit(2)
-        time.sleep(0.05)
-    result["errors"].append(f"DDS discovery failed: {what} did not match the node within {timeout_s} s")
-    node.send_signal(signal.SIGTERM)
-    emit(2)
+    try:
+        wait_for_discovery(node, [w], timeout_s=timeout_s, what=what)
+    except DiscoveryError as e:
+        result["errors"].append(str(e))
+        node.send_signal(signal.SIGTERM)
+        emit(2)
 
 
 def pump(until, stop=lambda: False):

@@ -14,7 +14,7 @@ import sys
 import time
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-from rosdds import (CYCLONE_CONFIG, STATUS, DiagnosticArray_, SpeedAdvisory_, SpeedBump_,
+from rosdds import (DiscoveryError, wait_for_discovery, CYCLONE_CONFIG, STATUS, DiagnosticArray_, SpeedAdvisory_, SpeedBump_,
                     assert_in_private_netns, start_node)
 
 assert_in_private_netns()
@@ -69,19 +69,13 @@ advice_qos = Qos(reliable, Policy.Durability.TransientLocal, Policy.History.Keep
 reader = DataReader(dp, advice_topic, qos=advice_qos)
 diag_reader = DataReader(dp, diag_topic, qos=Qos(reliable, Policy.Durability.Volatile, Policy.History.KeepLast(10)))
 
-deadline = time.monotonic() + 15.0
-while time.monotonic() < deadline:
-    if writer.get_publication_matched_status().current_count > 0 and reader.get_subscription_matched_status().current_count > 0:
-        break
-    if node.poll() is not None:
-        result["errors"].append(f"node exited early with {node.returncode}")
-        emit(2)
-    time.sleep(0.05)
-else:
-    result["errors"].append("DDS discovery failed: no match with the node's speed_bump reader and speed_advisory writer within 15 s")
+try:
+    result["discovery_s"] = wait_for_discovery(node, [writer], [reader],
+                                               what="the node's speed_bump reader and speed_advisory writer")
+except DiscoveryError as e:
+    result["errors"].append(str(e))
     node.send_signal(signal.SIGTERM)
     emit(2)
-result["discovery_s"] = 15.0 - (deadline - time.monotonic())
 
 
 def pump(until, stop=lambda: False):

@@ -15,7 +15,7 @@ import sys
 import time
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-from rosdds import (CYCLONE_CONFIG, PARAMETER_DOUBLE, PARAMETER_STRING, STATUS,  # noqa: E402
+from rosdds import (DiscoveryError, wait_for_discovery, CYCLONE_CONFIG, PARAMETER_DOUBLE, PARAMETER_STRING, STATUS,  # noqa: E402
                     GetParametersReplyCyclone_, GetParametersRequestCyclone_, Parameter_,
                     ParameterEvent_, ParameterValue_, SetParametersReplyCyclone_,
                     SetParametersRequestCyclone_, SpeedAdvisory_, SpeedBump_,
@@ -81,20 +81,11 @@ bump_w = DataWriter(dp, Topic(dp, "rt/speed_bump", SpeedBump_), qos=volatile)
 advice_r = DataReader(dp, Topic(dp, "rt/speed_advisory", SpeedAdvisory_),
                       qos=Qos(reliable, Policy.Durability.TransientLocal, Policy.History.KeepLast(50)))
 
-deadline = time.monotonic() + 15.0
-while time.monotonic() < deadline:
-    writers = [get_w, set_w, bump_w]
-    readers = [get_r, set_r, events_r, advice_r]
-    if (all(w.get_publication_matched_status().current_count > 0 for w in writers)
-            and all(r.get_subscription_matched_status().current_count > 0 for r in readers)):
-        break
-    if node.poll() is not None:
-        result["errors"].append(f"node exited early with {node.returncode}")
-        emit(2)
-    time.sleep(0.05)
-else:
-    result["errors"].append("DDS discovery failed: the node's parameter services, parameter_events, "
-                            "speed_bump or speed_advisory did not match within 15 s")
+try:
+    wait_for_discovery(node, [get_w, set_w, bump_w], [get_r, set_r, events_r, advice_r],
+                       what="the node's parameter services, parameter_events, speed_bump or speed_advisory")
+except DiscoveryError as e:
+    result["errors"].append(str(e))
     stop_node()
     emit(2)
 

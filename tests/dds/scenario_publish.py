@@ -15,7 +15,7 @@ import sys
 import time
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-from rosdds import CYCLONE_CONFIG, STATUS, SpeedAdvisory_, assert_in_private_netns, start_node  # noqa: E402
+from rosdds import DiscoveryError, wait_for_discovery, CYCLONE_CONFIG, STATUS, SpeedAdvisory_, assert_in_private_netns, start_node  # noqa: E402
 
 assert_in_private_netns()
 os.environ["CYCLONEDDS_URI"] = CYCLONE_CONFIG
@@ -41,13 +41,12 @@ node = start_node(binary, [
 dp = DomainParticipant(0)
 reader = DataReader(dp, Topic(dp, "rt/speed_advisory", SpeedAdvisory_),
                     qos=Qos(Policy.Reliability.Reliable(duration(seconds=1)), Policy.Durability.TransientLocal, Policy.History.KeepLast(100)))
-deadline = time.monotonic() + 15.0
-while reader.get_subscription_matched_status().current_count == 0:
-    if time.monotonic() > deadline or node.poll() is not None:
-        result["errors"].append(f"DDS discovery with the node failed (node exit {node.poll()})")
-        node.send_signal(signal.SIGTERM)
-        emit(2)
-    time.sleep(0.05)
+try:
+    wait_for_discovery(node, readers=[reader])
+except DiscoveryError as e:
+    result["errors"].append(str(e))
+    node.send_signal(signal.SIGTERM)
+    emit(2)
 
 player = subprocess.Popen([binary, "replay", bag, "--publish", "--rate", "2", "--wait-for-subscriber", "15"],
                           stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)

@@ -15,7 +15,7 @@ import time
 from dataclasses import dataclass, field
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-from rosdds import CYCLONE_CONFIG, STATUS, Header_, SpeedAdvisory_, SpeedBump_, assert_in_private_netns, start_node
+from rosdds import DiscoveryError, wait_for_discovery, CYCLONE_CONFIG, STATUS, Header_, SpeedAdvisory_, SpeedBump_, assert_in_private_netns, start_node
 
 assert_in_private_netns()
 os.environ["CYCLONEDDS_URI"] = CYCLONE_CONFIG
@@ -75,18 +75,10 @@ reader = DataReader(dp, Topic(dp, "rt/speed_advisory", SpeedAdvisory_),
 traces = DataReader(dp, Topic(dp, "rt/speed_advisor/trace", OptimiserTrace_),
                     qos=Qos(reliable, Policy.Durability.Volatile, Policy.History.KeepLast(100)))
 
-deadline = time.monotonic() + 15.0
-while time.monotonic() < deadline:
-    if (writer.get_publication_matched_status().current_count > 0
-            and reader.get_subscription_matched_status().current_count > 0
-            and traces.get_subscription_matched_status().current_count > 0):
-        break
-    if node.poll() is not None:
-        result["errors"].append(f"node exited early with {node.returncode}")
-        emit(2)
-    time.sleep(0.05)
-else:
-    result["errors"].append("DDS discovery failed within 15 s")
+try:
+    wait_for_discovery(node, [writer], [reader, traces])
+except DiscoveryError as e:
+    result["errors"].append(str(e))
     node.send_signal(signal.SIGTERM)
     emit(2)
 

@@ -16,7 +16,7 @@ import time
 from dataclasses import dataclass, field
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-from rosdds import CYCLONE_CONFIG, STATUS, SpeedAdvisory_, SpeedBump_, Time_, assert_in_private_netns, start_node
+from rosdds import DiscoveryError, wait_for_discovery, CYCLONE_CONFIG, STATUS, SpeedAdvisory_, SpeedBump_, Time_, assert_in_private_netns, start_node
 
 assert_in_private_netns()
 os.environ["CYCLONEDDS_URI"] = CYCLONE_CONFIG
@@ -92,21 +92,10 @@ advice = DataReader(dp, Topic(dp, "rt/speed_advisory", SpeedAdvisory_), qos=latc
 limits = DataReader(dp, Topic(dp, "rt" + LIMIT_TOPIC, VelocityLimit_), qos=latched)
 clears = DataReader(dp, Topic(dp, "rt" + CLEAR_TOPIC, VelocityLimitClearCommand_), qos=latched)
 
-deadline = time.monotonic() + 15.0
-while time.monotonic() < deadline:
-    matched = (writer.get_publication_matched_status().current_count > 0
-               and advice.get_subscription_matched_status().current_count > 0)
-    if mode == "on":
-        matched = (matched and limits.get_subscription_matched_status().current_count > 0
-                   and clears.get_subscription_matched_status().current_count > 0)
-    if matched:
-        break
-    if node.poll() is not None:
-        result["errors"].append(f"node exited early with {node.returncode}")
-        emit(2)
-    time.sleep(0.05)
-else:
-    result["errors"].append("DDS discovery failed within 15 s")
+try:
+    wait_for_discovery(node, [writer], [advice, limits, clears] if mode == "on" else [advice])
+except DiscoveryError as e:
+    result["errors"].append(str(e))
     node.send_signal(signal.SIGTERM)
     emit(2)
 # Off: give the node's (absent) writers time to be discovered before watching.
