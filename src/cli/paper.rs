@@ -109,6 +109,31 @@ fn responses(
     Ok((samples, running.points))
 }
 
+/// The "before" (grey) and "after" (blue) curves of one shape's figures, labelled with each
+/// point's speed (km/h) and dampers (N s/m), so that every figure of a shape reads alike.
+fn before_after(r: &ShapeResult, before: Vec<(f64, f64)>, after: Vec<(f64, f64)>) -> Vec<Series> {
+    let label = |name: &str, p: &OperatingPoint| {
+        format!(
+            "{name} ({:.2} km/h, {:.0}/{:.0})",
+            p.speed_mps * 3.6,
+            p.damping_front_ns_per_m,
+            p.damping_rear_ns_per_m
+        )
+    };
+    vec![
+        Series {
+            label: label("before", &r.before.point),
+            color: RGBColor(140, 140, 140),
+            points: before,
+        },
+        Series {
+            label: label("after", &r.after.point),
+            color: RGBColor(31, 119, 180),
+            points: after,
+        },
+    ]
+}
+
 fn response_figure(
     path: &Path,
     shape: BumpShape,
@@ -119,64 +144,34 @@ fn response_figure(
     let stride = 5;
     let (before, f_before) = responses(objective, &r.before, until_s, stride)?;
     let (after, f_after) = responses(objective, &r.after, until_s, stride)?;
-    let grey = RGBColor(140, 140, 140);
-    let blue = RGBColor(31, 119, 180);
-    let label_before = "before (40 km/h, 500/500)".to_string();
-    let label_after = format!(
-        "after ({:.2} km/h, {:.0}/{:.0})",
-        r.after.point.speed_mps * 3.6,
-        r.after.point.damping_front_ns_per_m,
-        r.after.point.damping_rear_ns_per_m
-    );
-    let curve = |label: &str, color, samples: &[Sample], f: fn(&Sample) -> f64| Series {
-        label: label.to_string(),
-        color,
-        points: samples.iter().map(|s| (s.t_s, f(s))).collect(),
+    let curves = |f: fn(&Sample) -> f64| {
+        let points = |samples: &[Sample]| samples.iter().map(|s| (s.t_s, f(s))).collect();
+        before_after(r, points(&before), points(&after))
     };
     let panels = [
         Panel {
             title: "(a) objective F(t) over the samples so far".into(),
             x_label: "t (s)",
             y_label: "F",
-            series: vec![
-                Series {
-                    label: label_before.clone(),
-                    color: grey,
-                    points: f_before,
-                },
-                Series {
-                    label: label_after.clone(),
-                    color: blue,
-                    points: f_after,
-                },
-            ],
+            series: before_after(r, f_before, f_after),
         },
         Panel {
             title: "(b) body displacement x_b".into(),
             x_label: "t (s)",
             y_label: "x_b (m)",
-            series: vec![
-                curve(&label_before, grey, &before, |s| s.body_displacement_m),
-                curve(&label_after, blue, &after, |s| s.body_displacement_m),
-            ],
+            series: curves(|s| s.body_displacement_m),
         },
         Panel {
             title: "(c) front suspension deflection".into(),
             x_label: "t (s)",
             y_label: "deflection (m)",
-            series: vec![
-                curve(&label_before, grey, &before, |s| s.deflection_front_m),
-                curve(&label_after, blue, &after, |s| s.deflection_front_m),
-            ],
+            series: curves(|s| s.deflection_front_m),
         },
         Panel {
             title: "(d) front dynamic tyre load".into(),
             x_label: "t (s)",
             y_label: "load (N)",
-            series: vec![
-                curve(&label_before, grey, &before, |s| s.tyre_load_front_n),
-                curve(&label_after, blue, &after, |s| s.tyre_load_front_n),
-            ],
+            series: curves(|s| s.tyre_load_front_n),
         },
     ];
     plot::panels(
@@ -274,36 +269,13 @@ fn comfort_figure(
     let (body_before, wk_before) =
         seat_response(objective, &r.before.point, seat, until_s, stride)?;
     let (body_after, wk_after) = seat_response(objective, &r.after.point, seat, until_s, stride)?;
-    let grey = RGBColor(140, 140, 140);
-    let blue = RGBColor(31, 119, 180);
-    let label_before = "before (40 km/h, 500/500)".to_string();
-    let label_after = format!(
-        "after ({:.2} km/h, {:.0}/{:.0})",
-        r.after.point.speed_mps * 3.6,
-        r.after.point.damping_front_ns_per_m,
-        r.after.point.damping_rear_ns_per_m
-    );
-    let pair = |before: Vec<(f64, f64)>, after: Vec<(f64, f64)>| {
-        vec![
-            Series {
-                label: label_before.clone(),
-                color: grey,
-                points: before,
-            },
-            Series {
-                label: label_after.clone(),
-                color: blue,
-                points: after,
-            },
-        ]
-    };
     let mtvv = |e: &Evaluation| e.metrics.comfort.worst_mtvv_mps2;
     let panels = [
         Panel {
             title: "(a) body acceleration at the CG".into(),
             x_label: "t (s)",
             y_label: "acceleration (m/s^2)",
-            series: pair(body_before, body_after),
+            series: before_after(r, body_before, body_after),
         },
         Panel {
             title: format!(
@@ -313,7 +285,7 @@ fn comfort_figure(
             ),
             x_label: "t (s)",
             y_label: "a_wz (m/s^2)",
-            series: pair(wk_before, wk_after),
+            series: before_after(r, wk_before, wk_after),
         },
     ];
     plot::panels(
