@@ -9,7 +9,7 @@ The node is a plain executable (not installed in an ament package), so it is sta
 `cargo build --release`), or give `executable:=/path/to/speed-advisor`. Parameters come from
 params/default.yaml (or `params_file:=...`); the road speed limit given here overrides the
 file's value. The interface package `speed_advisor_msgs` (msg/) must be built and sourced for
-the ros2 tools to decode the messages (README, "For ROS users")."""
+the ros2 tools to decode the messages (docs/ros2.md, "For ROS users")."""
 
 from pathlib import Path
 

@@ -3,7 +3,7 @@
 //!
 //! Every parameter is one row of the `parameters!` table below: name, field, type, rule and
 //! description. The same table serves the params file, `--ros-args -p`, the ROS parameter
-//! services and the README's parameter table.
+//! services and docs/parameters.md's table (`speed-advisor params --markdown`).
 
 use crate::model::{SeatPositions, SimulationConfig, Vehicle, VehicleParams};
 use crate::objective::{ObjectiveConfig, ObjectiveMode};

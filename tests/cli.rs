@@ -246,16 +246,30 @@ fn bad_arguments_get_one_line_naming_them() {
 }
 
 #[test]
-fn readme_documents_every_parameter() {
-    let readme =
-        std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("README.md")).unwrap();
+fn parameters_page_documents_every_parameter() {
+    // docs/parameters.md holds the full table (the README links it and shows the first few):
+    // it must be exactly what `params --markdown` prints, and name every parameter.
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let page = std::fs::read_to_string(root.join("docs/parameters.md")).unwrap();
     for spec in speed_advisor::params::PARAMETERS {
         assert!(
-            readme.contains(&format!("`{}`", spec.name)),
-            "README.md does not document parameter {} (paste `speed-advisor params --markdown`)",
+            page.contains(&format!("| `{}` |", spec.name)),
+            "docs/parameters.md does not document parameter {} (paste `speed-advisor params --markdown`)",
             spec.name
         );
     }
+    let out = bin().args(["params", "--markdown"]).output().unwrap();
+    assert!(out.status.success());
+    let table = String::from_utf8(out.stdout).unwrap();
+    assert!(
+        page.contains(table.trim()),
+        "docs/parameters.md's table differs from `speed-advisor params --markdown`: paste it"
+    );
+    let readme = std::fs::read_to_string(root.join("README.md")).unwrap();
+    assert!(
+        readme.contains("(docs/parameters.md)"),
+        "README.md no longer links docs/parameters.md"
+    );
 }
 
 #[test]

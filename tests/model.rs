@@ -280,7 +280,7 @@ fn step_size_converges() {
                 let worst = step_size_sensitivity(&road, p);
                 // A rectangular block is a jump in the road height and so in the tyre force,
                 // which MODEL.md's fixed-step RK4 integrates to first order only: its tyre
-                // loads move by up to ~1.3 % between 1 ms and 0.25 ms (README, "Accuracy").
+                // loads move by up to ~1.3 % between 1 ms and 0.25 ms (docs/model.md, "Accuracy").
                 let tolerance = if shape == BumpShape::Rectangular {
                     0.02
                 } else {

@@ -1,6 +1,6 @@
 //! The advisor as a state machine, without DDS: random interleavings of detections, jobs
 //! started and completed in any order, evictions, expiries and parameter changes keep the
-//! invariants at every step and the contract after quiescence (README, "The ROS 2 node");
+//! invariants at every step and the contract after quiescence (docs/ros2.md, "The contract");
 //! and the cases of issue 11 one by one (A -> B -> A during a job, a replaced track, a budget
 //! spent while waiting, a passed field, a lowered speed limit, a diverging simulation).
 

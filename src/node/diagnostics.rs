@@ -1,6 +1,6 @@
 //! The node's `/diagnostics` report. The `diagnostic_msgs` types are the run log's
-//! (`crate::bag::diagnostics`), wire-identical to ROS 2's; see the README ("Standard message
-//! types") for why they are not taken from ros2-interfaces-jazzy.
+//! (`crate::bag::diagnostics`), wire-identical to ROS 2's; see docs/ros2.md
+//! ("Standard message types") for why they are not taken from ros2-interfaces-jazzy.
 
 pub use crate::bag::diagnostics::{DiagnosticArray, DiagnosticStatus, KeyValue};
 
