@@ -331,7 +331,9 @@ fn every_message_field_and_constant_is_in_a_field_table() {
             let quoted = format!("`{}`", item.name);
             if !rows.iter().any(|r| r.contains(&quoted)) {
                 let what = if item.constant { "constant" } else { "field" };
-                missing.push(format!("{page}: no table row names {what} {quoted} of msg/{file}"));
+                missing.push(format!(
+                    "{page}: no table row names {what} {quoted} of msg/{file}"
+                ));
             }
         }
     }
@@ -341,9 +343,7 @@ fn every_message_field_and_constant_is_in_a_field_table() {
 /// The `pub` fields of `pub struct NAME { ... }` in a Rust source text.
 fn struct_fields(source: &str, name: &str) -> Vec<String> {
     let head = format!("pub struct {name} {{");
-    let start = source
-        .find(&head)
-        .unwrap_or_else(|| panic!("no `{head}`"));
+    let start = source.find(&head).unwrap_or_else(|| panic!("no `{head}`"));
     let body = &source[start + head.len()..];
     let body = &body[..body.find('}').expect("struct ends")];
     body.lines()
@@ -431,10 +431,7 @@ fn link_targets(text: &str) -> Vec<(usize, String)> {
 fn link_targets_are_found_outside_code() {
     let t = "see [a](docs/a.md) and ![p](p.png \"t\")\n`[x](no.md)`\n```\n[y](no.md)\n```\n[h](https://x.org) [s](#top)\n";
     let got: Vec<String> = link_targets(t).into_iter().map(|(_, t)| t).collect();
-    assert_eq!(
-        got,
-        vec!["docs/a.md", "p.png", "https://x.org", "#top"]
-    );
+    assert_eq!(got, vec!["docs/a.md", "p.png", "https://x.org", "#top"]);
 }
 
 #[test]
@@ -446,8 +443,7 @@ fn every_relative_link_resolves() {
         let text = std::fs::read_to_string(file).expect("readable");
         let dir = file.parent().expect("a directory");
         for (line, target) in link_targets(&text) {
-            if target.contains("://") || target.starts_with("mailto:") || target.starts_with('#')
-            {
+            if target.contains("://") || target.starts_with("mailto:") || target.starts_with('#') {
                 continue;
             }
             let path = target.split('#').next().unwrap_or("");
