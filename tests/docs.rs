@@ -434,6 +434,45 @@ fn link_targets_are_found_outside_code() {
     assert_eq!(got, vec!["docs/a.md", "p.png", "https://x.org", "#top"]);
 }
 
+/// GitHub's anchors of the headings of a Markdown text (outside fences): lower case, spaces
+/// to `-`, punctuation other than `-` and `_` dropped.
+fn anchors(text: &str) -> Vec<String> {
+    let mut in_fence = false;
+    let mut out = Vec::new();
+    for line in text.lines() {
+        if line.trim_start().starts_with("```") {
+            in_fence = !in_fence;
+            continue;
+        }
+        let Some(title) = line.strip_prefix('#') else {
+            continue;
+        };
+        if in_fence {
+            continue;
+        }
+        let title = title.trim_start_matches('#').trim();
+        let slug: String = title
+            .to_lowercase()
+            .chars()
+            .filter_map(|c| match c {
+                ' ' => Some('-'),
+                c if c.is_alphanumeric() || c == '-' || c == '_' => Some(c),
+                _ => None,
+            })
+            .collect();
+        out.push(slug);
+    }
+    out
+}
+
+#[test]
+fn anchors_are_github_slugs() {
+    assert_eq!(
+        anchors("# A b\n```\n# not\n```\n## `optimize`, tradeoff and paper\n"),
+        vec!["a-b", "optimize-tradeoff-and-paper"]
+    );
+}
+
 #[test]
 fn every_relative_link_resolves() {
     let mut broken = Vec::new();
@@ -443,11 +482,18 @@ fn every_relative_link_resolves() {
         let text = std::fs::read_to_string(file).expect("readable");
         let dir = file.parent().expect("a directory");
         for (line, target) in link_targets(&text) {
-            if target.contains("://") || target.starts_with("mailto:") || target.starts_with('#') {
+            if target.contains("://") || target.starts_with("mailto:") {
                 continue;
             }
-            let path = target.split('#').next().unwrap_or("");
-            let resolved = dir.join(path);
+            let (path, anchor) = match target.split_once('#') {
+                Some((p, a)) => (p, Some(a)),
+                None => (target.as_str(), None),
+            };
+            let resolved = if path.is_empty() {
+                file.clone()
+            } else {
+                dir.join(path)
+            };
             // Inside the repository: a clone has nothing else.
             let inside = resolved
                 .canonicalize()
@@ -458,6 +504,15 @@ fn every_relative_link_resolves() {
                     "{}:{line}: ({target}) does not resolve inside the repository",
                     file.strip_prefix(repo()).unwrap_or(file).display()
                 ));
+            }
+            if let (Some(anchor), true) = (anchor, resolved.is_file()) {
+                let target_text = std::fs::read_to_string(&resolved).unwrap_or_default();
+                if !anchors(&target_text).iter().any(|a| a == anchor) {
+                    broken.push(format!(
+                        "{}:{line}: ({target}): no heading with anchor #{anchor}",
+                        file.strip_prefix(repo()).unwrap_or(file).display()
+                    ));
+                }
             }
         }
     }
