@@ -53,6 +53,7 @@ speed_advisor:
       beta: 1.0
       seed: 1
       convergence_generations: 0
+      counted_convergence_generations: 10
       abandon_losing_mutants: true
     node:
       input_topic: "speed_bump"

@@ -7,8 +7,8 @@ use crate::model::batch::{simulate_batch_below, RunBound};
 use crate::model::comfort::RideSoFar;
 use crate::model::metrics::RmsAccumulator;
 use crate::model::{
-    simulate, Metrics, OperatingPoint, Road, SafetyMetrics, SimulationConfig, SimulationError,
-    Vehicle,
+    simulate, Figures, Metrics, OperatingPoint, Road, SafetyMetrics, SimulationConfig,
+    SimulationError, Vehicle,
 };
 use serde::{Deserialize, Serialize};
 use std::fmt;
@@ -27,6 +27,15 @@ pub enum ObjectiveMode {
 }
 
 impl ObjectiveMode {
+    /// The figures a search under this objective needs for every point it tries: F reads
+    /// the rms metrics only, J the comfort and safety figures too.
+    pub fn search_figures(self) -> Figures {
+        match self {
+            ObjectiveMode::Comfort => Figures::Comfort,
+            ObjectiveMode::Paper => Figures::Paper,
+        }
+    }
+
     /// The name used in parameters, on the command line and in JSON.
     pub fn name(self) -> &'static str {
         match self {
@@ -216,10 +225,16 @@ pub struct Evaluation {
     pub affinity: f64,
     /// The paper's F = Σ ω_i · rms_i / rms_i,ref (1 at the reference), whatever the mode.
     pub paper_objective: f64,
-    /// V of MODEL.md: how far the point is outside the comfort and safety limits (0 inside).
+    /// V of MODEL.md: how far the point is outside the comfort and safety limits (0 inside;
+    /// NaN when `figures` is [`Figures::Paper`]: not computed).
     pub violation: f64,
-    /// Whether V = 0.
+    /// Whether V = 0 (false when `figures` is [`Figures::Paper`]).
     pub feasible: bool,
+    /// Which metrics were computed: with [`Figures::Paper`] (a paper-mode search's
+    /// candidates) `metrics.comfort`, `metrics.safety`, `violation` and `feasible` are not
+    /// the point's; whatever is published is a [`Figures::Comfort`] evaluation.
+    #[serde(skip)]
+    pub figures: Figures,
 }
 
 /// The objective for one vehicle on one road: simulates a point and scores it against the
@@ -357,7 +372,7 @@ impl Objective {
         points: &[OperatingPoint],
     ) -> Vec<Result<Evaluation, ObjectiveError>> {
         let none = vec![f64::INFINITY; points.len()];
-        self.evaluate_many_below(points, &none)
+        self.evaluate_many_below(points, &none, Figures::Comfort)
             .into_iter()
             .map(|r| r.map(|e| e.expect("no cutoff: every run completes")))
             .collect()
@@ -366,33 +381,58 @@ impl Objective {
     /// [`Objective::evaluate_many`], except that a run is abandoned (`Ok(None)`) as soon as
     /// what it has shown proves that its objective will exceed its entry of `thresholds`: an
     /// exact shortcut for callers that only want points better than a known one. In comfort
-    /// mode a point whose speed alone loses is not simulated at all.
+    /// mode a point whose speed alone loses is not simulated at all. `figures` is what to
+    /// compute: at least the mode's [`ObjectiveMode::search_figures`] (fewer would leave the
+    /// objective reading defaults, so the mode's own figures are added).
     pub fn evaluate_many_below(
         &self,
         points: &[OperatingPoint],
         thresholds: &[f64],
+        figures: Figures,
     ) -> Vec<Result<Option<Evaluation>, ObjectiveError>> {
+        let figures = match (figures, self.config.mode.search_figures()) {
+            (Figures::Paper, Figures::Paper) => Figures::Paper,
+            _ => Figures::Comfort,
+        };
         simulate_batch_below(
             &self.vehicle,
             &self.road,
             points,
             &self.simulation,
+            figures,
             &Bound(self),
             thresholds,
         )
         .into_iter()
         .zip(points)
-        .map(|(m, p)| Ok(m?.map(|m| self.evaluation(*p, m))))
+        .map(|(m, p)| Ok(m?.map(|m| self.evaluation_of(*p, m, figures))))
         .collect()
     }
 
-    /// Builds the [`Evaluation`] of `point` from its already simulated `metrics`.
+    /// Builds the [`Evaluation`] of `point` from its already simulated `metrics` (every
+    /// figure computed).
     pub fn evaluation(&self, point: OperatingPoint, metrics: Metrics) -> Evaluation {
+        self.evaluation_of(point, metrics, Figures::Comfort)
+    }
+
+    /// [`Objective::evaluation`] of metrics that hold only `figures`.
+    fn evaluation_of(
+        &self,
+        point: OperatingPoint,
+        metrics: Metrics,
+        figures: Figures,
+    ) -> Evaluation {
         let c = &self.config;
         let paper_objective = self.paper_score(&metrics);
         let worst_mtvv = metrics.comfort.worst_mtvv_mps2;
-        let violation = c.violation(worst_mtvv, &metrics.safety);
-        let feasible = violation == 0.0;
+        let (violation, feasible) = match figures {
+            Figures::Comfort => {
+                let violation = c.violation(worst_mtvv, &metrics.safety);
+                (violation, violation == 0.0)
+            }
+            // The defaults would read as a calm, feasible ride: say "not computed" instead.
+            Figures::Paper => (f64::NAN, false),
+        };
         let objective = match c.mode {
             ObjectiveMode::Paper => paper_objective,
             ObjectiveMode::Comfort if feasible => {
@@ -408,6 +448,7 @@ impl Objective {
             paper_objective,
             violation,
             feasible,
+            figures,
         }
     }
 

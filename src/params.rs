@@ -602,6 +602,7 @@ parameters! {
     "optimiser.beta" => optimiser.beta: f64, Rule::NonNegative, "weight of concentration in stimulation";
     "optimiser.seed" => optimiser.seed: u64, Rule::Any, "random seed (same seed, same result)";
     "optimiser.convergence_generations" => optimiser.convergence_generations: usize, Rule::Between(0.0, 100_000.0), "stop after this many generations without improvement (0 = off)";
+    "optimiser.counted_convergence_generations" => optimiser.counted_convergence_generations: usize, Rule::Between(0.0, 100_000.0), "on a counted field (count > 0), when optimiser.convergence_generations is 0: stop after this many generations without improvement (0 = off)";
     "optimiser.abandon_losing_mutants" => optimiser.abandon_losing_mutants: bool, Rule::Any, "stop simulating a mutant once it provably loses to its parent (exact; same results, faster)";
     "node.input_topic" => node.input_topic: String, Rule::Any, "topic of the SpeedBump input";
     "node.output_topic" => node.output_topic: String, Rule::Any, "topic of the SpeedAdvisory output (reliable, transient local)";

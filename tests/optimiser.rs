@@ -1,7 +1,7 @@
 //! The immune optimiser: determinism across thread counts, quality against an exhaustive
 //! grid, bounds, warm start and the stopping rules.
 
-use speed_advisor::model::{BumpShape, OperatingPoint, Road, SimulationConfig, Vehicle};
+use speed_advisor::model::{BumpShape, Figures, OperatingPoint, Road, SimulationConfig, Vehicle};
 use speed_advisor::objective::{Objective, ObjectiveConfig, ObjectiveMode, SpeedRange};
 use speed_advisor::optimiser::search::{best_of_points, grid_points};
 use speed_advisor::optimiser::{Bounds, ImmuneConfig, ImmuneOptimiser, Range, StopReason};
@@ -186,6 +186,56 @@ fn convergence_rule_stops_early() {
 }
 
 #[test]
+fn counted_fields_converge_by_default_unbounded_ones_do_not() {
+    let counted = objective_in(
+        ObjectiveMode::Comfort,
+        Road {
+            count: 2,
+            ..Road::new(BumpShape::Trapezoid)
+        },
+    );
+    let run = |obj: &Arc<Objective>, cfg: ImmuneConfig| {
+        let mut ia = ImmuneOptimiser::new(obj.clone(), bounds(), cfg, &[]).unwrap();
+        let reason = ia.run(|_| true);
+        (reason, ia)
+    };
+    let cfg = small(3, 400);
+    let patience = cfg.counted_convergence_generations;
+    assert!(patience > 0, "the default stops counted fields");
+    let (reason, stopped) = run(&counted, cfg);
+    assert_eq!(reason, StopReason::Converged);
+    assert!(stopped.generation() < 400);
+    // The rule only truncates the search: the full run passes through the same generations.
+    let (_, full) = run(
+        &counted,
+        ImmuneConfig {
+            counted_convergence_generations: 0,
+            ..cfg
+        },
+    );
+    assert_eq!(full.generation(), 400);
+    let n = stopped.trace().len();
+    assert_eq!(stopped.trace(), &full.trace()[..n]);
+    let trace = stopped.trace();
+    assert_eq!(trace[n - 1].best, trace[n - 1 - patience].best);
+    if n >= patience + 2 {
+        assert!(trace[n - 2 - patience].best.objective > trace[n - 1].best.objective);
+    }
+    // An explicit convergence_generations wins; an unbounded field runs all G.
+    let (_, explicit) = run(
+        &counted,
+        ImmuneConfig {
+            convergence_generations: patience + 5,
+            ..cfg
+        },
+    );
+    assert_eq!(explicit.convergence_patience(), patience + 5);
+    let unbounded = objective_in(ObjectiveMode::Comfort, Road::new(BumpShape::Trapezoid));
+    let (reason, _) = run(&unbounded, small(3, 6));
+    assert_eq!(reason, StopReason::Generations);
+}
+
+#[test]
 fn abandoning_losing_mutants_changes_no_result() {
     let roads = [
         Road {
@@ -225,6 +275,86 @@ fn abandoning_losing_mutants_changes_no_result() {
 }
 
 #[test]
+fn skipping_unread_figures_changes_no_result() {
+    let roads = [
+        Road {
+            count: 3,
+            ..Road::new(BumpShape::HalfSine)
+        },
+        Road {
+            count: 0,
+            ..Road::new(BumpShape::Trapezoid)
+        },
+    ];
+    for road in roads {
+        let obj = objective(road);
+        let run = |skip| {
+            let cfg = ImmuneConfig {
+                skip_unread_figures: skip,
+                ..small(5, 10)
+            };
+            let mut ia = ImmuneOptimiser::new(obj.clone(), bounds(), cfg, &[]).unwrap();
+            ia.run(|_| true);
+            (ia.trace().to_vec(), ia.population(), ia.evaluations())
+        };
+        let (skipped, full) = (run(true), run(false));
+        // The same search, bit for bit: every generation's best point, F, figures and mean
+        // affinity, the final population and the evaluation count.
+        assert_eq!(skipped, full);
+        let best = skipped.0.last().unwrap().best;
+        // What is published carries the figures of a full evaluation of its point, not the
+        // defaults a skipped run leaves (zero MTVV, full tyre loads: "feasible").
+        let again = obj.evaluate_many(&[best.point]).pop().unwrap().unwrap();
+        assert_eq!(best, again);
+        assert!(best.metrics.comfort.worst_mtvv_mps2 > 0.0);
+        assert!(best.violation.is_finite());
+        let scalar = obj.evaluate(&best.point).unwrap();
+        let close = |a: f64, b: f64| (a - b).abs() <= 1e-9 * b.abs().max(1e-12);
+        assert!(close(
+            best.metrics.comfort.worst_mtvv_mps2,
+            scalar.metrics.comfort.worst_mtvv_mps2
+        ));
+        assert!(close(
+            best.metrics.safety.min_tyre_load_ratio_front,
+            scalar.metrics.safety.min_tyre_load_ratio_front
+        ));
+        assert_eq!(best.feasible, scalar.feasible);
+        for t in &skipped.0 {
+            assert_eq!(
+                t.best.figures,
+                Figures::Comfort,
+                "generation {}",
+                t.generation
+            );
+        }
+        // A candidate's run without the figures says so, and scores the same F.
+        let cut = obj
+            .evaluate_many_below(&[best.point], &[f64::INFINITY], Figures::Paper)
+            .pop()
+            .unwrap()
+            .unwrap()
+            .unwrap();
+        assert_eq!(cut.figures, Figures::Paper);
+        assert!(cut.violation.is_nan() && !cut.feasible);
+        assert_eq!(
+            cut.paper_objective.to_bits(),
+            best.paper_objective.to_bits()
+        );
+        assert_eq!(cut.metrics.rms, best.metrics.rms);
+    }
+    // Where the objective reads the figures, asking for fewer still computes them.
+    let comfort = objective_in(ObjectiveMode::Comfort, Road::new(BumpShape::Trapezoid));
+    let p = [OperatingPoint::paper_reference()];
+    let e = comfort
+        .evaluate_many_below(&p, &[f64::INFINITY], Figures::Paper)
+        .pop()
+        .unwrap()
+        .unwrap()
+        .unwrap();
+    assert_eq!(Some(e), comfort.evaluate_many(&p).pop().unwrap().ok());
+}
+
+#[test]
 fn a_run_is_abandoned_only_when_it_must_lose() {
     for mode in [ObjectiveMode::Paper, ObjectiveMode::Comfort] {
         abandoned_only_when_it_must_lose(mode);
@@ -257,9 +387,10 @@ fn abandoned_only_when_it_must_lose(mode: ObjectiveMode) {
         .map(|e| e.unwrap().objective)
         .collect();
     // Far below its own F: abandoned. Just above: completes, with the same F.
-    let low: Vec<_> = obj.evaluate_many_below(&points, &[full[0] * 0.5, full[1] * 0.5]);
+    let figures = mode.search_figures();
+    let low: Vec<_> = obj.evaluate_many_below(&points, &[full[0] * 0.5, full[1] * 0.5], figures);
     assert!(low.iter().all(|r| matches!(r, Ok(None))));
-    let high = obj.evaluate_many_below(&points, &[full[0] * 1.000001, full[1] * 1.000001]);
+    let high = obj.evaluate_many_below(&points, &[full[0] * 1.000001, full[1] * 1.000001], figures);
     for (r, f) in high.into_iter().zip(&full) {
         assert_eq!(r.unwrap().unwrap().objective, *f);
     }

@@ -15,7 +15,7 @@ use super::dynamics::{
     small_angle_polynomial, small_angle_sin_cos, HalfCar, SmallAngleTrig, Suspension,
     SMALL_ANGLE_LIMIT_RAD,
 };
-use super::metrics::{Metrics, Observer, RmsAccumulator, Sample};
+use super::metrics::{Figures, Metrics, Observer, RmsAccumulator, Sample};
 use super::road::{with_profile, BumpProfile, PhaseRotor, Road, RoadSampler, WheelInputs};
 use super::simulation::{check_run, OperatingPoint, SimulationConfig, SimulationError};
 use super::vehicle::{with_powers, Power, Vehicle};
@@ -180,10 +180,18 @@ pub fn simulate_batch(
     config: &SimulationConfig,
 ) -> Vec<Result<Metrics, SimulationError>> {
     let none = vec![f64::INFINITY; points.len()];
-    simulate_batch_below(vehicle, road, points, config, &NoBound, &none)
-        .into_iter()
-        .map(|r| r.map(|m| m.expect("an infinite threshold never abandons a run")))
-        .collect()
+    simulate_batch_below(
+        vehicle,
+        road,
+        points,
+        config,
+        Figures::Comfort,
+        &NoBound,
+        &none,
+    )
+    .into_iter()
+    .map(|r| r.map(|m| m.expect("an infinite threshold never abandons a run")))
+    .collect()
 }
 
 /// A rule that proves from a run's first samples how low its final objective can still be,
@@ -216,16 +224,23 @@ const CUTOFF_CHECK_STEPS: u64 = 512;
 /// [`simulate_batch`] with a cutoff: `Ok(None)` for a run abandoned because `bound` proves
 /// that its objective would exceed its entry of `thresholds` (+∞ never abandons). Whether a
 /// run is abandoned depends on that run alone (the check falls on the same steps in any
-/// batch), so results do not depend on the batching.
+/// batch), so results do not depend on the batching. `figures` says whether the comfort and
+/// safety figures are computed; with [`Figures::Paper`] they are left at their defaults and
+/// `bound` must not read them.
 pub fn simulate_batch_below<R: RunBound>(
     vehicle: &Vehicle,
     road: &Road,
     points: &[OperatingPoint],
     config: &SimulationConfig,
+    figures: Figures,
     bound: &R,
     thresholds: &[f64],
 ) -> Vec<Result<Option<Metrics>, SimulationError>> {
-    simulate_batch_with::<R, true>(
+    let run = match figures {
+        Figures::Comfort => simulate_batch_with::<R, true>,
+        Figures::Paper => simulate_batch_with::<R, false>,
+    };
+    run(
         Kernel::best(),
         vehicle,
         road,
@@ -312,7 +327,7 @@ pub fn simulate_batch_on(
 }
 
 /// [`simulate_batch_below`] on `kernel` (which the caller has checked is available);
-/// `COMFORT` = false skips the comfort accumulator (benchmarks only).
+/// `COMFORT` = false skips the comfort accumulator ([`Figures::Paper`]).
 fn simulate_batch_with<R: RunBound, const COMFORT: bool>(
     kernel: Kernel,
     vehicle: &Vehicle,

@@ -123,6 +123,21 @@ pub struct Metrics {
     pub samples: u64,
 }
 
+/// Which of a run's [`Metrics`] are computed. The rms metrics always are; the comfort and
+/// safety figures cost 15–25 % of a step (BENCHMARKS.md, issue 12), so a search whose
+/// objective does not read them (the paper's F) skips them, and whatever is published is
+/// evaluated again with them.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Figures {
+    /// The rms metrics and the wheel-lift flag only (what F reads): `comfort` and `safety`
+    /// are left at their defaults, which are not the run's figures.
+    Paper,
+    /// Every metric, the ISO 2631-1 comfort and the safety margins included.
+    #[default]
+    Comfort,
+}
+
 /// Accumulates the sums of squares of the rms metrics (and whether a wheel lifted).
 #[derive(Clone, Copy, Debug, Default)]
 pub struct RmsAccumulator {

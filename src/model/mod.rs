@@ -12,7 +12,7 @@ pub mod vehicle;
 
 pub use batch::simulate_batch;
 pub use comfort::{ComfortMetrics, SafetyMetrics, SeatComfort, SeatPositions};
-pub use metrics::{Metrics, RmsMetrics, Sample, TimeSeries};
+pub use metrics::{Figures, Metrics, RmsMetrics, Sample, TimeSeries};
 pub use road::{BumpShape, Road, RoadError};
 pub use simulation::{
     simulate, simulate_baseline, simulate_observed, OperatingPoint, SimulationConfig,

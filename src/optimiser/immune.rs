@@ -8,7 +8,7 @@
 
 use super::bounds::{coordinates, point, Bounds, BoundsError};
 use crate::model::batch::LANES;
-use crate::model::{Metrics, OperatingPoint};
+use crate::model::{Figures, Metrics, OperatingPoint};
 use crate::objective::{Evaluation, LimitedBy, Objective};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -41,9 +41,26 @@ pub struct ImmuneConfig {
     pub seed: u64,
     /// Stop once the best affinity has not improved for this many generations; 0 = never.
     pub convergence_generations: usize,
+    /// The same rule on a counted field (a finite number of bumps) when
+    /// `convergence_generations` is 0; 0 = never. A counted field's search settles within a
+    /// few tens of generations (BENCHMARKS.md, issue 12, session 3: with 10, J within 1e-4
+    /// of the full run's at a fifth of its evaluations), while an unbounded field (the
+    /// paper's runs) keeps its G generations.
+    pub counted_convergence_generations: usize,
     /// Abandon a mutant's simulation as soon as it provably scores worse than its parent
     /// (an exact shortcut: results are identical either way, only faster).
     pub abandon_losing_mutants: bool,
+    /// Leave out of each candidate's run the figures its objective does not read (the
+    /// comfort and safety figures under the paper's F); the best point is evaluated again
+    /// with every figure whenever it changes, so what is published is complete. Exact: the
+    /// search is the same either way (`skipping_unread_figures_changes_no_result`). Not a
+    /// parameter: it exists to test that claim.
+    #[serde(default = "yes")]
+    pub skip_unread_figures: bool,
+}
+
+fn yes() -> bool {
+    true
 }
 
 impl Default for ImmuneConfig {
@@ -59,7 +76,9 @@ impl Default for ImmuneConfig {
             beta: 1.0,
             seed: 1,
             convergence_generations: 0,
+            counted_convergence_generations: 10,
             abandon_losing_mutants: true,
+            skip_unread_figures: true,
         }
     }
 }
@@ -163,6 +182,7 @@ fn worst(p: OperatingPoint) -> Evaluation {
         paper_objective: f64::INFINITY,
         violation: f64::INFINITY,
         feasible: false,
+        figures: Figures::Comfort,
     }
 }
 
@@ -194,8 +214,9 @@ impl ImmuneOptimiser {
         while points.len() < config.population {
             points.push(random_point(&bounds, &mut rng));
         }
-        let population = evaluate_all(&objective, &points);
-        let best = best_of(&population);
+        let figures = candidate_figures(&objective, &config);
+        let population = evaluate_all(&objective, &points, figures);
+        let best = with_every_figure(&objective, best_of(&population));
         let mut optimiser = Self {
             objective,
             bounds,
@@ -316,7 +337,8 @@ impl ImmuneOptimiser {
             thresholds.push(f64::INFINITY); // refreshers join the population whatever they score
         }
 
-        let evaluated = evaluate_below(&self.objective, &candidates, &thresholds);
+        let figures = candidate_figures(&self.objective, &cfg);
+        let evaluated = evaluate_below(&self.objective, &candidates, &thresholds, figures);
         self.evaluations += evaluated.len() as u64;
 
         // Clone suppression: the best of each family survives.
@@ -335,7 +357,7 @@ impl ImmuneOptimiser {
 
         let generation_best = best_of(&self.population);
         if better(&generation_best, &self.best) {
-            self.best = generation_best;
+            self.best = with_every_figure(&self.objective, generation_best);
             self.stale_generations = 0;
         } else {
             self.stale_generations += 1;
@@ -345,14 +367,25 @@ impl ImmuneOptimiser {
 
     /// Why the run is over, if it is: all generations done, or converged.
     pub fn is_done(&self) -> Option<StopReason> {
+        let patience = self.convergence_patience();
         if self.generation >= self.config.generations {
             Some(StopReason::Generations)
-        } else if self.config.convergence_generations > 0
-            && self.stale_generations >= self.config.convergence_generations
-        {
+        } else if patience > 0 && self.stale_generations >= patience {
             Some(StopReason::Converged)
         } else {
             None
+        }
+    }
+
+    /// Generations without improvement after which the run has converged (0 = never):
+    /// `convergence_generations`, else on a counted field `counted_convergence_generations`.
+    pub fn convergence_patience(&self) -> usize {
+        if self.config.convergence_generations > 0 {
+            self.config.convergence_generations
+        } else if self.objective.road.count > 0 {
+            self.config.counted_convergence_generations
+        } else {
+            0
         }
     }
 
@@ -375,9 +408,10 @@ impl ImmuneOptimiser {
     pub fn retarget(&mut self, objective: Arc<Objective>) {
         self.objective = objective;
         let points: Vec<OperatingPoint> = self.population.iter().map(|e| e.point).collect();
-        self.population = evaluate_all(&self.objective, &points);
+        let figures = candidate_figures(&self.objective, &self.config);
+        self.population = evaluate_all(&self.objective, &points, figures);
         self.evaluations += points.len() as u64;
-        self.best = best_of(&self.population);
+        self.best = with_every_figure(&self.objective, best_of(&self.population));
         self.stale_generations = 0;
         self.best_limit = None;
     }
@@ -459,6 +493,7 @@ fn evaluate_below(
     objective: &Objective,
     points: &[OperatingPoint],
     thresholds: &[f64],
+    figures: Figures,
 ) -> Vec<Evaluation> {
     let mut order: Vec<usize> = (0..points.len()).collect();
     order.sort_by(|&a, &b| points[a].speed_mps.total_cmp(&points[b].speed_mps));
@@ -469,7 +504,7 @@ fn evaluate_below(
         .zip(sorted_thresholds.par_chunks(LANES))
         .flat_map_iter(|(chunk, limits)| {
             objective
-                .evaluate_many_below(chunk, limits)
+                .evaluate_many_below(chunk, limits, figures)
                 .into_iter()
                 .zip(chunk)
                 .map(|(e, p)| e.ok().flatten().unwrap_or_else(|| worst(*p)))
@@ -483,8 +518,41 @@ fn evaluate_below(
 }
 
 /// Evaluates every point to the end (see [`evaluate_below`]).
-fn evaluate_all(objective: &Objective, points: &[OperatingPoint]) -> Vec<Evaluation> {
-    evaluate_below(objective, points, &vec![f64::INFINITY; points.len()])
+fn evaluate_all(
+    objective: &Objective,
+    points: &[OperatingPoint],
+    figures: Figures,
+) -> Vec<Evaluation> {
+    evaluate_below(
+        objective,
+        points,
+        &vec![f64::INFINITY; points.len()],
+        figures,
+    )
+}
+
+/// The figures each candidate's run computes (see [`ImmuneConfig::skip_unread_figures`]).
+fn candidate_figures(objective: &Objective, config: &ImmuneConfig) -> Figures {
+    if config.skip_unread_figures {
+        objective.config.mode.search_figures()
+    } else {
+        Figures::Comfort
+    }
+}
+
+/// `e` with every figure: evaluated again if its run skipped some. The batch lane's result
+/// depends on its point alone and the skipped figures feed nothing else, so the rms
+/// metrics, F and the objective come out the same as in `e`; only the figures are added.
+/// One more batch run per change of the best point.
+fn with_every_figure(objective: &Objective, e: Evaluation) -> Evaluation {
+    if e.figures == Figures::Comfort {
+        return e;
+    }
+    match objective.evaluate_many(&[e.point]).pop() {
+        Some(Ok(full)) => full,
+        // The point was simulated a moment ago, so this cannot fail; keep what is known.
+        _ => e,
+    }
 }
 
 /// The best of a non-empty population (the first of equals).
@@ -511,6 +579,7 @@ mod tests {
             paper_objective: objective,
             violation: 0.0,
             feasible: true,
+            figures: Figures::Comfort,
         }
     }
 
