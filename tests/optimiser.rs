@@ -199,12 +199,15 @@ fn counted_fields_converge_by_default_unbounded_ones_do_not() {
         let reason = ia.run(|_| true);
         (reason, ia)
     };
-    let cfg = small(3, 400);
+    let cfg = ImmuneConfig {
+        population: 10,
+        ..small(3, 100)
+    };
     let patience = cfg.counted_convergence_generations;
     assert!(patience > 0, "the default stops counted fields");
     let (reason, stopped) = run(&counted, cfg);
     assert_eq!(reason, StopReason::Converged);
-    assert!(stopped.generation() < 400);
+    assert!(stopped.generation() < 100);
     // The rule only truncates the search: the full run passes through the same generations.
     let (_, full) = run(
         &counted,
@@ -213,7 +216,7 @@ fn counted_fields_converge_by_default_unbounded_ones_do_not() {
             ..cfg
         },
     );
-    assert_eq!(full.generation(), 400);
+    assert_eq!(full.generation(), 100);
     let n = stopped.trace().len();
     assert_eq!(stopped.trace(), &full.trace()[..n]);
     let trace = stopped.trace();
