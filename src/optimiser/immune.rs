@@ -43,9 +43,9 @@ pub struct ImmuneConfig {
     pub convergence_generations: usize,
     /// The same rule on a counted field (a finite number of bumps) when
     /// `convergence_generations` is 0; 0 = never. A counted field's search settles within a
-    /// few tens of generations (BENCHMARKS.md, issue 12, session 3: with 10, J within 1e-4
-    /// of the full run's at a fifth of its evaluations), while an unbounded field (the
-    /// paper's runs) keeps its G generations.
+    /// few tens of generations (BENCHMARKS.md, issue 12, session 3: with 10 on 6-bump
+    /// fields, J within 2.3e-4 and F within 0.3 % of the 200-generation result, at about a
+    /// fifth of its evaluations), while an unbounded field (the paper's runs) keeps its G.
     pub counted_convergence_generations: usize,
     /// Abandon a mutant's simulation as soon as it provably scores worse than its parent
     /// (an exact shortcut: results are identical either way, only faster).
