@@ -13,3 +13,4 @@ pub mod objective;
 pub mod optimiser;
 pub mod params;
 pub mod replay;
+pub mod units;

@@ -604,3 +604,97 @@ fn evaluate_reports_the_comfort_objective_and_paper_mode_keeps_eq_19() {
     assert_eq!(out.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&out.stderr).contains("unknown objective mode"));
 }
+
+#[test]
+fn speed_kmh_is_the_km_h_twin_of_each_speed_flag() {
+    let road = ["--shape", "half-sine", "--count", "2", "--dt", "0.002"];
+    let dampers = ["--damping-front", "1000", "--damping-rear", "1200"];
+    let with = |speeds: &[&str]| {
+        let mut args = vec!["evaluate"];
+        args.extend(road);
+        args.extend(dampers);
+        args.extend(speeds);
+        args.push("--json");
+        run_json(&args)
+    };
+    let mps = with(&["--speed", "10", "--speed-min", "2.5", "--speed-max", "15"]);
+    let kmh = with(&[
+        "--speed-kmh",
+        "36",
+        "--speed-min-kmh",
+        "9",
+        "--speed-max-kmh",
+        "54",
+    ]);
+    assert_eq!(mps, kmh);
+    assert_eq!(kmh["speed_mps"], 10.0);
+    // The speed range reaches J: another v_hi gives another objective, so the twins are used.
+    let other = with(&["--speed-kmh", "36", "--speed-max-kmh", "60"]);
+    assert_ne!(other["objective"], kmh["objective"]);
+
+    let optimize = |speeds: &[&str]| {
+        let mut args = vec![
+            "optimize",
+            "--generations",
+            "2",
+            "--population",
+            "6",
+            "--seed",
+            "3",
+        ];
+        args.extend(road);
+        args.extend(speeds);
+        args.push("--json");
+        let mut v = run_json(&args);
+        v.as_object_mut().unwrap().remove("elapsed_s");
+        v
+    };
+    assert_eq!(
+        optimize(&["--speed-min", "2.5", "--speed-max", "5"]),
+        optimize(&["--speed-min-kmh", "9", "--speed-max-kmh", "18"])
+    );
+}
+
+#[test]
+fn a_speed_in_both_units_or_a_bad_km_h_speed_is_a_clear_error() {
+    let dampers = ["--damping-front", "1000", "--damping-rear", "1200"];
+    for (speeds, names) in [
+        (
+            vec!["evaluate", "--speed", "10", "--speed-kmh", "36"],
+            ["--speed ", "--speed-kmh"],
+        ),
+        (
+            vec![
+                "evaluate",
+                "--speed-kmh",
+                "36",
+                "--speed-min",
+                "2",
+                "--speed-min-kmh",
+                "7",
+            ],
+            ["--speed-min ", "--speed-min-kmh"],
+        ),
+        (
+            vec!["optimize", "--speed-max", "10", "--speed-max-kmh", "36"],
+            ["--speed-max ", "--speed-max-kmh"],
+        ),
+        (
+            vec!["evaluate", "--speed-kmh", "-36"],
+            ["--speed-kmh: ", "km/h, got -36"],
+        ),
+        (vec!["evaluate"], ["--speed ", "--speed-kmh"]),
+    ] {
+        let mut args = speeds.clone();
+        if args[0] == "evaluate" {
+            args.extend(dampers);
+        }
+        let out = bin().args(&args).output().unwrap();
+        assert!(!out.status.success(), "{args:?} succeeded");
+        assert!(out.stdout.is_empty(), "{args:?}");
+        let err = String::from_utf8_lossy(&out.stderr);
+        for name in names {
+            assert!(err.contains(name), "{args:?}: '{err}' does not name {name}");
+        }
+    }
+}

@@ -1,21 +1,26 @@
 //! `speed-advisor evaluate`: one operating point over one road.
 
 use super::report::EvaluationReport;
-use super::{flag_of, point_from, RoadArgs, SimArgs};
+use super::{flag_of, point_from, speed_mps, RoadArgs, SimArgs};
 use anyhow::{anyhow, Result};
-use clap::Args;
+use clap::{ArgGroup, Args};
 use speed_advisor::model::{SimulationError, Vehicle};
 use speed_advisor::objective::{Objective, ObjectiveError};
 use std::process::ExitCode;
 
 /// Arguments of `evaluate`.
 #[derive(Debug, Args)]
+// Exactly one of the two speed flags.
+#[command(group(ArgGroup::new("vehicle_speed").required(true).args(["speed", "speed_kmh"])))]
 pub struct EvaluateArgs {
     #[command(flatten)]
     road: RoadArgs,
     /// Vehicle speed v (m/s).
-    #[arg(long, allow_negative_numbers = true)]
-    speed: f64,
+    #[arg(long, allow_negative_numbers = true, value_name = "M_PER_S")]
+    speed: Option<f64>,
+    /// Vehicle speed v (km/h), instead of --speed.
+    #[arg(long, allow_negative_numbers = true, value_name = "KM_PER_H")]
+    speed_kmh: Option<f64>,
     /// Front damper coefficient C_f2 in rebound (N s/m).
     #[arg(long, allow_negative_numbers = true)]
     damping_front: f64,
@@ -23,11 +28,27 @@ pub struct EvaluateArgs {
     #[arg(long, allow_negative_numbers = true)]
     damping_rear: f64,
     /// v_lo of the comfort objective J (m/s); default bounds.speed_min_mps.
-    #[arg(long, allow_negative_numbers = true)]
+    #[arg(
+        long,
+        allow_negative_numbers = true,
+        value_name = "M_PER_S",
+        conflicts_with = "speed_min_kmh"
+    )]
     speed_min: Option<f64>,
+    /// v_lo of the comfort objective J (km/h), instead of --speed-min.
+    #[arg(long, allow_negative_numbers = true, value_name = "KM_PER_H")]
+    speed_min_kmh: Option<f64>,
     /// v_hi of the comfort objective J (m/s); default bounds.speed_max_mps.
-    #[arg(long, allow_negative_numbers = true)]
+    #[arg(
+        long,
+        allow_negative_numbers = true,
+        value_name = "M_PER_S",
+        conflicts_with = "speed_max_kmh"
+    )]
     speed_max: Option<f64>,
+    /// v_hi of the comfort objective J (km/h), instead of --speed-max.
+    #[arg(long, allow_negative_numbers = true, value_name = "KM_PER_H")]
+    speed_max_kmh: Option<f64>,
     #[command(flatten)]
     sim: SimArgs,
     /// Print one JSON object instead of a table.
@@ -52,12 +73,16 @@ pub fn explain(e: ObjectiveError) -> anyhow::Error {
 }
 
 pub fn run(args: EvaluateArgs) -> Result<ExitCode> {
+    let speed = speed_mps("--speed-kmh", args.speed, args.speed_kmh)?
+        .ok_or_else(|| anyhow!("--speed or --speed-kmh: the vehicle speed is required"))?;
+    let speed_min = speed_mps("--speed-min-kmh", args.speed_min, args.speed_min_kmh)?;
+    let speed_max = speed_mps("--speed-max-kmh", args.speed_max, args.speed_max_kmh)?;
     let mut config = args.sim.config()?;
-    config.bounds.speed_mps.min = args.speed_min.unwrap_or(config.bounds.speed_mps.min);
-    let v_hi = args.speed_max.unwrap_or(config.bounds.speed_mps.max);
+    config.bounds.speed_mps.min = speed_min.unwrap_or(config.bounds.speed_mps.min);
+    let v_hi = speed_max.unwrap_or(config.bounds.speed_mps.max);
     let objective_config = config.objective_config(v_hi);
     let road = args.road.road();
-    let point = point_from(args.speed, args.damping_front, args.damping_rear);
+    let point = point_from(speed, args.damping_front, args.damping_rear);
     let vehicle = Vehicle::new(config.vehicle.clone())?;
     // Check the point before the (longer) reference run, so bad input fails at once.
     speed_advisor::model::simulation::check_run(&vehicle, &road, &point, &config.simulation)

@@ -15,6 +15,7 @@ use clap::{Args, Parser, Subcommand};
 use speed_advisor::model::road::{defaults, BumpShape};
 use speed_advisor::model::{OperatingPoint, Road};
 use speed_advisor::params::Config;
+use speed_advisor::units::kmh_to_mps;
 use std::path::PathBuf;
 use std::process::ExitCode;
 
@@ -139,6 +140,27 @@ impl SimArgs {
 /// The flag that sets a validated field, for error messages that name the argument.
 pub fn flag_of(field: &str) -> String {
     format!("--{}", field.replace('_', "-"))
+}
+
+/// The speed (m/s) given by an m/s flag or by its km/h twin `kmh_flag` (clap makes the two
+/// mutually exclusive); `None` when neither is given. A km/h value is checked here, where its
+/// flag is known: it must be finite and > 0 (m/s values are checked where they are used).
+pub fn speed_mps(
+    kmh_flag: &str,
+    speed_mps: Option<f64>,
+    speed_kmh: Option<f64>,
+) -> Result<Option<f64>> {
+    match (speed_mps, speed_kmh) {
+        (Some(_), Some(_)) => {
+            anyhow::bail!("{kmh_flag}: give the speed in m/s or in km/h, not both")
+        }
+        (Some(v), None) => Ok(Some(v)),
+        (None, Some(kmh)) if kmh.is_finite() && kmh > 0.0 => Ok(Some(kmh_to_mps(kmh))),
+        (None, Some(kmh)) => {
+            anyhow::bail!("{kmh_flag}: must be a finite number > 0 km/h, got {kmh}")
+        }
+        (None, None) => Ok(None),
+    }
 }
 
 /// The operating point of the `--speed`, `--damping-front`, `--damping-rear` flags.
