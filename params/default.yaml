@@ -26,7 +26,7 @@ speed_advisor:
     objective:
       mode: "comfort"
       weights: [0.2, 0.15, 0.15, 0.25, 0.25]
-      reference_speed_mps: 11.11111111111111
+      reference_speed_mps: 11.11111111111111  # 40 km/h
       reference_damping_front_ns_per_m: 500.0
       reference_damping_rear_ns_per_m: 500.0
     comfort:
@@ -36,8 +36,8 @@ speed_advisor:
       min_tyre_load_ratio: 0.1
       max_deflection_m: 0.08
     bounds:
-      speed_min_mps: 1.3888888888888888
-      speed_max_mps: 16.666666666666668
+      speed_min_mps: 1.3888888888888888  # 5 km/h
+      speed_max_mps: 16.666666666666668  # 60 km/h
       damping_front_min_ns_per_m: 100.0
       damping_front_max_ns_per_m: 2000.0
       damping_rear_min_ns_per_m: 100.0
@@ -58,7 +58,7 @@ speed_advisor:
       input_topic: "speed_bump"
       output_topic: "speed_advisory"
       diagnostics_topic: "/diagnostics"
-      road_speed_limit_mps: 13.88888888888889
+      road_speed_limit_mps: 13.88888888888889  # 50 km/h
       first_advice_budget_s: 0.5
       optimisation_budget_s: 20.0
       provisional_period_s: 0.5
@@ -66,7 +66,7 @@ speed_advisor:
       warm_start_seeds: 10
       retarget_tolerance: 0.05
       comfortable_deceleration_mps2: 2.0
-      fallback_speed_mps: 2.7777777777777777
+      fallback_speed_mps: 2.7777777777777777  # 10 km/h
       fallback_damping_ns_per_m: 1000.0
       unevenness_amplitude_m: 0.001
       unevenness_wavelength_m: 2.0

@@ -55,6 +55,28 @@ impl ParamValue {
         }
     }
 
+    /// The value as a person reads it: a double (also in an array) that 6 significant digits
+    /// do not give exactly is rounded to 4 by [`round_for_reading`] (`2.778`, not
+    /// `2.7777777777777777`); everything else as [`fmt::Display`] prints it (`1180.0`,
+    /// `633.615`).
+    pub fn rounded(&self) -> String {
+        let double = |x: f64| {
+            if significant(x, 6).parse::<f64>().is_ok_and(|r| r == x) {
+                format!("{x:?}")
+            } else {
+                round_for_reading(x)
+            }
+        };
+        match self {
+            ParamValue::Double(v) => double(*v),
+            ParamValue::DoubleArray(v) => {
+                let items: Vec<String> = v.iter().map(|x| double(*x)).collect();
+                format!("[{}]", items.join(", "))
+            }
+            other => other.to_string(),
+        }
+    }
+
     /// Parses a value written on the command line (`-p name:=value`), by YAML rules as ROS 2
     /// does: `1` is an integer, `1.0` a double, `true` a bool, `[1.0, 2.0]` an array.
     pub fn parse(text: &str) -> Result<ParamValue, ParamError> {
@@ -67,6 +89,40 @@ impl ParamValue {
             }),
             None => Ok(ParamValue::String(String::new())),
         }
+    }
+}
+
+/// `x` rounded to 4 significant digits, trailing zeros dropped (`2.7777777777777777` →
+/// `2.778`, `0.7193999999999999` → `0.7194`, `1180` → `1180`); non-finite values as Rust
+/// prints them.
+pub fn round_for_reading(x: f64) -> String {
+    significant(x, 4)
+}
+
+/// `x` rounded to `digits` significant digits, trailing zeros dropped.
+fn significant(x: f64, digits: i32) -> String {
+    if !x.is_finite() || x == 0.0 {
+        return format!("{x}");
+    }
+    let magnitude = x.abs().log10().floor() as i32;
+    let decimals = (digits - 1 - magnitude).max(0) as usize;
+    let text = format!("{x:.decimals$}");
+    if text.contains('.') {
+        text.trim_end_matches('0').trim_end_matches('.').to_string()
+    } else {
+        text
+    }
+}
+
+/// `10 km/h` for a speed parameter (a name ending in `_mps`, a double), rounded for reading;
+/// `None` for any other parameter.
+pub fn speed_kmh_note(name: &str, value: &ParamValue) -> Option<String> {
+    match value {
+        ParamValue::Double(v) if name.ends_with("_mps") => Some(format!(
+            "{} km/h",
+            round_for_reading(crate::units::mps_to_kmh(*v))
+        )),
+        _ => None,
     }
 }
 
@@ -771,19 +827,24 @@ impl Config {
         Ok(config)
     }
 
-    /// Every parameter as a Markdown table row: name, type, value, rule, description.
+    /// Every parameter as a Markdown table row: name, type, value, rule, description. Values
+    /// are rounded for reading (see [`ParamValue::rounded`]); every speed (a name ending in
+    /// `_mps`) also in km/h.
     pub fn to_markdown(&self) -> String {
         let mut out = String::from(
             "| name | type | default | range | description |\n|---|---|---|---|---|\n",
         );
         for spec in PARAMETERS {
-            let value = self
-                .get(spec.name)
-                .map(|v| v.to_string())
+            let value = self.get(spec.name);
+            let shown = value.as_ref().map(ParamValue::rounded).unwrap_or_default();
+            let kmh = value
+                .as_ref()
+                .and_then(|v| speed_kmh_note(spec.name, v))
+                .map(|note| format!(" ({note})"))
                 .unwrap_or_default();
             out += &format!(
-                "| `{}` | {} | `{}` | {} | {} |\n",
-                spec.name, spec.type_name, value, spec.rule, spec.description
+                "| `{}` | {} | `{shown}`{kmh} | {} | {} |\n",
+                spec.name, spec.type_name, spec.rule, spec.description
             );
         }
         out
@@ -799,7 +860,11 @@ impl Config {
                 out.push_str(&format!("    {head}:\n"));
                 section = head;
             }
-            out.push_str(&format!("      {leaf}: {value}\n"));
+            // Exact values (a file must reproduce the configuration), speeds noted in km/h.
+            match speed_kmh_note(name, &value) {
+                Some(note) => out.push_str(&format!("      {leaf}: {value}  # {note}\n")),
+                None => out.push_str(&format!("      {leaf}: {value}\n")),
+            }
         }
         out
     }
@@ -972,6 +1037,53 @@ mod tests {
         assert_eq!(
             ParamValue::parse("abc").unwrap(),
             ParamValue::String("abc".into())
+        );
+    }
+
+    #[test]
+    fn values_for_reading_are_rounded_and_speeds_noted_in_km_h() {
+        assert_eq!(round_for_reading(2.7777777777777777), "2.778");
+        assert_eq!(round_for_reading(13.88888888888889), "13.89");
+        assert_eq!(round_for_reading(0.7193999999999999), "0.7194");
+        assert_eq!(round_for_reading(1180.0), "1180");
+        assert_eq!(round_for_reading(0.001), "0.001");
+        assert_eq!(ParamValue::Double(1180.0).rounded(), "1180.0");
+        assert_eq!(ParamValue::Double(633.615).rounded(), "633.615");
+        assert_eq!(ParamValue::Double(10.0 / 3.6).rounded(), "2.778");
+        assert_eq!(
+            ParamValue::DoubleArray(vec![0.1, 1.0 / 3.0]).rounded(),
+            "[0.1, 0.3333]"
+        );
+        assert_eq!(ParamValue::Integer(64).rounded(), "64");
+        let speed = ParamValue::Double(50.0 / 3.6);
+        assert_eq!(
+            speed_kmh_note("node.road_speed_limit_mps", &speed).as_deref(),
+            Some("50 km/h")
+        );
+        assert_eq!(speed_kmh_note("comfort.mtvv_limit_mps2", &speed), None);
+        let md = Config::default().to_markdown();
+        let row = md
+            .lines()
+            .find(|l| l.starts_with("| `node.fallback_speed_mps`"))
+            .unwrap();
+        assert!(row.contains("| `2.778` (10 km/h) |"), "{row}");
+        // Every speed row carries km/h, no other row does.
+        for spec in PARAMETERS {
+            let row = md
+                .lines()
+                .find(|l| l.starts_with(&format!("| `{}` |", spec.name)))
+                .unwrap();
+            assert_eq!(
+                row.contains(" km/h) |"),
+                spec.name.ends_with("_mps"),
+                "{row}"
+            );
+        }
+        // The YAML keeps exact values, with the km/h as a comment.
+        let yaml = Config::default().to_yaml();
+        assert!(
+            yaml.contains("      fallback_speed_mps: 2.7777777777777777  # 10 km/h\n"),
+            "{yaml}"
         );
     }
 }
