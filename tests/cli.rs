@@ -698,3 +698,61 @@ fn a_speed_in_both_units_or_a_bad_km_h_speed_is_a_clear_error() {
         }
     }
 }
+
+#[test]
+fn bag_info_params_prints_the_recorded_parameters_as_a_parameter_file() {
+    use speed_advisor::params::{Config, ParamSet, NODE_NAME};
+    let bag = Path::new(env!("CARGO_MANIFEST_DIR")).join("bags/exit_ramp_half_sine.mcap");
+    let out = bin()
+        .args(["bag", "info", "--params"])
+        .arg(&bag)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let text = String::from_utf8(out.stdout).unwrap();
+    // The form `params` prints: the same lines, values aside.
+    let names = |t: &str| -> Vec<String> {
+        t.lines()
+            .map(|l| l.split(':').next().unwrap_or_default().to_string())
+            .collect()
+    };
+    assert_eq!(names(&text), names(&Config::default().to_yaml()));
+    // A parameter file giving exactly the configuration replay takes from the bag.
+    let mut from_output = Config::default();
+    from_output
+        .apply(&ParamSet::from_yaml_str(&text, NODE_NAME).unwrap())
+        .unwrap();
+    let contents = speed_advisor::bag::read_log(&bag).unwrap();
+    let (recorded, _) =
+        speed_advisor::replay::recorded_config(&contents, &Config::default()).unwrap();
+    assert_eq!(from_output, recorded);
+    // And every recorded value as recorded (not a default).
+    let recorded_values = contents
+        .parameters()
+        .expect("the bag records its parameters");
+    assert!(!recorded_values.is_empty());
+    for (name, value) in recorded_values {
+        assert_eq!(
+            from_output.get(name).map(|v| v.to_string()).as_ref(),
+            Some(value),
+            "{name}"
+        );
+    }
+
+    // A file without recorded parameters is a clear error.
+    let tmp = tempfile::tempdir().unwrap();
+    let not_a_log = tmp.path().join("empty.mcap");
+    std::fs::write(&not_a_log, b"not an mcap file").unwrap();
+    let out = bin()
+        .args(["bag", "info", "--params"])
+        .arg(&not_a_log)
+        .output()
+        .unwrap();
+    assert!(!out.status.success());
+    assert!(out.stdout.is_empty());
+    assert!(String::from_utf8_lossy(&out.stderr).contains("empty.mcap"));
+}

@@ -9,7 +9,8 @@ use clap::{Args, Subcommand};
 use speed_advisor::bag::diagnostics::{DiagnosticArray, DiagnosticStatus, KeyValue};
 use speed_advisor::bag::{self, parameters_of, RunLog, RunLogOptions};
 use speed_advisor::msgs::{Header, OptimiserTrace, SpeedAdvisory, SpeedBump, Time};
-use speed_advisor::params::Config;
+use speed_advisor::params::{Config, PARAMETERS};
+use speed_advisor::replay;
 use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
@@ -29,6 +30,10 @@ enum BagCommand {
         /// An MCAP file, a bag directory (one run: all its files), or a log directory (then
         /// each run in it).
         file: PathBuf,
+        /// Print instead the parameters the run was recorded with, as the parameter file
+        /// `speed-advisor params` prints (replay uses the same ones), for one run only.
+        #[arg(long)]
+        params: bool,
     },
     /// Write a complete MCAP file (summary, footer) from what survives of a file cut short;
     /// of a bag directory, recover each file cut short in place (the original kept as
@@ -79,7 +84,11 @@ struct DemoArgs {
 /// Runs `bag`.
 pub fn run(args: BagArgs) -> Result<ExitCode> {
     match args.command {
-        BagCommand::Info { file } => {
+        BagCommand::Info { file, params: true } => recorded_params(&file),
+        BagCommand::Info {
+            file,
+            params: false,
+        } => {
             let mut out = std::io::stdout().lock();
             for path in bags_of(&file)? {
                 let text = bag::info(&path)?.to_string();
@@ -144,6 +153,55 @@ pub fn run(args: BagArgs) -> Result<ExitCode> {
         }
         BagCommand::WriteDemo(args) => write_demo(&args),
     }
+}
+
+/// `bag info --params PATH`: the recorded parameters of one run as a parameter file on
+/// stdout; on stderr, the recorded names this build does not know and the parameters the run
+/// did not record (shown at this build's defaults, as replay takes them).
+fn recorded_params(path: &Path) -> Result<ExitCode> {
+    let runs = bags_of(path)?;
+    if runs.len() != 1 {
+        bail!(
+            "{}: a log directory of {} runs; --params needs one run (an MCAP file or a bag directory)",
+            path.display(),
+            runs.len()
+        );
+    }
+    let contents = bag::read_bag(path).with_context(|| format!("reading {}", path.display()))?;
+    let Some(recorded) = contents.parameters() else {
+        bail!(
+            "{}: no recorded parameters (no {} metadata record)",
+            path.display(),
+            bag::PARAMETERS_METADATA
+        );
+    };
+    let (config, unknown) = replay::recorded_config(&contents, &Config::default())
+        .with_context(|| format!("{}: recorded parameters", path.display()))?;
+    if !unknown.is_empty() {
+        eprintln!(
+            "warning: {}: recorded parameters unknown to this build, left out: {}",
+            path.display(),
+            unknown.join(", ")
+        );
+    }
+    let missing: Vec<&str> = PARAMETERS
+        .iter()
+        .map(|spec| spec.name)
+        .filter(|name| !recorded.contains_key(*name))
+        .collect();
+    if !missing.is_empty() {
+        eprintln!(
+            "note: {}: not recorded, shown at this build's defaults: {}",
+            path.display(),
+            missing.join(", ")
+        );
+    }
+    let mut out = std::io::stdout().lock();
+    match out.write_all(config.to_yaml().as_bytes()) {
+        Err(e) if e.kind() == std::io::ErrorKind::BrokenPipe => {}
+        other => other.context("writing to stdout")?,
+    }
+    Ok(ExitCode::SUCCESS)
 }
 
 /// What `bag info PATH` shows, in order: a file or a bag directory (a directory with `.mcap`
