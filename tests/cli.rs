@@ -756,3 +756,70 @@ fn bag_info_params_prints_the_recorded_parameters_as_a_parameter_file() {
     assert!(out.stdout.is_empty());
     assert!(String::from_utf8_lossy(&out.stderr).contains("empty.mcap"));
 }
+
+#[test]
+fn replay_params_file_says_which_recorded_parameters_it_overrides() {
+    let bag = Path::new(env!("CARGO_MANIFEST_DIR")).join("bags/exit_ramp_half_sine.mcap");
+    let tmp = tempfile::tempdir().unwrap();
+    let replay_with = |yaml: &str| {
+        let file = tmp.path().join("p.yaml");
+        std::fs::write(&file, yaml).unwrap();
+        let out = bin()
+            .arg("replay")
+            .arg(&bag)
+            .arg("--params-file")
+            .arg(&file)
+            .output()
+            .unwrap();
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        let lines: Vec<String> = String::from_utf8_lossy(&out.stderr)
+            .lines()
+            .filter(|l| l.starts_with("--params-file"))
+            .map(str::to_string)
+            .collect();
+        (lines, out.stdout)
+    };
+    // The recorded parameters themselves: nothing overridden, the same advice.
+    let recorded = bin()
+        .args(["bag", "info", "--params"])
+        .arg(&bag)
+        .output()
+        .unwrap();
+    let (lines, same) = replay_with(&String::from_utf8(recorded.stdout).unwrap());
+    assert_eq!(lines.len(), 1, "{lines:?}");
+    assert!(
+        lines[0].ends_with("overrides none of the recorded parameters"),
+        "{lines:?}"
+    );
+    let plain = bin().arg("replay").arg(&bag).output().unwrap();
+    assert_eq!(same, plain.stdout);
+
+    // Two changed values and one equal to the recorded one: two lines, name, old, new.
+    let contents = speed_advisor::bag::read_log(&bag).unwrap();
+    let rec = contents.parameters().unwrap();
+    let seed = &rec["optimiser.seed"];
+    let generations = &rec["optimiser.generations"];
+    let (lines, _) = replay_with(&format!(
+        "speed_advisor:\n  ros__parameters:\n    optimiser:\n      seed: {}\n      generations: {generations}\n    comfort:\n      mtvv_limit_mps2: 2.5\n",
+        seed.parse::<u64>().unwrap() + 1
+    ));
+    assert_eq!(lines.len(), 2, "{lines:?}");
+    assert!(
+        lines.iter().any(|l| l.ends_with(&format!(
+            "overrides optimiser.seed: recorded {seed}, now {}",
+            seed.parse::<u64>().unwrap() + 1
+        ))),
+        "{lines:?}"
+    );
+    assert!(
+        lines.iter().any(|l| l.ends_with(&format!(
+            "overrides comfort.mtvv_limit_mps2: recorded {}, now 2.5",
+            rec["comfort.mtvv_limit_mps2"]
+        ))),
+        "{lines:?}"
+    );
+}

@@ -39,7 +39,8 @@ pub struct ReplayArgs {
     /// The run log: an MCAP file, or a run's bag directory (as the node writes into
     /// node.log_directory; all its files in rotation order).
     pub file: PathBuf,
-    /// ROS 2 parameter file applied over the recorded parameters.
+    /// ROS 2 parameter file applied over the recorded parameters; each recorded value it
+    /// changes is named on stderr (or that it changes none).
     #[arg(long)]
     pub params_file: Option<PathBuf>,
     /// Compare the replayed advisories with the recorded ones (rule: see --help); exit 1 on a
@@ -212,7 +213,31 @@ fn config_of(
         );
     }
     if let Some(path) = &args.params_file {
-        config.apply(&ParamSet::from_file(path, node_name)?)?;
+        let recorded = config.clone();
+        let set = ParamSet::from_file(path, node_name)?;
+        config.apply(&set)?;
+        // Say what the file changes, so that a replay never silently departs from the run.
+        let changed: Vec<(&String, String, String)> = set
+            .values
+            .keys()
+            .filter_map(|name| {
+                let before = recorded.get(name)?;
+                let after = config.get(name)?;
+                (before != after).then(|| (name, before.to_string(), after.to_string()))
+            })
+            .collect();
+        if changed.is_empty() {
+            eprintln!(
+                "--params-file {}: overrides none of the recorded parameters",
+                path.display()
+            );
+        }
+        for (name, before, after) in changed {
+            eprintln!(
+                "--params-file {}: overrides {name}: recorded {before}, now {after}",
+                path.display()
+            );
+        }
     }
     Ok(ros.apply(&config, node_name)?)
 }
