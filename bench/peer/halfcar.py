@@ -1,7 +1,7 @@
 #!/usr/bin/env python3
 """Independent peer implementation of the speed-advisor half-car model (MODEL.md).
 
-This is a straight NumPy/SciPy transcription of /work/shared/MODEL.md, written without
+This is a straight NumPy/SciPy transcription of docs/model.md (the model as implemented), written without
 looking at the Rust code so that the two can be cross-checked:
 
 * 4-DOF nonlinear half-car (body heave, pitch, front and rear wheel hop) with the
