@@ -409,6 +409,15 @@ pub fn record(
     log.finish()
 }
 
+/// Measures every advisory's `time_s` from `origin_ns` (ns since the Unix epoch) instead of
+/// the first SpeedBump: the replay table gives times in the bag, from its first message
+/// ([`LogContents::start_ns`]), whatever topic that is.
+pub fn measure_times_from(advisories: &mut [TimedAdvisory], origin_ns: u64) {
+    for t in advisories {
+        t.time_s = t.log_time_ns.saturating_sub(origin_ns) as f64 * 1e-9;
+    }
+}
+
 /// One disagreement found by [`check`].
 #[derive(Clone, Debug, PartialEq, Error)]
 #[error("bump {bump_id}: {what}")]
@@ -572,7 +581,11 @@ pub fn status_name(code: u8) -> &'static str {
 
 /// What the table's columns mean, printed below it.
 pub const TABLE_LEGEND: &str = "\
-legend: h, w: the bump's last detected height and width; dist: front axle to the first bump,
+legend: time_s: when the advice was issued, s since the bag's first message, on the replay's
+  simulated clock: a detection is received at its log time and, with --job-time 0 (default),
+  all its advice (PROVISIONAL, OPTIMAL) is issued at that time; with --job-time S each job
+  (an optimiser start, re-target or generation) takes S, so advice is issued S per job later,
+  after the jobs queued before it; h, w: the bump's last detected height and width; dist: front axle to the first bump,
   dead-reckoned; ego: speed at the last detection; v: advised speed, to reach at the first bump
   and hold over the field; c_f, c_r: dampers in rebound; decel: constant deceleration from ego
   to v within dist (inf: no distance left); obj: the objective minimised (J in comfort mode, F

@@ -823,3 +823,94 @@ fn replay_params_file_says_which_recorded_parameters_it_overrides() {
         "{lines:?}"
     );
 }
+
+/// A run log whose first message is a diagnostics one, 0.5 s before the first SpeedBump:
+/// one bump field detected at 0.5, 0.6 and 0.7 s (fast optimiser settings).
+fn log_starting_with_diagnostics(dir: &Path) -> std::path::PathBuf {
+    use speed_advisor::bag::diagnostics::DiagnosticArray;
+    use speed_advisor::bag::{parameters_of, RunLog, RunLogOptions};
+    use speed_advisor::msgs::SpeedBump;
+    let mut config = speed_advisor::params::Config::default();
+    config.optimiser.population = 6;
+    config.optimiser.generations = 3;
+    config.optimiser.clones = 2;
+    config.simulation.dt_s = 0.005;
+    let options = RunLogOptions {
+        dir: dir.to_path_buf(),
+        ..RunLogOptions::default()
+    };
+    let t0 = 1_700_000_000_000_000_000u64;
+    let mut log = RunLog::create(&options, &parameters_of(&config), t0).unwrap();
+    log.write_diagnostics(&DiagnosticArray::default(), t0)
+        .unwrap();
+    for k in 0..3u64 {
+        let bump = SpeedBump {
+            id: 4,
+            shape: SpeedBump::SHAPE_HALF_SINE,
+            height: 0.05,
+            width: 0.6,
+            spacing: 0.5,
+            count: 1,
+            distance: 80.0 - 2.0 * k as f64,
+            ego_speed: 15.0,
+            confidence: 0.9,
+            ..SpeedBump::default()
+        };
+        log.write_bump(&bump, t0 + 500_000_000 + k * 100_000_000)
+            .unwrap();
+    }
+    let files = log.finish().unwrap();
+    files[0].clone()
+}
+
+#[test]
+fn replay_times_are_the_issue_times_in_the_bag_from_its_first_message() {
+    let tmp = tempfile::tempdir().unwrap();
+    let bag = log_starting_with_diagnostics(tmp.path());
+    let rows = |job_time: &str| -> Vec<serde_json::Value> {
+        let out = bin()
+            .arg("replay")
+            .arg(&bag)
+            .args(["--json", "--job-time", job_time])
+            .output()
+            .unwrap();
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        String::from_utf8(out.stdout)
+            .unwrap()
+            .lines()
+            .map(|l| serde_json::from_str(l).unwrap())
+            .collect()
+    };
+    let time = |v: &serde_json::Value| v["time_s"].as_f64().unwrap();
+    // --job-time 0: every advice of the first detection at its receive time, 0.5 s into the
+    // bag (not 0: the bag starts with the diagnostics message).
+    let instant = rows("0");
+    assert!(instant.len() >= 2, "{instant:?}");
+    assert!(instant.iter().any(|r| r["status"] == "OPTIMAL"));
+    for r in &instant {
+        assert!((time(r) - 0.5).abs() < 1e-9, "{r}");
+    }
+    // --job-time 0.1: the first advice after the first job (0.6 s), the final one after all
+    // of them (start + 3 generations: 0.5 + 4 × 0.1 s), in issue order.
+    let slow = rows("0.1");
+    assert!((time(&slow[0]) - 0.6).abs() < 1e-9, "{slow:?}");
+    let last = slow.last().unwrap();
+    assert_eq!(last["status"], "OPTIMAL");
+    assert!((time(last) - 0.9).abs() < 1e-9, "{slow:?}");
+    assert!(slow.windows(2).all(|w| time(&w[0]) <= time(&w[1])));
+
+    // The table's legend says what the time is.
+    let out = bin().arg("replay").arg(&bag).output().unwrap();
+    let text = String::from_utf8(out.stdout).unwrap();
+    assert!(
+        text.contains(
+            "legend: time_s: when the advice was issued, s since the bag's first message"
+        ),
+        "{text}"
+    );
+    assert!(text.contains("  0.500      4"), "{text}");
+}

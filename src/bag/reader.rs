@@ -124,6 +124,12 @@ impl LogContents {
         self.channels.iter().find(|c| c.topic == topic)
     }
 
+    /// Log time of the earliest message (ns since the Unix epoch): the run's start as
+    /// `bag info` shows it; `None` without messages.
+    pub fn start_ns(&self) -> Option<u64> {
+        self.messages.iter().map(|m| m.log_time_ns).min()
+    }
+
     /// The last parameters recorded (name -> value), if any survive.
     pub fn parameters(&self) -> Option<&BTreeMap<String, String>> {
         self.metadata

@@ -17,10 +17,11 @@ const AFTER_HELP: &str = "\
 Parameters: those recorded in the file (MCAP metadata speed_advisor.parameters), so that a
 replay reproduces the run; then --params-file; then the ROS arguments (-p, --params-file).
 
-Simulated clock: time 0 is the first SpeedBump's log time; each detection happens at its
-log time; the worker runs one job at a time, each taking --job-time simulated seconds
-(default 0: every detection's work is done before the next detection). Deterministic: the
-same file and parameters always give the same advisories.
+Simulated clock: each detection happens at its log time; the worker runs one job at a
+time, each taking --job-time simulated seconds (default 0: every detection's work is done
+before the next detection, and all its advice is issued at its log time). The time_s column
+is the issue time, s since the bag's first message. Deterministic: the same file and
+parameters always give the same advisories.
 
 --check rule, per bump id (the live node's timing cannot be reproduced, so only what must
 agree is compared):
@@ -132,7 +133,7 @@ pub fn run(args: ReplayArgs) -> Result<ExitCode> {
     let config = config_of(&args, &contents, &ros, &node_name)?;
     let settings = node::settings_of(&config)?;
     let bounds = settings.bounds;
-    let result = replay::replay(
+    let mut result = replay::replay(
         &bumps,
         settings,
         ReplayOptions {
@@ -145,6 +146,10 @@ pub fn run(args: ReplayArgs) -> Result<ExitCode> {
         for f in files {
             eprintln!("recorded the replay in {}", f.display());
         }
+    }
+    // Times in the bag, from its first message (after --record, which keeps log times).
+    if let Some(origin_ns) = contents.start_ns() {
+        replay::measure_times_from(&mut result.advisories, origin_ns);
     }
     let mut out = std::io::stdout().lock();
     let text = if args.json {
