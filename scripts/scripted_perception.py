@@ -45,10 +45,14 @@ NODE_PARAMS = [
 ]
 
 FIELDS = {
-    # shape code, true h, w, spacing, ramp, count
-    "trapezoid": (0, 0.06, 0.9, 1.5, 0.3, 2),
-    "half_sine": (1, 0.05, 0.6, 1.0, 0.0, 3),
-    "rectangular": (2, 0.012, 0.3, 0.3, 0.0, 6),
+    # shape code, true h, w, spacing, ramp, count. Road furniture that the default comfort
+    # limits let a car cross at a plausible speed (feasible OPTIMAL advice, about 30-35 km/h
+    # for the first two, field 2 at 1.2 h too): a speed table (7.5 cm, 6 m with 1.5 m
+    # ramps), a pair of round-top humps (6 cm, 3.7 m long, 15 m apart) and six small blocks
+    # (2 cm, 0.3 m long, 1.2 m apart).
+    "trapezoid": (0, 0.075, 6.0, 10.0, 1.5, 1),
+    "half_sine": (1, 0.06, 3.7, 15.0, 0.0, 2),
+    "rectangular": (2, 0.02, 0.3, 1.2, 0.0, 6),
 }
 RATE_HZ = 10.0
 
