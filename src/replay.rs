@@ -584,14 +584,15 @@ pub const TABLE_LEGEND: &str = "\
 legend: time_s: when the advice was issued, s since the bag's first message, on the replay's
   simulated clock: a detection is received at its log time and, with --job-time 0 (default),
   all its advice (PROVISIONAL, OPTIMAL) is issued at that time; with --job-time S each job
-  (an optimiser start, re-target or generation) takes S, so advice is issued S per job later,
-  after the jobs queued before it; h, w: the bump's last detected height and width; dist:
-  front axle to the first bump, dead-reckoned; ego: speed at the last detection; v: advised speed, to reach at the first bump
-  and hold over the field; c_f, c_r: dampers in rebound; decel: constant deceleration from ego
-  to v within dist (inf: no distance left); obj: the objective minimised (J in comfort mode, F
-  in paper mode); improv: 1 - the paper's F, against 40 km/h with 500/500 N s/m on the same road;
-  lift: a tyre leaves the road; feas: every comfort and safety limit met; limited_by: what
-  stops a faster crossing; -: not computed (FALLBACK, REJECTED).
+  (an optimiser start, re-target or generation) takes S, so advice is issued S per job
+  later, after the jobs queued before it; h, w: the bump's last detected height and width;
+  dist: front axle to the first bump, dead-reckoned; ego: speed at the last detection; v:
+  advised speed, to reach at the first bump and hold over the field; c_f, c_r: dampers in
+  rebound; decel: constant deceleration from ego to v within dist (inf: no distance left);
+  obj: the objective minimised (J in comfort mode, F in paper mode); improv: 1 - the paper's
+  F, against 40 km/h with 500/500 N s/m on the same road; lift: a tyre leaves the road;
+  feas: every comfort and safety limit met; limited_by: what stops a faster crossing; -: not
+  computed (FALLBACK, REJECTED).
 ";
 
 /// The table's name of a detection's shape (`?` when no detection preceded the advisory).
