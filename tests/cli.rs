@@ -618,3 +618,313 @@ fn evaluate_reports_the_comfort_objective_and_paper_mode_keeps_eq_19() {
     assert_eq!(out.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&out.stderr).contains("unknown objective mode"));
 }
+
+#[test]
+fn speed_kmh_is_the_km_h_twin_of_each_speed_flag() {
+    let road = ["--shape", "half-sine", "--count", "2", "--dt", "0.002"];
+    let dampers = ["--damping-front", "1000", "--damping-rear", "1200"];
+    let with = |speeds: &[&str]| {
+        let mut args = vec!["evaluate"];
+        args.extend(road);
+        args.extend(dampers);
+        args.extend(speeds);
+        args.push("--json");
+        run_json(&args)
+    };
+    let mps = with(&["--speed", "10", "--speed-min", "2.5", "--speed-max", "15"]);
+    let kmh = with(&[
+        "--speed-kmh",
+        "36",
+        "--speed-min-kmh",
+        "9",
+        "--speed-max-kmh",
+        "54",
+    ]);
+    assert_eq!(mps, kmh);
+    assert_eq!(kmh["speed_mps"], 10.0);
+    // The speed range reaches J: another v_hi gives another objective, so the twins are used.
+    let other = with(&["--speed-kmh", "36", "--speed-max-kmh", "60"]);
+    assert_ne!(other["objective"], kmh["objective"]);
+
+    let optimize = |speeds: &[&str]| {
+        let mut args = vec![
+            "optimize",
+            "--generations",
+            "2",
+            "--population",
+            "6",
+            "--seed",
+            "3",
+        ];
+        args.extend(road);
+        args.extend(speeds);
+        args.push("--json");
+        let mut v = run_json(&args);
+        v.as_object_mut().unwrap().remove("elapsed_s");
+        v
+    };
+    assert_eq!(
+        optimize(&["--speed-min", "2.5", "--speed-max", "5"]),
+        optimize(&["--speed-min-kmh", "9", "--speed-max-kmh", "18"])
+    );
+}
+
+#[test]
+fn a_speed_in_both_units_or_a_bad_km_h_speed_is_a_clear_error() {
+    let dampers = ["--damping-front", "1000", "--damping-rear", "1200"];
+    for (speeds, names) in [
+        (
+            vec!["evaluate", "--speed", "10", "--speed-kmh", "36"],
+            ["--speed ", "--speed-kmh"],
+        ),
+        (
+            vec![
+                "evaluate",
+                "--speed-kmh",
+                "36",
+                "--speed-min",
+                "2",
+                "--speed-min-kmh",
+                "7",
+            ],
+            ["--speed-min ", "--speed-min-kmh"],
+        ),
+        (
+            vec!["optimize", "--speed-max", "10", "--speed-max-kmh", "36"],
+            ["--speed-max ", "--speed-max-kmh"],
+        ),
+        (
+            vec!["evaluate", "--speed-kmh", "-36"],
+            ["--speed-kmh: ", "km/h, got -36"],
+        ),
+        (vec!["evaluate"], ["--speed ", "--speed-kmh"]),
+    ] {
+        let mut args = speeds.clone();
+        if args[0] == "evaluate" {
+            args.extend(dampers);
+        }
+        let out = bin().args(&args).output().unwrap();
+        assert!(!out.status.success(), "{args:?} succeeded");
+        assert!(out.stdout.is_empty(), "{args:?}");
+        let err = String::from_utf8_lossy(&out.stderr);
+        for name in names {
+            assert!(err.contains(name), "{args:?}: '{err}' does not name {name}");
+        }
+    }
+}
+
+#[test]
+fn bag_info_params_prints_the_recorded_parameters_as_a_parameter_file() {
+    use speed_advisor::params::{Config, ParamSet, NODE_NAME};
+    let bag = Path::new(env!("CARGO_MANIFEST_DIR")).join("bags/exit_ramp_half_sine.mcap");
+    let out = bin()
+        .args(["bag", "info", "--params"])
+        .arg(&bag)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let text = String::from_utf8(out.stdout).unwrap();
+    // The form `params` prints: the same lines, values aside.
+    let names = |t: &str| -> Vec<String> {
+        t.lines()
+            .map(|l| l.split(':').next().unwrap_or_default().to_string())
+            .collect()
+    };
+    assert_eq!(names(&text), names(&Config::default().to_yaml()));
+    // A parameter file giving exactly the configuration replay takes from the bag.
+    let mut from_output = Config::default();
+    from_output
+        .apply(&ParamSet::from_yaml_str(&text, NODE_NAME).unwrap())
+        .unwrap();
+    let contents = speed_advisor::bag::read_log(&bag).unwrap();
+    let (recorded, _) =
+        speed_advisor::replay::recorded_config(&contents, &Config::default()).unwrap();
+    assert_eq!(from_output, recorded);
+    // And every recorded value as recorded (not a default).
+    let recorded_values = contents
+        .parameters()
+        .expect("the bag records its parameters");
+    assert!(!recorded_values.is_empty());
+    for (name, value) in recorded_values {
+        assert_eq!(
+            from_output.get(name).map(|v| v.to_string()).as_ref(),
+            Some(value),
+            "{name}"
+        );
+    }
+
+    // A file without recorded parameters is a clear error.
+    let tmp = tempfile::tempdir().unwrap();
+    let not_a_log = tmp.path().join("empty.mcap");
+    std::fs::write(&not_a_log, b"not an mcap file").unwrap();
+    let out = bin()
+        .args(["bag", "info", "--params"])
+        .arg(&not_a_log)
+        .output()
+        .unwrap();
+    assert!(!out.status.success());
+    assert!(out.stdout.is_empty());
+    assert!(String::from_utf8_lossy(&out.stderr).contains("empty.mcap"));
+}
+
+#[test]
+fn replay_params_file_says_which_recorded_parameters_it_overrides() {
+    let bag = Path::new(env!("CARGO_MANIFEST_DIR")).join("bags/exit_ramp_half_sine.mcap");
+    let tmp = tempfile::tempdir().unwrap();
+    let replay_with = |yaml: &str| {
+        let file = tmp.path().join("p.yaml");
+        std::fs::write(&file, yaml).unwrap();
+        let out = bin()
+            .arg("replay")
+            .arg(&bag)
+            .arg("--params-file")
+            .arg(&file)
+            .output()
+            .unwrap();
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        let lines: Vec<String> = String::from_utf8_lossy(&out.stderr)
+            .lines()
+            .filter(|l| l.starts_with("--params-file"))
+            .map(str::to_string)
+            .collect();
+        (lines, out.stdout)
+    };
+    // The recorded parameters themselves: nothing overridden, the same advice.
+    let recorded = bin()
+        .args(["bag", "info", "--params"])
+        .arg(&bag)
+        .output()
+        .unwrap();
+    let (lines, same) = replay_with(&String::from_utf8(recorded.stdout).unwrap());
+    assert_eq!(lines.len(), 1, "{lines:?}");
+    assert!(
+        lines[0].ends_with("overrides none of the recorded parameters"),
+        "{lines:?}"
+    );
+    let plain = bin().arg("replay").arg(&bag).output().unwrap();
+    assert_eq!(same, plain.stdout);
+
+    // Two changed values and one equal to the recorded one: two lines, name, old, new.
+    let contents = speed_advisor::bag::read_log(&bag).unwrap();
+    let rec = contents.parameters().unwrap();
+    let seed = &rec["optimiser.seed"];
+    let generations = &rec["optimiser.generations"];
+    let (lines, _) = replay_with(&format!(
+        "speed_advisor:\n  ros__parameters:\n    optimiser:\n      seed: {}\n      generations: {generations}\n    comfort:\n      mtvv_limit_mps2: 2.5\n",
+        seed.parse::<u64>().unwrap() + 1
+    ));
+    assert_eq!(lines.len(), 2, "{lines:?}");
+    assert!(
+        lines.iter().any(|l| l.ends_with(&format!(
+            "overrides optimiser.seed: recorded {seed}, now {}",
+            seed.parse::<u64>().unwrap() + 1
+        ))),
+        "{lines:?}"
+    );
+    assert!(
+        lines.iter().any(|l| l.ends_with(&format!(
+            "overrides comfort.mtvv_limit_mps2: recorded {}, now 2.5",
+            rec["comfort.mtvv_limit_mps2"]
+        ))),
+        "{lines:?}"
+    );
+}
+
+/// A run log whose first message is a diagnostics one, 0.5 s before the first SpeedBump:
+/// one bump field detected at 0.5, 0.6 and 0.7 s (fast optimiser settings).
+fn log_starting_with_diagnostics(dir: &Path) -> std::path::PathBuf {
+    use speed_advisor::bag::diagnostics::DiagnosticArray;
+    use speed_advisor::bag::{parameters_of, RunLog, RunLogOptions};
+    use speed_advisor::msgs::SpeedBump;
+    let mut config = speed_advisor::params::Config::default();
+    config.optimiser.population = 6;
+    config.optimiser.generations = 3;
+    config.optimiser.clones = 2;
+    config.simulation.dt_s = 0.005;
+    let options = RunLogOptions {
+        dir: dir.to_path_buf(),
+        ..RunLogOptions::default()
+    };
+    let t0 = 1_700_000_000_000_000_000u64;
+    let mut log = RunLog::create(&options, &parameters_of(&config), t0).unwrap();
+    log.write_diagnostics(&DiagnosticArray::default(), t0)
+        .unwrap();
+    for k in 0..3u64 {
+        let bump = SpeedBump {
+            id: 4,
+            shape: SpeedBump::SHAPE_HALF_SINE,
+            height: 0.05,
+            width: 0.6,
+            spacing: 0.5,
+            count: 1,
+            distance: 80.0 - 2.0 * k as f64,
+            ego_speed: 15.0,
+            confidence: 0.9,
+            ..SpeedBump::default()
+        };
+        log.write_bump(&bump, t0 + 500_000_000 + k * 100_000_000)
+            .unwrap();
+    }
+    let files = log.finish().unwrap();
+    files[0].clone()
+}
+
+#[test]
+fn replay_times_are_the_issue_times_in_the_bag_from_its_first_message() {
+    let tmp = tempfile::tempdir().unwrap();
+    let bag = log_starting_with_diagnostics(tmp.path());
+    let rows = |job_time: &str| -> Vec<serde_json::Value> {
+        let out = bin()
+            .arg("replay")
+            .arg(&bag)
+            .args(["--json", "--job-time", job_time])
+            .output()
+            .unwrap();
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        String::from_utf8(out.stdout)
+            .unwrap()
+            .lines()
+            .map(|l| serde_json::from_str(l).unwrap())
+            .collect()
+    };
+    let time = |v: &serde_json::Value| v["time_s"].as_f64().unwrap();
+    // --job-time 0: every advice of the first detection at its receive time, 0.5 s into the
+    // bag (not 0: the bag starts with the diagnostics message).
+    let instant = rows("0");
+    assert!(instant.len() >= 2, "{instant:?}");
+    assert!(instant.iter().any(|r| r["status"] == "OPTIMAL"));
+    for r in &instant {
+        assert!((time(r) - 0.5).abs() < 1e-9, "{r}");
+    }
+    // --job-time 0.1: the first advice after the first job (0.6 s), the final one after all
+    // of them (start + 3 generations: 0.5 + 4 × 0.1 s), in issue order.
+    let slow = rows("0.1");
+    assert!((time(&slow[0]) - 0.6).abs() < 1e-9, "{slow:?}");
+    let last = slow.last().unwrap();
+    assert_eq!(last["status"], "OPTIMAL");
+    assert!((time(last) - 0.9).abs() < 1e-9, "{slow:?}");
+    assert!(slow.windows(2).all(|w| time(&w[0]) <= time(&w[1])));
+
+    // The table's legend says what the time is.
+    let out = bin().arg("replay").arg(&bag).output().unwrap();
+    let text = String::from_utf8(out.stdout).unwrap();
+    assert!(
+        text.contains(
+            "legend: time_s: when the advice was issued, s since the bag's first message"
+        ),
+        "{text}"
+    );
+    assert!(text.contains("  0.500      4"), "{text}");
+}

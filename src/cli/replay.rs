@@ -17,10 +17,11 @@ const AFTER_HELP: &str = "\
 Parameters: those recorded in the file (MCAP metadata speed_advisor.parameters), so that a
 replay reproduces the run; then --params-file; then the ROS arguments (-p, --params-file).
 
-Simulated clock: time 0 is the first SpeedBump's log time; each detection happens at its
-log time; the worker runs one job at a time, each taking --job-time simulated seconds
-(default 0: every detection's work is done before the next detection). Deterministic: the
-same file and parameters always give the same advisories.
+Simulated clock: each detection happens at its log time; the worker runs one job at a
+time, each taking --job-time simulated seconds (default 0: every detection's work is done
+before the next detection, and all its advice is issued at its log time). The time_s column
+is the issue time, s since the bag's first message. Deterministic: the same file and
+parameters always give the same advisories.
 
 --check rule, per bump id (the live node's timing cannot be reproduced, so only what must
 agree is compared):
@@ -39,7 +40,8 @@ pub struct ReplayArgs {
     /// The run log: an MCAP file, or a run's bag directory (as the node writes into
     /// node.log_directory; all its files in rotation order).
     pub file: PathBuf,
-    /// ROS 2 parameter file applied over the recorded parameters.
+    /// ROS 2 parameter file applied over the recorded parameters; each recorded value it
+    /// changes is named on stderr (or that it changes none).
     #[arg(long)]
     pub params_file: Option<PathBuf>,
     /// Compare the replayed advisories with the recorded ones (rule: see --help); exit 1 on a
@@ -131,7 +133,7 @@ pub fn run(args: ReplayArgs) -> Result<ExitCode> {
     let config = config_of(&args, &contents, &ros, &node_name)?;
     let settings = node::settings_of(&config)?;
     let bounds = settings.bounds;
-    let result = replay::replay(
+    let mut result = replay::replay(
         &bumps,
         settings,
         ReplayOptions {
@@ -144,6 +146,10 @@ pub fn run(args: ReplayArgs) -> Result<ExitCode> {
         for f in files {
             eprintln!("recorded the replay in {}", f.display());
         }
+    }
+    // Times in the bag, from its first message (after --record, which keeps log times).
+    if let Some(origin_ns) = contents.start_ns() {
+        replay::measure_times_from(&mut result.advisories, origin_ns);
     }
     let mut out = std::io::stdout().lock();
     let text = if args.json {
@@ -212,7 +218,31 @@ fn config_of(
         );
     }
     if let Some(path) = &args.params_file {
-        config.apply(&ParamSet::from_file(path, node_name)?)?;
+        let recorded = config.clone();
+        let set = ParamSet::from_file(path, node_name)?;
+        config.apply(&set)?;
+        // Say what the file changes, so that a replay never silently departs from the run.
+        let changed: Vec<(&String, String, String)> = set
+            .values
+            .keys()
+            .filter_map(|name| {
+                let before = recorded.get(name)?;
+                let after = config.get(name)?;
+                (before != after).then(|| (name, before.to_string(), after.to_string()))
+            })
+            .collect();
+        if changed.is_empty() {
+            eprintln!(
+                "--params-file {}: overrides none of the recorded parameters",
+                path.display()
+            );
+        }
+        for (name, before, after) in changed {
+            eprintln!(
+                "--params-file {}: overrides {name}: recorded {before}, now {after}",
+                path.display()
+            );
+        }
     }
     Ok(ros.apply(&config, node_name)?)
 }
