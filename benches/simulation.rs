@@ -28,11 +28,14 @@ fn main() {
     let vehicle = Vehicle::default();
     let config = SimulationConfig::default();
     let point = OperatingPoint::paper_reference();
-    println!("| shape | path | steps | ns per RK4 step | ms per evaluation | speed-up |");
-    println!("|---|---|---|---|---|---|");
+    println!(
+        "| shape | path | steps | ns per RK4 step | ms per evaluation | vs baseline | vs core |"
+    );
+    println!("|---|---|---|---|---|---|---|");
     for shape in BumpShape::ALL {
         let road = Road::new(shape);
         let mut baseline_s = 0.0;
+        let mut core_s = 0.0;
         for (name, path) in [
             ("baseline (scalar, powf, libm)", simulate_baseline as Sim),
             ("core", simulate as Sim),
@@ -49,12 +52,19 @@ fn main() {
             let t = median(times);
             if baseline_s == 0.0 {
                 baseline_s = t;
+            } else {
+                core_s = t;
             }
             println!(
-                "| {shape} | {name} | {steps} | {:.1} | {:.2} | {:.2}x |",
+                "| {shape} | {name} | {steps} | {:.1} | {:.2} | {:.2}x | {} |",
                 t * 1e9 / steps as f64,
                 t * 1e3,
-                baseline_s / t
+                baseline_s / t,
+                if core_s == 0.0 {
+                    String::from("-")
+                } else {
+                    format!("{:.2}x", core_s / t)
+                }
             );
         }
         // The batch path: LANES points at once; per-antibody figures.
@@ -93,10 +103,11 @@ fn main() {
                 )
             };
             println!(
-                "| {shape} | core, {LANES} lanes, {kernel:?} (per antibody){extra} | {steps} | {:.1} | {:.2} | {:.2}x |",
+                "| {shape} | core, {LANES} lanes, {kernel:?} (per antibody){extra} | {steps} | {:.1} | {:.2} | {:.2}x | {:.2}x |",
                 t * 1e9 / steps as f64,
                 t * 1e3,
-                baseline_s / t
+                baseline_s / t,
+                core_s / t
             );
         }
     }

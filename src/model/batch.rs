@@ -15,8 +15,8 @@ use super::dynamics::{
     small_angle_polynomial, small_angle_sin_cos, HalfCar, SmallAngleTrig, Suspension,
     SMALL_ANGLE_LIMIT_RAD,
 };
-use super::metrics::{Metrics, Observer, RmsAccumulator, Sample};
-use super::road::{with_profile, BumpProfile, PhaseRotor, Road, RoadSampler, WheelInputs};
+use super::metrics::{Metrics, RmsAccumulator, RmsLanes, RmsSample};
+use super::road::{with_profile, BumpProfile, LaneInputs, LaneSampler, Road, RoadSampler};
 use super::simulation::{check_run, OperatingPoint, SimulationConfig, SimulationError};
 use super::vehicle::{with_powers, Power, Vehicle};
 
@@ -26,30 +26,21 @@ pub const LANES: usize = 8;
 
 type Lanes = [f64; LANES];
 
+/// The lanes' values of `f`. A plain loop, not `std::array::from_fn`: that one's closures are
+/// not inlined, so in a kernel they would run as separate functions compiled for the
+/// baseline instruction set (the same holds for every helper of the loop below: plain loops
+/// and `#[inline(always)]`, no iterator adaptors or closures in the hot path).
 #[inline(always)]
-fn lanes(f: impl FnMut(usize) -> f64) -> Lanes {
-    std::array::from_fn(f)
+fn lanes(mut f: impl FnMut(usize) -> f64) -> Lanes {
+    let mut out = [0.0; LANES];
+    for l in 0..LANES {
+        out[l] = f(l);
+    }
+    out
 }
 
 /// Road inputs of every lane at one instant.
-#[derive(Clone, Copy, Default)]
-struct BatchInputs {
-    y_front: Lanes,
-    ydot_front: Lanes,
-    y_rear: Lanes,
-    ydot_rear: Lanes,
-}
-
-impl BatchInputs {
-    /// Lane `l`'s inputs.
-    #[inline(always)]
-    fn set(&mut self, l: usize, w: WheelInputs) {
-        self.y_front[l] = w.y_front_m;
-        self.ydot_front[l] = w.ydot_front_mps;
-        self.y_rear[l] = w.y_rear_m;
-        self.ydot_rear[l] = w.ydot_rear_mps;
-    }
-}
+type BatchInputs = LaneInputs<LANES>;
 
 /// Forces and deflections of every lane (see [`super::dynamics::Forces`]).
 #[derive(Clone, Copy)]
@@ -112,7 +103,11 @@ impl<PT: Power, PS: Power> BatchCar<PT, PS> {
         for l in 0..LANES {
             (sin[l], cos[l]) = small_angle_polynomial(x[2][l]);
         }
-        if x[2].iter().any(|t| t.abs() >= SMALL_ANGLE_LIMIT_RAD) {
+        let mut large = false;
+        for l in 0..LANES {
+            large |= x[2][l].abs() >= SMALL_ANGLE_LIMIT_RAD;
+        }
+        if large {
             for l in 0..LANES {
                 (sin[l], cos[l]) = small_angle_sin_cos(x[2][l]);
             }
@@ -140,10 +135,10 @@ impl<PT: Power, PS: Power> BatchCar<PT, PS> {
             let f_r2 = rear.force_n(x_r - z_br, v_r - zdot_br);
             let f_f1 = c
                 .front_tyre
-                .force_n(road.y_front[l] - x_f, road.ydot_front[l] - v_f);
+                .force_n(road.y_front_m[l] - x_f, road.ydot_front_mps[l] - v_f);
             let f_r1 = c
                 .rear_tyre
-                .force_n(road.y_rear[l] - x_r, road.ydot_rear[l] - v_r);
+                .force_n(road.y_rear_m[l] - x_r, road.ydot_rear_mps[l] - v_r);
 
             let g = c.gravity_mps2;
             d[0][l] = v_b;
@@ -168,7 +163,13 @@ impl<PT: Power, PS: Power> BatchCar<PT, PS> {
 /// x + k·h, lane by lane.
 #[inline(always)]
 fn axpy(x: &BatchState, k: &BatchState, h: f64) -> BatchState {
-    std::array::from_fn(|i| lanes(|l| x[i][l] + k[i][l] * h))
+    let mut out = [[0.0; LANES]; 8];
+    for i in 0..8 {
+        for l in 0..LANES {
+            out[i][l] = x[i][l] + k[i][l] * h;
+        }
+    }
+    out
 }
 
 /// Simulates every point and returns its metrics (or why it cannot be simulated), in order.
@@ -354,8 +355,10 @@ fn simulate_batch_with<R: RunBound, const COMFORT: bool>(
             config.window_s(road, lane_points[l].speed_mps, vehicle.wheelbase_m)
         });
         let metrics = with_profile!(road, |bump| {
-            with_powers!(true, vehicle.front_tyre, vehicle.rear_tyre, |tyres| {
-                with_powers!(true, vehicle.front_spring, vehicle.rear_spring, |springs| {
+            // Table 2's exponents in their square-root forms, any other by `powf` (see
+            // `with_powers!`: fewer copies of the kernels to compile).
+            with_powers!(only FiveQuarters => PowFiveQuarters, vehicle.front_tyre, vehicle.rear_tyre, |tyres| {
+                with_powers!(only ThreeHalves => PowThreeHalves, vehicle.front_spring, vehicle.rear_spring, |springs| {
                     let car = BatchCar::new(vehicle, &lane_points, tyres, springs);
                     let samplers: [RoadSampler<_>; LANES] = std::array::from_fn(|l| {
                         road.sampler_with(bump, lane_points[l].speed_mps, vehicle.wheelbase_m)
@@ -469,38 +472,26 @@ fn run_batch<PT: Power, PS: Power, B: BumpProfile, R: RunBound, const COMFORT: b
     let max_steps = steps.iter().copied().max().unwrap_or(0);
     // One road, a speed per lane: the lanes share the road's geometry (that of lane 0's
     // sampler), so that the inputs of all lanes are computed together.
-    let road = &samplers[0];
     let speed: Lanes = lanes(|l| samplers[l].speed());
-    let mut phase = PhaseRotor::for_rates(lanes(|l| speed[l] * road.wavenumber_per_m()), 0.5 * dt);
-    let inputs_at = |t: f64, phase: &PhaseRotor<LANES>, b: &mut BatchInputs| {
-        for l in 0..LANES {
-            b.set(
-                l,
-                road.inputs_at_speed(speed[l], t, phase.sin[l], phase.cos[l]),
-            );
-        }
-    };
-    let mut first = BatchInputs::default();
-    for l in 0..LANES {
-        first.set(l, samplers[l].inputs(0.0));
-    }
-    let (mut mid, mut end) = (first, first);
+    let mut road = LaneSampler::new(&samplers[0], speed, 0.5 * dt);
+    let first = road.start();
     let static_front = vehicle.static_tyre_load_front_n;
     let static_rear = vehicle.static_tyre_load_rear_n;
-    let mut acc = [RmsAccumulator::default(); LANES];
+    let mut acc = RmsLanes::<LANES>::default();
     let mut ride = ComfortAccumulator::<LANES>::new(config.seats, dt);
     // Each lane's comfort figures, taken when its window ends (the lane computes on after).
     let mut ride_done: [Option<(ComfortMetrics, SafetyMetrics)>; LANES] = [None; LANES];
     let mut abandoned = [false; LANES];
     let check = |step: u64,
-                 acc: &[RmsAccumulator; LANES],
+                 acc: &RmsLanes<LANES>,
                  ride: &ComfortAccumulator<LANES>,
                  abandoned: &mut [bool; LANES]| {
         for l in 0..LANES {
             if !abandoned[l]
                 && step < steps[l]
                 && thresholds[l] < f64::INFINITY
-                && bound.lower_bound(speed[l], &acc[l], steps[l], &ride.so_far(l)) > thresholds[l]
+                && bound.lower_bound(speed[l], &acc.lane(l), steps[l], &ride.so_far(l))
+                    > thresholds[l]
             {
                 abandoned[l] = true;
             }
@@ -521,34 +512,40 @@ fn run_batch<PT: Power, PS: Power, B: BumpProfile, R: RunBound, const COMFORT: b
     for step in 0..if all_done { 0 } else { max_steps } {
         let t = step as f64 * dt;
         let t_next = (step + 1) as f64 * dt;
-        phase.advance_all();
-        inputs_at(t + half, &phase, &mut mid);
-        phase.advance_all();
-        inputs_at(t_next, &phase, &mut end);
+        let mid = road.advance(t + half);
+        let end = road.advance(t_next);
         let (k2, _) = car.derivative(&axpy(&x, &k1, half), &mid);
         let (k3, _) = car.derivative(&axpy(&x, &k2, half), &mid);
         let (k4, _) = car.derivative(&axpy(&x, &k3, dt), &end);
         let sixth = dt / 6.0;
-        x = std::array::from_fn(|i| {
-            lanes(|l| x[i][l] + (k1[i][l] + (k2[i][l] + k3[i][l]) * 2.0 + k4[i][l]) * sixth)
-        });
-        let (derivative, forces) = car.derivative(&x, &end);
-        for l in 0..LANES {
-            if step < steps[l] {
-                acc[l].observe(&Sample {
-                    t_s: t_next,
-                    body_displacement_m: x[0][l],
-                    pitch_rad: x[2][l],
-                    deflection_front_m: forces.deflection_front[l],
-                    deflection_rear_m: forces.deflection_rear[l],
-                    tyre_load_front_n: forces.tyre_front[l] - static_front,
-                    tyre_load_rear_n: forces.tyre_rear[l] - static_rear,
-                    body_acceleration_mps2: derivative[1][l],
-                    wheel_lift: forces.tyre_front[l] <= 0.0 || forces.tyre_rear[l] <= 0.0,
-                    ..Sample::default()
-                });
+        for i in 0..8 {
+            for l in 0..LANES {
+                x[i][l] += (k1[i][l] + (k2[i][l] + k3[i][l]) * 2.0 + k4[i][l]) * sixth;
             }
         }
+        let (derivative, forces) = car.derivative(&x, &end);
+        let mut active = [false; LANES];
+        let mut lift = [false; LANES];
+        let mut load_front = [0.0; LANES];
+        let mut load_rear = [0.0; LANES];
+        for l in 0..LANES {
+            active[l] = step < steps[l];
+            lift[l] = (forces.tyre_front[l] <= 0.0) | (forces.tyre_rear[l] <= 0.0);
+            load_front[l] = forces.tyre_front[l] - static_front;
+            load_rear[l] = forces.tyre_rear[l] - static_rear;
+        }
+        acc.observe(
+            &RmsSample {
+                body_displacement_m: &x[0],
+                deflection_front_m: &forces.deflection_front,
+                deflection_rear_m: &forces.deflection_rear,
+                tyre_load_front_n: &load_front,
+                tyre_load_rear_n: &load_rear,
+                body_acceleration_mps2: &derivative[1],
+                wheel_lift: &lift,
+            },
+            &active,
+        );
         if COMFORT {
             ride.observe_with_trig(
                 &RideSample {
@@ -578,7 +575,7 @@ fn run_batch<PT: Power, PS: Power, B: BumpProfile, R: RunBound, const COMFORT: b
         }
     }
     std::array::from_fn(|l| match (abandoned[l], ride_done[l]) {
-        (false, Some(ride)) => Some(acc[l].finish(ride, windows[l])),
+        (false, Some(ride)) => Some(acc.lane(l).finish(ride, windows[l])),
         _ => None,
     })
 }

@@ -211,6 +211,81 @@ impl RmsAccumulator {
     }
 }
 
+/// [`RmsAccumulator`]s of `N` lanes at once, as structure-of-arrays so that the sums
+/// vectorise (the batch path). Each lane sums exactly what a `RmsAccumulator` fed the same
+/// samples sums, in the same order: [`RmsLanes::lane`] is bit-identical to it.
+#[derive(Clone, Copy, Debug)]
+pub struct RmsLanes<const N: usize> {
+    /// Sums of squares, in the order of `RmsAccumulator::sum_sq`, per lane.
+    sum_sq: [[f64; N]; 6],
+    count: [u64; N],
+    wheel_lift: [bool; N],
+}
+
+/// One sample of every lane, in SI units (see [`Sample`] for each quantity).
+#[derive(Clone, Copy, Debug)]
+pub struct RmsSample<'a, const N: usize> {
+    /// Body displacement x_b (m).
+    pub body_displacement_m: &'a [f64; N],
+    /// Front suspension deflection (m).
+    pub deflection_front_m: &'a [f64; N],
+    /// Rear suspension deflection (m).
+    pub deflection_rear_m: &'a [f64; N],
+    /// Front dynamic tyre load (N).
+    pub tyre_load_front_n: &'a [f64; N],
+    /// Rear dynamic tyre load (N).
+    pub tyre_load_rear_n: &'a [f64; N],
+    /// Body acceleration (m/s²).
+    pub body_acceleration_mps2: &'a [f64; N],
+    /// Whether a tyre force is 0.
+    pub wheel_lift: &'a [bool; N],
+}
+
+impl<const N: usize> Default for RmsLanes<N> {
+    fn default() -> Self {
+        Self {
+            sum_sq: [[0.0; N]; 6],
+            count: [0; N],
+            wheel_lift: [false; N],
+        }
+    }
+}
+
+impl<const N: usize> RmsLanes<N> {
+    /// Adds the sample to the lanes where `active` holds. An inactive lane adds +0.0, which
+    /// leaves its sums (all ≥ +0.0) exactly as they are: no branch per lane.
+    #[inline(always)]
+    pub fn observe(&mut self, s: &RmsSample<N>, active: &[bool; N]) {
+        let values = [
+            s.body_displacement_m,
+            s.deflection_front_m,
+            s.deflection_rear_m,
+            s.tyre_load_front_n,
+            s.tyre_load_rear_n,
+            s.body_acceleration_mps2,
+        ];
+        for i in 0..6 {
+            for l in 0..N {
+                let square = values[i][l] * values[i][l];
+                self.sum_sq[i][l] += if active[l] { square } else { 0.0 };
+            }
+        }
+        for l in 0..N {
+            self.count[l] += u64::from(active[l]);
+            self.wheel_lift[l] |= active[l] & s.wheel_lift[l];
+        }
+    }
+
+    /// Lane `l`'s sums as a [`RmsAccumulator`].
+    pub fn lane(&self, l: usize) -> RmsAccumulator {
+        RmsAccumulator {
+            sum_sq: std::array::from_fn(|i| self.sum_sq[i][l]),
+            count: self.count[l],
+            wheel_lift: self.wheel_lift[l],
+        }
+    }
+}
+
 /// Every metric of one run: the rms sums and the comfort and safety figures.
 #[derive(Clone, Debug)]
 pub struct MetricsAccumulator {
@@ -288,6 +363,53 @@ mod tests {
         assert!((acc.rms().body_displacement_m - (12.5f64).sqrt()).abs() < 1e-15);
         assert_eq!(acc.samples(), 2);
         assert!(!acc.wheel_lift());
+    }
+
+    #[test]
+    fn rms_lanes_sum_as_one_accumulator_per_lane() {
+        let mut lanes = RmsLanes::<3>::default();
+        let mut single = [RmsAccumulator::default(); 3];
+        for step in 0..50 {
+            let v = |l: usize, i: usize| ((step * 7 + l * 3 + i) as f64 * 0.37).sin() * 1e3;
+            let values: [[f64; 3]; 6] = std::array::from_fn(|i| std::array::from_fn(|l| v(l, i)));
+            let lift = [step == 20, false, step % 9 == 0];
+            // Lane 1 stops at step 30 (its window ends), lane 2 never stops.
+            let active = [true, step < 30, true];
+            lanes.observe(
+                &RmsSample {
+                    body_displacement_m: &values[0],
+                    deflection_front_m: &values[1],
+                    deflection_rear_m: &values[2],
+                    tyre_load_front_n: &values[3],
+                    tyre_load_rear_n: &values[4],
+                    body_acceleration_mps2: &values[5],
+                    wheel_lift: &lift,
+                },
+                &active,
+            );
+            for l in 0..3 {
+                if active[l] {
+                    single[l].observe(&Sample {
+                        body_displacement_m: values[0][l],
+                        deflection_front_m: values[1][l],
+                        deflection_rear_m: values[2][l],
+                        tyre_load_front_n: values[3][l],
+                        tyre_load_rear_n: values[4][l],
+                        body_acceleration_mps2: values[5][l],
+                        wheel_lift: lift[l],
+                        ..Sample::default()
+                    });
+                }
+            }
+        }
+        for l in 0..3 {
+            let (a, b) = (lanes.lane(l), single[l]);
+            assert_eq!(a.sum_sq, b.sum_sq, "lane {l}");
+            assert_eq!(a.samples(), b.samples());
+            assert_eq!(a.wheel_lift(), b.wheel_lift());
+        }
+        assert_eq!(lanes.lane(1).samples(), 30);
+        assert!(lanes.lane(0).wheel_lift() && !lanes.lane(1).wheel_lift());
     }
 
     #[test]

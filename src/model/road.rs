@@ -203,8 +203,25 @@ pub struct RoadError {
 /// Implemented once per shape so that the simulation loop is monomorphised over the shape
 /// and never branches on it per step.
 pub trait BumpProfile: Copy + Send + Sync {
+    /// Whether the profile is a function of the angle k·p (the half-sine): a sampler that
+    /// steps through time can then advance sin and cos of that angle by rotation instead of
+    /// calling libm at every stage (see [`LaneSampler`]).
+    const ANGULAR: bool = false;
+
     /// (height m, slope) at phase `p_m` inside the bump.
     fn at(&self, p_m: f64) -> (f64, f64);
+
+    /// k (rad/m) of an [`BumpProfile::ANGULAR`] profile; 0 for the others.
+    fn angle_wavenumber_per_m(&self) -> f64 {
+        0.0
+    }
+
+    /// [`BumpProfile::at`] given sin and cos of k·p for an [`BumpProfile::ANGULAR`] profile
+    /// (the others ignore them).
+    #[inline(always)]
+    fn at_angle(&self, p_m: f64, _sin: f64, _cos: f64) -> (f64, f64) {
+        self.at(p_m)
+    }
 }
 
 /// Trapezoid: ramps of length r, flat top of height h.
@@ -231,21 +248,40 @@ pub struct RectangularProfile {
 impl BumpProfile for TrapezoidProfile {
     #[inline(always)]
     fn at(&self, p: f64) -> (f64, f64) {
+        // All three pieces computed, then chosen: selects, not branches, so that the lane
+        // loop of `LaneSampler` vectorises (the values are those of the piecewise formula).
         let slope = self.height_m / self.ramp_m;
-        if p < self.ramp_m {
-            (slope * p, slope)
-        } else if p < self.width_m - self.ramp_m {
-            (self.height_m, 0.0)
+        let up = (slope * p, slope);
+        let top = (self.height_m, 0.0);
+        let down = (slope * (self.width_m - p), -slope);
+        let upper = if p < self.width_m - self.ramp_m {
+            top
         } else {
-            (slope * (self.width_m - p), -slope)
+            down
+        };
+        if p < self.ramp_m {
+            up
+        } else {
+            upper
         }
     }
 }
 
 impl BumpProfile for HalfSineProfile {
+    const ANGULAR: bool = true;
+
     #[inline(always)]
     fn at(&self, p: f64) -> (f64, f64) {
         let (sin, cos) = (self.wavenumber_per_m * p).sin_cos();
+        self.at_angle(p, sin, cos)
+    }
+
+    fn angle_wavenumber_per_m(&self) -> f64 {
+        self.wavenumber_per_m
+    }
+
+    #[inline(always)]
+    fn at_angle(&self, _p: f64, sin: f64, cos: f64) -> (f64, f64) {
         (
             self.height_m * sin,
             self.height_m * self.wavenumber_per_m * cos,
@@ -296,7 +332,7 @@ impl<B: BumpProfile> RoadSampler<B> {
     fn bump_at(&self, s_m: f64) -> (f64, f64) {
         let index = floor_non_negative(s_m / self.period_m);
         let phase = s_m - index * self.period_m;
-        if s_m >= 0.0 && index < self.count_limit && phase < self.width_m {
+        if (s_m >= 0.0) & (index < self.count_limit) & (phase < self.width_m) {
             self.bump.at(phase)
         } else {
             (0.0, 0.0)
@@ -351,6 +387,171 @@ impl<B: BumpProfile> RoadSampler<B> {
     /// The unevenness wavenumber 2π/λ (rad/m): the phase rate at speed v is v·2π/λ.
     pub fn wavenumber_per_m(&self) -> f64 {
         self.wavenumber_per_m
+    }
+}
+
+/// Road inputs of `N` lanes at one instant, as structure-of-arrays (see [`WheelInputs`]).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct LaneInputs<const N: usize> {
+    /// Road height under the front wheel (m).
+    pub y_front_m: [f64; N],
+    /// Its rate of change (m/s).
+    pub ydot_front_mps: [f64; N],
+    /// Road height under the rear wheel (m).
+    pub y_rear_m: [f64; N],
+    /// Its rate of change (m/s).
+    pub ydot_rear_mps: [f64; N],
+}
+
+/// sin and cos of the angle k·p of the bump under one wheel, per lane, advanced by rotation
+/// and recomputed exactly whenever the lane's bump index changes.
+#[derive(Clone, Copy, Debug)]
+struct BumpAngle<const N: usize> {
+    /// The bump index ⌊s/P⌋ the angle belongs to.
+    index: [f64; N],
+    sin: [f64; N],
+    cos: [f64; N],
+    /// sin and cos of the angle advanced per stage, k·v·Δt.
+    step_sin: [f64; N],
+    step_cos: [f64; N],
+}
+
+/// One road under `N` vehicles, each at its own speed, sampled at stages Δt apart (the
+/// batch path's RK4 half steps), all lanes together and branch-free so that it vectorises.
+///
+/// The values are those of [`RoadSampler::inputs`] at each lane's speed, computed the same
+/// way, except for the phases: the unevenness phase by a [`PhaseRotor`], and the half-sine's
+/// bump angle by rotation too, recomputed exactly (libm) when a lane enters a new bump period
+/// and every [`LaneSampler::RESYNC`] stages, so that the rotation's rounding stays at a few
+/// ulp (tested against the exact sampler in this module).
+#[derive(Clone, Copy, Debug)]
+pub struct LaneSampler<B: BumpProfile, const N: usize> {
+    road: RoadSampler<B>,
+    speed_mps: [f64; N],
+    unevenness: PhaseRotor<N>,
+    front: BumpAngle<N>,
+    rear: BumpAngle<N>,
+    stages: u64,
+}
+
+impl<B: BumpProfile, const N: usize> LaneSampler<B, N> {
+    /// Stages between exact re-evaluations of the bump angles.
+    pub const RESYNC: u64 = 64;
+
+    /// The sampler of `road`'s geometry for vehicles at `speed_mps` (m/s), at t = 0, to be
+    /// advanced in stages of `stage_s` (s).
+    pub fn new(road: &RoadSampler<B>, speed_mps: [f64; N], stage_s: f64) -> Self {
+        let k = road.bump.angle_wavenumber_per_m();
+        let step = speed_mps.map(|v| (k * v * stage_s).sin_cos());
+        let angle = BumpAngle {
+            // No bump index yet: the first stage computes every angle exactly.
+            index: [f64::NAN; N],
+            sin: [0.0; N],
+            cos: [1.0; N],
+            step_sin: step.map(|s| s.0),
+            step_cos: step.map(|s| s.1),
+        };
+        Self {
+            road: *road,
+            speed_mps,
+            unevenness: PhaseRotor::for_rates(
+                speed_mps.map(|v| v * road.wavenumber_per_m),
+                stage_s,
+            ),
+            front: angle,
+            rear: angle,
+            stages: 0,
+        }
+    }
+
+    /// The inputs at t = 0 (before the first [`LaneSampler::advance`]).
+    pub fn start(&mut self) -> LaneInputs<N> {
+        self.sample(0.0, true)
+    }
+
+    /// Moves one stage on and returns the inputs at `t_s` (s), the time of that stage (the
+    /// caller computes it from the step count, so that it carries no accumulated rounding).
+    #[inline(always)]
+    pub fn advance(&mut self, t_s: f64) -> LaneInputs<N> {
+        self.unevenness.advance_all();
+        self.stages += 1;
+        self.sample(t_s, self.stages.is_multiple_of(Self::RESYNC))
+    }
+
+    #[inline(always)]
+    fn sample(&mut self, t_s: f64, resync: bool) -> LaneInputs<N> {
+        let r = &self.road;
+        let mut s_front = [0.0; N];
+        let mut s_rear = [0.0; N];
+        for l in 0..N {
+            s_front[l] = self.speed_mps[l] * t_s;
+            s_rear[l] = s_front[l] - r.wheelbase_m;
+        }
+        let (bump_f, slope_f) = Self::bump_lanes(r, &s_front, &mut self.front, resync);
+        let (bump_r, slope_r) = Self::bump_lanes(r, &s_rear, &mut self.rear, resync);
+        let (sin_f, cos_f) = (&self.unevenness.sin, &self.unevenness.cos);
+        let a = r.amplitude_m;
+        let ak = a * r.wavenumber_per_m;
+        let mut out = LaneInputs {
+            y_front_m: [0.0; N],
+            ydot_front_mps: [0.0; N],
+            y_rear_m: [0.0; N],
+            ydot_rear_mps: [0.0; N],
+        };
+        // The arithmetic of `RoadSampler::inputs_at_speed`, lane by lane.
+        for l in 0..N {
+            let v = self.speed_mps[l];
+            let sin_r = sin_f[l] * r.lag_cos - cos_f[l] * r.lag_sin;
+            let cos_r = cos_f[l] * r.lag_cos + sin_f[l] * r.lag_sin;
+            out.y_front_m[l] = bump_f[l] + a * sin_f[l];
+            out.ydot_front_mps[l] = v * (slope_f[l] + ak * cos_f[l]);
+            out.y_rear_m[l] = bump_r[l] + a * sin_r;
+            out.ydot_rear_mps[l] = v * (slope_r[l] + ak * cos_r);
+        }
+        out
+    }
+
+    /// Bump height and slope at road positions `s_m`, lane by lane (`RoadSampler::bump_at`).
+    #[inline(always)]
+    fn bump_lanes(
+        r: &RoadSampler<B>,
+        s_m: &[f64; N],
+        angle: &mut BumpAngle<N>,
+        resync: bool,
+    ) -> ([f64; N], [f64; N]) {
+        let mut index = [0.0; N];
+        let mut phase = [0.0; N];
+        for l in 0..N {
+            index[l] = floor_non_negative(s_m[l] / r.period_m);
+            phase[l] = s_m[l] - index[l] * r.period_m;
+        }
+        if B::ANGULAR {
+            let mut exact = resync;
+            for l in 0..N {
+                let (s, c) = (angle.sin[l], angle.cos[l]);
+                angle.sin[l] = s * angle.step_cos[l] + c * angle.step_sin[l];
+                angle.cos[l] = c * angle.step_cos[l] - s * angle.step_sin[l];
+                // `!=` is also true for the NaN index of a fresh sampler.
+                exact |= index[l] != angle.index[l];
+            }
+            if exact {
+                let k = r.bump.angle_wavenumber_per_m();
+                for l in 0..N {
+                    if resync || index[l] != angle.index[l] {
+                        (angle.sin[l], angle.cos[l]) = (k * phase[l]).sin_cos();
+                    }
+                }
+                angle.index = index;
+            }
+        }
+        let mut height = [0.0; N];
+        let mut slope = [0.0; N];
+        for l in 0..N {
+            let (h, d) = r.bump.at_angle(phase[l], angle.sin[l], angle.cos[l]);
+            let inside = (s_m[l] >= 0.0) & (index[l] < r.count_limit) & (phase[l] < r.width_m);
+            (height[l], slope[l]) = if inside { (h, d) } else { (0.0, 0.0) };
+        }
+        (height, slope)
     }
 }
 
@@ -621,6 +822,55 @@ mod tests {
                 (s - es).abs() < 1e-13 && (c - ec).abs() < 1e-13,
                 "k={k}: {s} vs {es}"
             );
+        }
+    }
+
+    #[test]
+    fn lane_sampler_matches_exact_sampler() {
+        // Speeds from a crawl to past the optimiser's range, a stage of dt/2 at dt = 1 ms,
+        // 10 s: hundreds of bump entries per lane, counted fields ending, the rear wheel
+        // starting behind the field.
+        let speeds = [0.3, 1.7, 4.0, 8.33, 11.1, 16.0, 25.0, 38.0];
+        let stage_s = 0.5e-3;
+        for shape in BumpShape::ALL {
+            for count in [0, 3] {
+                let road = Road {
+                    count,
+                    ..Road::new(shape)
+                };
+                with_profile!(&road, |bump| {
+                    let samplers = speeds.map(|v| road.sampler_with(bump, v, 2.5));
+                    let mut lanes = LaneSampler::new(&samplers[0], speeds, stage_s);
+                    // The half-sine's angle k·(s − iP) is only as exact as s = v·t: a few
+                    // ulp of s, times k, which the exact sampler carries too (it grows with
+                    // the distance driven). Within that and 1e-12, the two agree.
+                    let k = bump.angle_wavenumber_per_m();
+                    let check = |got: &LaneInputs<8>, t: f64| {
+                        for l in 0..8 {
+                            let want = samplers[l].inputs(t);
+                            let angle_rad = 8.0 * f64::EPSILON * (speeds[l] * t + 2.5) * k;
+                            let angular =
+                                angle_rad * road.height_m * k.max(1.0) * (1.0 + speeds[l]);
+                            for (g, w) in [
+                                (got.y_front_m[l], want.y_front_m),
+                                (got.ydot_front_mps[l], want.ydot_front_mps),
+                                (got.y_rear_m[l], want.y_rear_m),
+                                (got.ydot_rear_mps[l], want.ydot_rear_mps),
+                            ] {
+                                assert!(
+                                    (g - w).abs() <= 1e-12 * (1.0 + w.abs()) + angular,
+                                    "{shape} count {count} lane {l} t {t}: {g} vs {w}"
+                                );
+                            }
+                        }
+                    };
+                    check(&lanes.start(), 0.0);
+                    for k in 1..=20_000u64 {
+                        let t = k as f64 * stage_s;
+                        check(&lanes.advance(t), t);
+                    }
+                });
+            }
         }
     }
 

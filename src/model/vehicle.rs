@@ -170,7 +170,26 @@ impl Power for PowGeneral {
 /// Evaluates `$body` with `$p` bound to (front, rear) [`Power`]s for the exponents of the
 /// two spring laws: the square-root forms when both have the same Table 2 exponent and
 /// `$specialise` holds, `powf` otherwise.
+///
+/// `with_powers!(only Variant => PowType, front, rear, |p| body)` knows one exponent only
+/// (`Exponent::Variant`, as `PowType`) and sends every other to `powf`: two copies of
+/// `$body` instead of four, for the batch kernels, which are compiled for so many
+/// combinations that each copy costs build time (the paper's exponents keep their fast form).
 macro_rules! with_powers {
+    (only $variant:ident => $power:ident, $front:expr, $rear:expr, |$p:ident| $body:expr) => {{
+        use $crate::model::vehicle::{$power, Exponent, PowGeneral};
+        let (front, rear) = ($front.exponent, $rear.exponent);
+        match (front, rear) {
+            (Exponent::$variant, Exponent::$variant) => {
+                let $p = ($power, $power);
+                $body
+            }
+            _ => {
+                let $p = (PowGeneral(front.value()), PowGeneral(rear.value()));
+                $body
+            }
+        }
+    }};
     ($specialise:expr, $front:expr, $rear:expr, |$p:ident| $body:expr) => {{
         use $crate::model::vehicle::{
             Exponent, PowFiveQuarters, PowGeneral, PowOne, PowThreeHalves,
