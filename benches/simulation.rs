@@ -1,6 +1,6 @@
 //! Benchmark: one 120 s unbounded-field evaluation at dt = 1 ms, per shape.
 //! Run: `cargo bench --bench simulation` (prints ns per RK4 step and ms per evaluation,
-//! median of the repeats).
+//! median of the repeats, in the thread's CPU time: see `now_s`).
 
 use speed_advisor::model::batch::{simulate_batch_on, Kernel, LANES};
 use speed_advisor::model::{
@@ -14,6 +14,34 @@ type Sim = fn(
     &OperatingPoint,
     &SimulationConfig,
 ) -> Result<speed_advisor::model::Metrics, speed_advisor::model::SimulationError>;
+
+/// Seconds of CPU time this thread has used. The machine is shared (2 cores, other builds
+/// running): wall time would count the time spent waiting for a core, so each run is timed
+/// by the thread's own CPU clock (Linux `CLOCK_THREAD_CPUTIME_ID`; wall time elsewhere).
+fn now_s() -> f64 {
+    #[cfg(target_os = "linux")]
+    {
+        #[repr(C)]
+        struct Timespec {
+            tv_sec: i64,
+            tv_nsec: i64,
+        }
+        extern "C" {
+            fn clock_gettime(clock: i32, ts: *mut Timespec) -> i32;
+        }
+        const CLOCK_THREAD_CPUTIME_ID: i32 = 3;
+        let mut ts = Timespec {
+            tv_sec: 0,
+            tv_nsec: 0,
+        };
+        // SAFETY: `ts` is a valid, writable timespec; the call only writes to it.
+        if unsafe { clock_gettime(CLOCK_THREAD_CPUTIME_ID, &mut ts) } == 0 {
+            return ts.tv_sec as f64 + ts.tv_nsec as f64 * 1e-9;
+        }
+    }
+    static START: std::sync::OnceLock<Instant> = std::sync::OnceLock::new();
+    START.get_or_init(Instant::now).elapsed().as_secs_f64()
+}
 
 fn median(mut v: Vec<f64>) -> f64 {
     v.sort_by(f64::total_cmp);
@@ -43,9 +71,9 @@ fn main() {
             let mut times = Vec::new();
             let mut steps = 0;
             for _ in 0..repeats {
-                let start = Instant::now();
+                let start = now_s();
                 let m = path(&vehicle, &road, &point, &config).expect("valid run");
-                times.push(start.elapsed().as_secs_f64());
+                times.push(now_s() - start);
                 steps = m.samples;
                 std::hint::black_box(m);
             }
@@ -85,9 +113,9 @@ fn main() {
         for (kernel, comfort) in rows {
             let mut times = Vec::new();
             for _ in 0..repeats {
-                let start = Instant::now();
+                let start = now_s();
                 let m = simulate_batch_on(kernel, comfort, &vehicle, &road, &points, &config);
-                times.push(start.elapsed().as_secs_f64() / LANES as f64);
+                times.push((now_s() - start) / LANES as f64);
                 std::hint::black_box(m);
             }
             let t = median(times);

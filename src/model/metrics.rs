@@ -251,6 +251,8 @@ impl<const N: usize> Default for RmsLanes<N> {
     }
 }
 
+// Index loops over lanes: the structure-of-arrays idiom the vectoriser turns into SIMD.
+#[allow(clippy::needless_range_loop)]
 impl<const N: usize> RmsLanes<N> {
     /// Adds the sample to the lanes where `active` holds. An inactive lane adds +0.0, which
     /// leaves its sums (all ≥ +0.0) exactly as they are: no branch per lane.
@@ -366,6 +368,7 @@ mod tests {
     }
 
     #[test]
+    #[allow(clippy::needless_range_loop)]
     fn rms_lanes_sum_as_one_accumulator_per_lane() {
         let mut lanes = RmsLanes::<3>::default();
         let mut single = [RmsAccumulator::default(); 3];

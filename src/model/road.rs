@@ -434,6 +434,10 @@ pub struct LaneSampler<B: BumpProfile, const N: usize> {
     stages: u64,
 }
 
+// Index loops over lanes that address several arrays at once: the structure-of-arrays idiom
+// the vectoriser turns into SIMD (iterator chains obscure it, and their closures would not be
+// inlined into the batch kernels).
+#[allow(clippy::needless_range_loop)]
 impl<B: BumpProfile, const N: usize> LaneSampler<B, N> {
     /// Stages between exact re-evaluations of the bump angles.
     pub const RESYNC: u64 = 64;
