@@ -359,7 +359,7 @@ impl<B: BumpProfile> RoadSampler<B> {
     }
 
     /// [`RoadSampler::inputs_with_phase`] for a vehicle at `speed_mps` instead of the
-    /// sampler's own: the batch path samples one road at a speed per lane.
+    /// sampler's own ([`LaneSampler`] computes the same for many speeds at once).
     #[inline(always)]
     pub fn inputs_at_speed(&self, speed_mps: f64, t_s: f64, sin_f: f64, cos_f: f64) -> WheelInputs {
         let s_front = speed_mps * t_s;
