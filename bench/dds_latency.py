@@ -19,7 +19,7 @@ import time
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 sys.path.insert(0, os.path.join(HERE, "..", "tests", "dds"))
-from rosdds import CYCLONE_CONFIG, NETNS_SETUP, STATUS, SpeedAdvisory_, SpeedBump_, start_node  # noqa: E402
+from rosdds import DiscoveryError, wait_for_discovery, CYCLONE_CONFIG, NETNS_SETUP, STATUS, SpeedAdvisory_, SpeedBump_, start_node  # noqa: E402
 import socket  # noqa: E402
 
 parser = argparse.ArgumentParser()
@@ -65,11 +65,10 @@ def measure(mode):
         rel = Policy.Reliability.Reliable(duration(seconds=1))
         writer = DataWriter(dp, Topic(dp, "rt/speed_bump", SpeedBump_), qos=Qos(rel, Policy.Durability.Volatile, Policy.History.KeepLast(10)))
         reader = DataReader(dp, Topic(dp, "rt/speed_advisory", SpeedAdvisory_), qos=Qos(rel, Policy.Durability.TransientLocal, Policy.History.KeepLast(100)))
-        end = time.monotonic() + 15
-        while time.monotonic() < end and not (writer.get_publication_matched_status().current_count and reader.get_subscription_matched_status().current_count):
-            time.sleep(0.02)
-        if not writer.get_publication_matched_status().current_count:
-            sys.exit("discovery failed within 15 s")
+        try:
+            wait_for_discovery(node, [writer], [reader])
+        except DiscoveryError as e:
+            sys.exit(str(e))
         if mode.startswith("warm"):
             # Prime the cache with one solved field, as a vehicle that has crossed bumps has.
             writer.write(field(1000, 0.015))

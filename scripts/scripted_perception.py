@@ -21,7 +21,7 @@ import time
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests" / "dds"))
-from rosdds import CYCLONE_CONFIG, STATUS, SpeedAdvisory_, SpeedBump_, Header_, Time_, assert_in_private_netns, start_node  # noqa: E402
+from rosdds import DiscoveryError, wait_for_discovery, CYCLONE_CONFIG, STATUS, SpeedAdvisory_, SpeedBump_, Header_, Time_, assert_in_private_netns, start_node  # noqa: E402
 
 assert_in_private_netns()
 os.environ["CYCLONEDDS_URI"] = CYCLONE_CONFIG
@@ -98,12 +98,11 @@ def main():
         for s in reader.take(100):
             seen.append((time.monotonic(), s.bump_id, STATUS.get(s.status, s.status)))
 
-    deadline = time.monotonic() + 20.0
-    while not (writer.get_publication_matched_status().current_count > 0 and reader.get_subscription_matched_status().current_count > 0):
-        if time.monotonic() > deadline or node.poll() is not None:
-            node.send_signal(signal.SIGTERM)
-            sys.exit(f"DDS discovery with the node failed (node exit {node.poll()}); log {log_path}")
-        time.sleep(0.05)
+    try:
+        wait_for_discovery(node, [writer], [reader], timeout_s=20.0)
+    except DiscoveryError as e:
+        node.send_signal(signal.SIGTERM)
+        sys.exit(f"{e}; log {log_path}")
     time.sleep(0.5)
 
     events = stream(shape)
