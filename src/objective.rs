@@ -1,4 +1,4 @@
-//! The objectives that score a simulated run: the product's `comfort` objective (MODEL.md
+//! The objectives that score a simulated run: the product's `comfort` objective (docs/model.md
 //! "Comfort and safety": the fastest crossing within an ISO 2631-1 comfort limit and the
 //! tyre-load and travel margins) and the paper's weighted objective F (Eq. 19, `paper`), with
 //! affinity 1/objective for the optimiser.
@@ -19,7 +19,7 @@ use thiserror::Error;
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum ObjectiveMode {
-    /// J of MODEL.md: the fastest crossing within the comfort and safety limits.
+    /// J of docs/model.md: the fastest crossing within the comfort and safety limits.
     #[default]
     Comfort,
     /// F of the paper's Eq. 19: weighted rms ratios against the reference point.
@@ -67,7 +67,7 @@ impl FromStr for ObjectiveMode {
     }
 }
 
-/// The limits of the comfort objective (MODEL.md "Comfort and safety").
+/// The limits of the comfort objective (docs/model.md "Two objectives").
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct ComfortLimits {
     /// Highest worst-seat MTVV M (m/s²).
@@ -203,7 +203,7 @@ pub enum ObjectiveError {
     /// normalised (a flat road, say).
     #[error("reference rms of metric {index} is 0: the road excites nothing to normalise by")]
     DegenerateReference {
-        /// 1-based metric number of MODEL.md.
+        /// 1-based metric number of docs/model.md.
         index: usize,
     },
 }
@@ -225,7 +225,7 @@ pub struct Evaluation {
     pub affinity: f64,
     /// The paper's F = Σ ω_i · rms_i / rms_i,ref (1 at the reference), whatever the mode.
     pub paper_objective: f64,
-    /// V of MODEL.md: how far the point is outside the comfort and safety limits (0 inside;
+    /// V of docs/model.md: how far the point is outside the comfort and safety limits (0 inside;
     /// NaN when `figures` is [`Figures::Paper`]: not computed).
     pub violation: f64,
     /// Whether V = 0 (false when `figures` is [`Figures::Paper`]).
@@ -291,7 +291,7 @@ impl ObjectiveConfig {
         Ok(())
     }
 
-    /// V of MODEL.md for a worst-seat MTVV and the safety margins: the sum of the relative
+    /// V of docs/model.md for a worst-seat MTVV and the safety margins: the sum of the relative
     /// excesses over the limits (0 when every limit holds). Monotone in each argument, so
     /// figures of part of a run give a lower bound of the whole run's V.
     pub fn violation(&self, worst_mtvv_mps2: f64, safety: &SafetyMetrics) -> f64 {

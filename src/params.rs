@@ -784,7 +784,7 @@ impl Config {
     /// body modes are far slower (their mass is ~20 times the wheel's).
     pub fn stiffest_rate_per_s(&self) -> f64 {
         let v = &self.vehicle;
-        // Tangent stiffness of F(δ) = 100^(n−1)·k·δ^n (MODEL.md, Eq. 3) at δ_ref.
+        // Tangent stiffness of F(δ) = 100^(n−1)·k·δ^n (docs/model.md, Eq. 3) at δ_ref.
         let tangent = |k: f64, n: f64| {
             n * 100f64.powf(n - 1.0) * k * STIFFNESS_REFERENCE_DEFLECTION_M.powf(n - 1.0)
         };

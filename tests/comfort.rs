@@ -1,4 +1,4 @@
-//! ISO 2631-1 comfort figures (MODEL.md "Comfort and safety"): the discretised Wk and We
+//! ISO 2631-1 comfort figures (docs/model.md "Two objectives"): the discretised Wk and We
 //! against their analog formulas, MTVV, VDV, rms and crest factor of known signals against a
 //! brute-force computation, and the order of the comfort objective J.
 
@@ -20,12 +20,12 @@ fn rel(a: f64, b: f64) -> f64 {
 
 #[test]
 fn analog_wk_has_model_md_check_values() {
-    // MODEL.md prints three decimals, truncated (|Wk(16 Hz)| = 0.76870 is printed 0.768).
+    // docs/model.md prints three decimals, truncated (|Wk(16 Hz)| = 0.76870 is printed 0.768).
     for (f, printed) in [(1.0, 0.482), (4.0, 0.967), (6.31, 1.054), (16.0, 0.768)] {
         let v = analog_magnitude(&wk_sections(), f);
         assert!(
             v >= printed - 5e-4 && v < printed + 1e-3,
-            "|Wk({f} Hz)| = {v}, MODEL.md {printed}"
+            "|Wk({f} Hz)| = {v}, docs/model.md {printed}"
         );
     }
 }

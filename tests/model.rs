@@ -1,4 +1,4 @@
-//! The simulation core against MODEL.md's own checks: equilibrium, static compressions, the
+//! The simulation core against docs/model.md's own checks: equilibrium, static compressions, the
 //! linear limit's frequency response, step-size convergence, wheel lift, and the fast path
 //! against the straightforward one.
 
@@ -64,7 +64,7 @@ fn static_compressions_match_model_md() {
     for (g, w) in got.iter().zip(want) {
         assert!(
             (g - w).abs() < 1e-6,
-            "static compression {g} vs MODEL.md {w}"
+            "static compression {g} vs docs/model.md {w}"
         );
     }
 }
@@ -279,7 +279,7 @@ fn step_size_converges() {
             for p in &points {
                 let worst = step_size_sensitivity(&road, p);
                 // A rectangular block is a jump in the road height and so in the tyre force,
-                // which MODEL.md's fixed-step RK4 integrates to first order only: its tyre
+                // which docs/model.md's fixed-step RK4 integrates to first order only: its tyre
                 // loads move by up to ~1.3 % between 1 ms and 0.25 ms (docs/model.md, "Accuracy").
                 let tolerance = if shape == BumpShape::Rectangular {
                     0.02

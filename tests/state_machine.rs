@@ -101,7 +101,10 @@ fn check_advisory(a: &SpeedAdvisory, s: &AdvisorSettings) -> Result<(), String> 
 }
 
 /// Contract (1) for one bump: its last advisory is OPTIMAL (or PROVISIONAL with a budget
-/// reason) and its F and metrics are exactly those of `evaluate` on `road` at its point.
+/// reason) and its F and metrics are those of `evaluate` on `road` at its point, to 1e-9
+/// relative: the advisor's figures come from the SIMD batch, which for a half-sine road
+/// advances the bump angle by rotation and so may differ from the scalar path in the last
+/// bits (the agreement the model tests hold it to). A stale road moves F by far more.
 fn check_final(a: &SpeedAdvisory, road: &Road, s: &AdvisorSettings) -> Result<(), String> {
     let budget = a.status == SpeedAdvisory::STATUS_PROVISIONAL
         && a.reason.contains("node.optimisation_budget_s");
@@ -117,18 +120,50 @@ fn check_final(a: &SpeedAdvisory, road: &Road, s: &AdvisorSettings) -> Result<()
     };
     let e = objective.evaluate(&point).map_err(|e| e.to_string())?;
     let rms = &e.metrics.rms;
-    let same = e.objective == a.objective
-        && rms.body_displacement_m == a.rms_body_displacement_m
-        && rms.deflection_front_m == a.rms_deflection_front_m
-        && rms.deflection_rear_m == a.rms_deflection_rear_m
-        && rms.tyre_load_front_n == a.rms_tyre_load_front_n
-        && rms.tyre_load_rear_n == a.rms_tyre_load_rear_n
-        && rms.body_acceleration_mps2 == a.rms_body_acceleration_mps2
-        && e.metrics.wheel_lift == a.wheel_lift;
-    if !same {
+    let close = |x: f64, y: f64| (x - y).abs() <= 1e-9 * x.abs().max(y.abs());
+    let pairs = [
+        ("F", e.objective, a.objective),
+        (
+            "rms x_b",
+            rms.body_displacement_m,
+            a.rms_body_displacement_m,
+        ),
+        (
+            "rms deflection front",
+            rms.deflection_front_m,
+            a.rms_deflection_front_m,
+        ),
+        (
+            "rms deflection rear",
+            rms.deflection_rear_m,
+            a.rms_deflection_rear_m,
+        ),
+        (
+            "rms tyre load front",
+            rms.tyre_load_front_n,
+            a.rms_tyre_load_front_n,
+        ),
+        (
+            "rms tyre load rear",
+            rms.tyre_load_rear_n,
+            a.rms_tyre_load_rear_n,
+        ),
+        (
+            "rms body acceleration",
+            rms.body_acceleration_mps2,
+            a.rms_body_acceleration_mps2,
+        ),
+    ];
+    if let Some((name, evaluated, advised)) = pairs.iter().find(|(_, x, y)| !close(*x, *y)) {
         return Err(format!(
-            "bump {}: advised F {} but evaluate gives {} on the latest estimate {road:?}",
-            a.bump_id, a.objective, e.objective
+            "bump {}: advised {name} {advised} but evaluate gives {evaluated} on the latest estimate {road:?}",
+            a.bump_id
+        ));
+    }
+    if e.metrics.wheel_lift != a.wheel_lift {
+        return Err(format!(
+            "bump {}: advised wheel_lift {} but evaluate gives {} on the latest estimate {road:?}",
+            a.bump_id, a.wheel_lift, e.metrics.wheel_lift
         ));
     }
     Ok(())

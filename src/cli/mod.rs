@@ -53,7 +53,7 @@ enum Command {
     Tradeoff(tradeoff::TradeoffArgs),
 }
 
-/// The bump field and road unevenness (MODEL.md "Road"); defaults are MODEL.md's.
+/// The bump field and road unevenness (docs/model.md "The road"); defaults are docs/model.md's.
 #[derive(Debug, Args, Clone)]
 pub struct RoadArgs {
     /// Bump shape: trapezoid, half-sine (half_sine) or rectangular.

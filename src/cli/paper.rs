@@ -531,7 +531,7 @@ pub fn run(args: PaperArgs) -> Result<ExitCode> {
     }
     let mut md = table(&results);
     md += &format!(
-        "\nRun: N {}, G {}, seed {}, horizon {} s, dt {} s, unbounded fields with MODEL.md's default road.\n\n| shape | generations | evaluations | wall time (s) |\n|---|---|---|---|\n{timing}",
+        "\nRun: N {}, G {}, seed {}, horizon {} s, dt {} s, unbounded fields with docs/model.md's default road.\n\n| shape | generations | evaluations | wall time (s) |\n|---|---|---|---|\n{timing}",
         config.optimiser.population,
         config.optimiser.generations,
         config.optimiser.seed,

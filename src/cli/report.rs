@@ -36,7 +36,7 @@ pub struct EvaluationReport {
     pub paper_objective: f64,
     pub comfort: ComfortReport,
     pub safety: SafetyMetrics,
-    /// V of MODEL.md (0 inside every limit).
+    /// V of docs/model.md (0 inside every limit).
     pub violation: f64,
     pub feasible: bool,
 }

@@ -74,7 +74,7 @@ struct Advice {
     worst_mtvv_mps2: f64,
     /// Worst-seat VDV (m/s^1.75).
     worst_vdv_mps1_75: f64,
-    /// V of MODEL.md.
+    /// V of docs/model.md.
     violation: f64,
     feasible: bool,
     /// J.

@@ -1,5 +1,5 @@
-//! ISO 2631-1 ride comfort at the seats and the safety margins of a run (MODEL.md "Comfort and
-//! safety"), computed while the run goes: the Wk and We frequency weightings as cascades of
+//! ISO 2631-1 ride comfort at the seats and the safety margins of a run (docs/model.md "Evaluation
+//! window and metrics"), computed while the run goes: the Wk and We frequency weightings as cascades of
 //! biquads (the analog sections of ISO 2631-1 / ISO 8041, bilinear transform without
 //! prewarping), the maximum 1 s running rms (MTVV), the vibration dose value (VDV), rms and
 //! crest factor per seat, and the least tyre load ratio and largest |deflection| per axle.
@@ -53,7 +53,7 @@ pub struct SeatPositions {
 }
 
 impl Default for SeatPositions {
-    /// MODEL.md's seats: front row 0.10 m ahead of the CG, rear row 0.80 m behind it.
+    /// docs/model.md's seats: front row 0.10 m ahead of the CG, rear row 0.80 m behind it.
     fn default() -> Self {
         Self {
             positions_m: [0.10, -0.80, 0.0, 0.0],

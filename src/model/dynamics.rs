@@ -1,4 +1,4 @@
-//! The equations of motion of the 4-DOF half-car (MODEL.md "State and equations of motion").
+//! The equations of motion of the 4-DOF half-car (docs/model.md "Equations of motion").
 
 use super::road::WheelInputs;
 use super::vehicle::{Power, SpringLaw, Vehicle};

@@ -1,4 +1,4 @@
-//! Classical fixed-step 4th-order Runge–Kutta (MODEL.md: road inputs at t, t + dt/2, t + dt).
+//! Classical fixed-step 4th-order Runge–Kutta (docs/model.md: road inputs at t, t + dt/2, t + dt).
 
 use super::dynamics::State;
 

@@ -1,4 +1,4 @@
-//! Ride-comfort and safety metrics over the evaluation window (MODEL.md "Evaluation window
+//! Ride-comfort and safety metrics over the evaluation window (docs/model.md "Evaluation window
 //! and metrics"): root mean squares of samples taken after every integration step, and the
 //! ISO 2631-1 comfort and safety figures of [`super::comfort`].
 
@@ -76,7 +76,7 @@ impl<A: Observer, B: Observer> Observer for (A, B) {
     }
 }
 
-/// The six rms metrics of MODEL.md, in SI units.
+/// The six rms metrics of docs/model.md, in SI units.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct RmsMetrics {
     /// rms of body displacement x_b (m).
@@ -94,7 +94,7 @@ pub struct RmsMetrics {
 }
 
 impl RmsMetrics {
-    /// Metrics 1–5 of MODEL.md, the ones the objective weighs, in that order.
+    /// Metrics 1–5 of docs/model.md, the ones the objective weighs, in that order.
     pub fn objective_terms(&self) -> [f64; 5] {
         [
             self.body_displacement_m,

@@ -1,4 +1,4 @@
-//! The physics of MODEL.md: vehicle, road, equations of motion, integrator, metrics, and a
+//! The physics of docs/model.md: vehicle, road, equations of motion, integrator, metrics, and a
 //! simulated run that ties them together. Pure: no I/O, no clocks.
 
 pub mod batch;

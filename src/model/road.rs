@@ -1,4 +1,4 @@
-//! The road under the wheels (MODEL.md "Road"): a field of speed bumps plus sinusoidal
+//! The road under the wheels (docs/model.md "The road"): a field of speed bumps plus sinusoidal
 //! unevenness, written in space (position s along the road, m).
 
 use serde::{Deserialize, Serialize};
@@ -61,7 +61,7 @@ impl FromStr for BumpShape {
     }
 }
 
-/// Defaults of MODEL.md for what a detection does not give.
+/// Defaults of docs/model.md for what a detection does not give.
 pub mod defaults {
     /// Bump height h (m).
     pub const HEIGHT_M: f64 = 0.015;
@@ -97,7 +97,7 @@ pub struct Road {
 }
 
 impl Road {
-    /// A field of `shape` with every other value at its MODEL.md default, unbounded.
+    /// A field of `shape` with every other value at its docs/model.md default, unbounded.
     pub fn new(shape: BumpShape) -> Self {
         Self {
             shape,
@@ -724,7 +724,7 @@ impl Road {
         }
     }
 
-    /// Road height (m) at position s (m), by the plain formula of MODEL.md; for plots and
+    /// Road height (m) at position s (m), by the plain formula of docs/model.md; for plots and
     /// tests (the simulation uses [`Road::sampler`]).
     pub fn height_at_m(&self, s_m: f64) -> f64 {
         let p_len = self.period_m();

@@ -1,4 +1,4 @@
-//! The half-car's parameters (MODEL.md "Vehicle", paper Table 2) and the nonlinear spring law.
+//! The half-car's parameters (docs/model.md "The vehicle", paper Table 2) and the nonlinear spring law.
 
 use thiserror::Error;
 
@@ -221,7 +221,7 @@ macro_rules! with_powers {
 }
 pub(crate) use with_powers;
 
-/// The spring law of MODEL.md (paper Eq. 3): `F(δ) = sgn(δ) · 100^(n−1) · k · |δ|^n`, δ in m,
+/// The spring law of docs/model.md (paper Eq. 3): `F(δ) = sgn(δ) · 100^(n−1) · k · |δ|^n`, δ in m,
 /// compression positive, F in N.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct SpringLaw {
@@ -400,7 +400,7 @@ mod tests {
     fn static_compressions_match_model_md() {
         let v = Vehicle::default();
         let s = v.static_compressions;
-        // MODEL.md: 0.066774, 0.066782, 0.035685, 0.030493 m
+        // docs/model.md: 0.066774, 0.066782, 0.035685, 0.030493 m
         for (got, want) in [
             (s.front_spring_m, 0.066774),
             (s.rear_spring_m, 0.066782),

@@ -1,4 +1,4 @@
-//! The immune algorithm of MODEL.md (paper §3.2): antibodies (v, C_f2, C_r2), affinity 1/F,
+//! The immune algorithm of docs/model.md (paper §3.2): antibodies (v, C_f2, C_r2), affinity 1/F,
 //! concentration, stimulation, cloning of the best half, shrinking mutation, clone
 //! suppression and refresh of the other half.
 //!
@@ -17,7 +17,7 @@ use serde::{Deserialize, Serialize};
 use std::sync::Arc;
 use thiserror::Error;
 
-/// The algorithm's settings; defaults are MODEL.md's (values the paper leaves open marked *
+/// The algorithm's settings; defaults are docs/model.md's (values the paper leaves open marked *
 /// there).
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct ImmuneConfig {

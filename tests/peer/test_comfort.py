@@ -1,4 +1,4 @@
-"""Self-checks of the peer's comfort and safety figures (bench/peer/halfcar.py, MODEL.md
+"""Self-checks of the peer's comfort and safety figures (bench/peer/halfcar.py, docs/model.md
 "Comfort and safety"): the ISO 2631-1 weightings, MTVV, VDV, rms, crest factor, the seat
 acceleration, the safety margins and the comfort objective J. No Rust needed; a few seconds.
 
@@ -30,7 +30,7 @@ DT = 1e-3
 
 
 def test_analog_wk_check_values():
-    """MODEL.md's check values of the analog |Wk| (ISO 2631-1's table): 0.482 at 1 Hz, 0.967
+    """docs/model.md's check values of the analog |Wk| (ISO 2631-1's table): 0.482 at 1 Hz, 0.967
     at 4 Hz, 1.054 at 6.31 Hz, 0.768 at 16 Hz. The printed digits are the value's leading
     digits (at 16 Hz the formulas give 0.76870, which the table truncates rather than rounds),
     so each value must lie in [printed, printed + 0.001)."""

@@ -4,7 +4,7 @@
     SPEED_ADVISOR_BIN=target/release/speed-advisor python -m pytest -p no:cacheprovider tests/peer/test_evaluate.py
 
 Without SPEED_ADVISOR_BIN the tests that need the Rust binary are skipped; the peer's
-self-checks still run. The comfort and safety cross-checks (MODEL.md "Comfort and safety")
+self-checks still run. The comfort and safety cross-checks (docs/model.md "Two objectives")
 run when the binary's `evaluate` has `--objective`, and are skipped otherwise. Runtime:
 roughly 30-60 s on 2 cores (the peer's simulations dominate; each road is simulated once for
 all its operating points and shared by the tests).
@@ -88,7 +88,7 @@ def peer_results(shape: str, count: int, horizon: float | None) -> dict:
 
 TOP_KEYS = {"road", "speed_mps", "damping_front_ns_per_m", "damping_rear_ns_per_m", "window_s", "rms",
             "wheel_lift", "objective", "affinity"}
-# the keys the comfort objective adds (MODEL.md "Comfort and safety"); every TOP_KEYS stays
+# the keys the comfort objective adds (docs/model.md "Two objectives"); every TOP_KEYS stays
 COMFORT_TOP_KEYS = {"objective_mode", "paper_objective", "comfort", "safety", "violation", "feasible"}
 ROAD_KEYS = {"shape", "height_m", "width_m", "spacing_m", "ramp_m", "count", "unevenness_amplitude_m",
              "unevenness_wavelength_m"}
@@ -151,7 +151,7 @@ def test_rust_rejects_bad_arguments(rust_bin, flag, value, name):
 
 
 # ---------------------------------------------------------------------------------------
-# comfort and safety figures, the comfort objective J (MODEL.md "Comfort and safety")
+# comfort and safety figures, the comfort objective J (docs/model.md "Two objectives")
 # ---------------------------------------------------------------------------------------
 
 # values that are 0 at a lifted wheel or a feasible point are compared with an absolute
@@ -387,7 +387,7 @@ def test_comfort_comparison_detects_disagreement():
 
 def test_peer_static_compressions():
     st = halfcar.static_compressions()
-    expected = (0.066774, 0.066782, 0.035685, 0.030493)  # MODEL.md, rounded to 1e-6
+    expected = (0.066774, 0.066782, 0.035685, 0.030493)  # docs/model.md, rounded to 1e-6
     got = (st.front_spring, st.rear_spring, st.front_tyre, st.rear_tyre)
     for g, e in zip(got, expected):
         assert abs(g - e) <= 1e-6 / 2 + 1e-12, (got, expected)
