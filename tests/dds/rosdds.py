@@ -3,7 +3,9 @@ IDL structs with ROS 2's DDS names, a loopback-only Cyclone configuration, and h
 a script inside a private network namespace."""
 
 
+import json
 import os
+import signal
 import socket
 import subprocess
 import time
@@ -189,6 +191,30 @@ def in_netns(argv: list[str], timeout_s: float, env: dict | None = None) -> subp
         ["unshare", "-n", "sh", "-c", script, "netns", *argv],
         capture_output=True, text=True, timeout=timeout_s, env=env,
     )
+
+
+def stop_node(node: subprocess.Popen, timeout_s: float = 10.0):
+    """Stops the node with SIGTERM; returns its exit code, or (after killing it) a text saying
+    that it did not stop within timeout_s."""
+    node.send_signal(signal.SIGTERM)
+    try:
+        return node.wait(timeout=timeout_s)
+    except subprocess.TimeoutExpired:
+        node.kill()
+        return f"did not stop within {timeout_s:g} s of SIGTERM"
+
+
+def run_scenario(argv: list[str], log, timeout_s: float) -> dict:
+    """Runs the scenario script argv (its path first) with this interpreter in a private network
+    namespace and returns the JSON result it printed last, with the node's log as "node_log".
+    Fails if the scenario printed nothing or reported errors, quoting the node's log."""
+    proc = in_netns([sys.executable, *argv], timeout_s=timeout_s)
+    node_log = log.read_text() if log.exists() else ""
+    assert proc.stdout.strip(), f"scenario printed nothing; stderr:\n{proc.stderr[-3000:]}\nnode log:\n{node_log[-3000:]}"
+    result = json.loads(proc.stdout.strip().splitlines()[-1])
+    assert not result["errors"], f"{result['errors']}\nnode log:\n{node_log[-3000:]}"
+    result["node_log"] = node_log
+    return result
 
 
 def assert_in_private_netns() -> None:

@@ -14,7 +14,7 @@ import sys
 import time
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-from rosdds import (DiscoveryError, wait_for_discovery, CYCLONE_CONFIG, STATUS, DiagnosticArray_, SpeedAdvisory_, SpeedBump_,
+from rosdds import (stop_node, DiscoveryError, wait_for_discovery, CYCLONE_CONFIG, STATUS, DiagnosticArray_, SpeedAdvisory_, SpeedBump_,
                     assert_in_private_netns, start_node)
 
 assert_in_private_netns()
@@ -123,10 +123,5 @@ while time.monotonic() < until and not result["late"]:
     result["late"] = [as_dict(s) for s in late.take(50)]
     time.sleep(0.02)
 
-node.send_signal(signal.SIGTERM)
-try:
-    result["node_exit"] = node.wait(timeout=10)
-except Exception:
-    node.kill()
-    result["node_exit"] = "did not stop within 10 s of SIGTERM"
+result["node_exit"] = stop_node(node)
 emit(0)

@@ -15,7 +15,7 @@ import sys
 import time
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-from rosdds import (DiscoveryError, wait_for_discovery, CYCLONE_CONFIG, PARAMETER_DOUBLE, PARAMETER_STRING, STATUS,  # noqa: E402
+from rosdds import (stop_node, DiscoveryError, wait_for_discovery, CYCLONE_CONFIG, PARAMETER_DOUBLE, PARAMETER_STRING, STATUS,  # noqa: E402
                     GetParametersReplyCyclone_, GetParametersRequestCyclone_, Parameter_,
                     ParameterEvent_, ParameterValue_, SetParametersReplyCyclone_,
                     SetParametersRequestCyclone_, SpeedAdvisory_, SpeedBump_,
@@ -46,13 +46,8 @@ def emit(code=0):
     sys.exit(code)
 
 
-def stop_node():
-    node.send_signal(signal.SIGTERM)
-    try:
-        result["node_exit"] = node.wait(timeout=10)
-    except Exception:
-        node.kill()
-        result["node_exit"] = "did not stop within 10 s of SIGTERM"
+def stop():
+    result["node_exit"] = stop_node(node)
 
 
 node = start_node(binary, [
@@ -86,7 +81,7 @@ try:
                        what="the node's parameter services, parameter_events, speed_bump or speed_advisory")
 except DiscoveryError as e:
     result["errors"].append(str(e))
-    stop_node()
+    stop()
     emit(2)
 
 seq = 0
@@ -152,5 +147,5 @@ while time.monotonic() < until and not any(a["bump_id"] == 1 for a in result["ad
                                      "speed": a.speed, "reason": a.reason})
     time.sleep(0.02)
 
-stop_node()
+stop()
 emit(0)

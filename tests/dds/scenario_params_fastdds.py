@@ -14,7 +14,7 @@ import subprocess
 import sys
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-from rosdds import STATUS, assert_in_private_netns, start_node  # noqa: E402
+from rosdds import stop_node, STATUS, assert_in_private_netns, start_node  # noqa: E402
 
 assert_in_private_netns()
 binary, log_path, peer, name, start, new = sys.argv[1:7]
@@ -32,10 +32,5 @@ except subprocess.TimeoutExpired:
     result = {"errors": ["the Fast DDS peer did not finish within 60 s"]}
 for a in result.get("advisories", []):
     a["status"] = STATUS.get(a["status"], a["status"])
-node.send_signal(signal.SIGTERM)
-try:
-    result["node_exit"] = node.wait(timeout=10)
-except subprocess.TimeoutExpired:
-    node.kill()
-    result["node_exit"] = "did not stop within 10 s of SIGTERM"
+result["node_exit"] = stop_node(node)
 print(json.dumps(result))

@@ -15,7 +15,7 @@ import sys
 import time
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-from rosdds import DiscoveryError, wait_for_discovery, CYCLONE_CONFIG, STATUS, SpeedAdvisory_, assert_in_private_netns, start_node  # noqa: E402
+from rosdds import stop_node, DiscoveryError, wait_for_discovery, CYCLONE_CONFIG, STATUS, SpeedAdvisory_, assert_in_private_netns, start_node  # noqa: E402
 
 assert_in_private_netns()
 os.environ["CYCLONEDDS_URI"] = CYCLONE_CONFIG
@@ -69,10 +69,5 @@ try:
 except subprocess.TimeoutExpired:
     player.kill()
     result["errors"].append("replay --publish did not finish")
-node.send_signal(signal.SIGTERM)
-try:
-    result["node_exit"] = node.wait(timeout=10)
-except subprocess.TimeoutExpired:
-    node.kill()
-    result["node_exit"] = "did not stop within 10 s of SIGTERM"
+result["node_exit"] = stop_node(node)
 emit(0)

@@ -15,7 +15,7 @@ import time
 from dataclasses import dataclass, field
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-from rosdds import DiscoveryError, wait_for_discovery, CYCLONE_CONFIG, STATUS, Header_, SpeedAdvisory_, SpeedBump_, assert_in_private_netns, start_node
+from rosdds import stop_node, DiscoveryError, wait_for_discovery, CYCLONE_CONFIG, STATUS, Header_, SpeedAdvisory_, SpeedBump_, assert_in_private_netns, start_node
 
 assert_in_private_netns()
 os.environ["CYCLONEDDS_URI"] = CYCLONE_CONFIG
@@ -147,10 +147,5 @@ def settled():
 if not run_until(ROAD_A, time.monotonic() + 40.0, settled):
     result["errors"].append("advice did not settle within 40 s of A again")
 
-node.send_signal(signal.SIGTERM)
-try:
-    result["node_exit"] = node.wait(timeout=10)
-except Exception:
-    node.kill()
-    result["node_exit"] = "did not stop within 10 s of SIGTERM"
+result["node_exit"] = stop_node(node)
 emit(0)

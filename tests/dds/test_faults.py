@@ -4,7 +4,6 @@ samples on the wire, an unwritable log directory, and a soak across 100 bump ids
 The soak runs 5 s at 200 detections/s here; SPEED_ADVISOR_SOAK=long runs the issue's 1000/s for
 30 s (or SPEED_ADVISOR_SOAK=RATE:SECONDS)."""
 
-import json
 import os
 import sys
 from pathlib import Path
@@ -12,7 +11,7 @@ from pathlib import Path
 import pytest
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-from rosdds import in_netns  # noqa: E402
+from rosdds import run_scenario  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[2]
 BINARY = os.environ.get("SPEED_ADVISOR_BIN", str(ROOT / "target" / "release" / "speed-advisor"))
@@ -34,13 +33,7 @@ def soak_load():
 def scenario(tmp, *args, timeout_s):
     assert Path(BINARY).exists(), f"build the node first: {BINARY} is missing"
     log = tmp / "node.log"
-    proc = in_netns([sys.executable, SCENARIO, BINARY, str(log), *args], timeout_s=timeout_s)
-    node_log = log.read_text() if log.exists() else ""
-    assert proc.stdout.strip(), f"scenario printed nothing; stderr:\n{proc.stderr[-3000:]}\nnode log:\n{node_log[-3000:]}"
-    result = json.loads(proc.stdout.strip().splitlines()[-1])
-    assert not result["errors"], f"{result['errors']}\nnode log:\n{node_log[-3000:]}"
-    result["node_log"] = node_log
-    return result
+    return run_scenario([SCENARIO, BINARY, str(log), *args], log, timeout_s=timeout_s)
 
 
 @pytest.fixture(scope="module")

@@ -2,7 +2,6 @@
 (loopback only): advice for a detected field, REJECTED for invalid input, transient-local
 late joiners, diagnostics, clean SIGTERM."""
 
-import json
 import math
 import os
 import subprocess
@@ -12,7 +11,7 @@ from pathlib import Path
 import pytest
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-from rosdds import in_netns  # noqa: E402
+from rosdds import run_scenario  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[2]
 BINARY = os.environ.get("SPEED_ADVISOR_BIN", str(ROOT / "target" / "release" / "speed-advisor"))
@@ -27,12 +26,7 @@ def run(tmp_path_factory):
     tmp = tmp_path_factory.mktemp("dds")
     log = tmp / "node.log"
     run_logs = tmp / "runlog"
-    proc = in_netns([sys.executable, str(Path(__file__).with_name("scenario_interop.py")), BINARY, str(log), str(run_logs)], timeout_s=120)
-    node_log = log.read_text() if log.exists() else ""
-    assert proc.stdout.strip(), f"scenario printed nothing; stderr:\n{proc.stderr[-3000:]}\nnode log:\n{node_log[-3000:]}"
-    result = json.loads(proc.stdout.strip().splitlines()[-1])
-    assert not result["errors"], f"{result['errors']}\nnode log:\n{node_log[-3000:]}"
-    result["node_log"] = node_log
+    result = run_scenario([str(Path(__file__).with_name("scenario_interop.py")), BINARY, str(log), str(run_logs)], log, timeout_s=120)
     result["run_logs"] = run_logs
     return result
 

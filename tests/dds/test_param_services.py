@@ -11,7 +11,6 @@ private network namespace (loopback only; vendor/ros2-client/PATCH.md):
 Each gets a parameter, sets it to a valid value, to a negative one and to a string (both
 refused with the reason), and gets it again."""
 
-import json
 import os
 import subprocess
 import sys
@@ -20,7 +19,7 @@ from pathlib import Path
 import pytest
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-from rosdds import PARAMETER_DOUBLE, in_netns  # noqa: E402
+from rosdds import run_scenario, PARAMETER_DOUBLE  # noqa: E402
 
 HERE = Path(__file__).resolve().parent
 ROOT = HERE.parents[1]
@@ -32,13 +31,8 @@ FORMS = ["rmw_cyclonedds", "rmw_fastrtps"]
 
 
 def scenario(argv, log):
-    proc = in_netns([sys.executable, *argv], timeout_s=120)
-    node_log = log.read_text() if log.exists() else ""
-    assert proc.stdout.strip(), f"scenario printed nothing; stderr:\n{proc.stderr[-3000:]}\nnode log:\n{node_log[-3000:]}"
-    result = json.loads(proc.stdout.strip().splitlines()[-1])
-    assert not result["errors"], f"{result['errors']}\nnode log:\n{node_log[-3000:]}"
+    result = run_scenario(argv, log, timeout_s=120)
     assert result["node_exit"] == 0, result["node_exit"]
-    result["node_log"] = node_log
     result["by_kind"] = {c["kind"]: c for c in result["calls"]}
     return result
 

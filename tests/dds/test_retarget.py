@@ -12,7 +12,7 @@ from pathlib import Path
 import pytest
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-from rosdds import in_netns  # noqa: E402
+from rosdds import run_scenario  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[2]
 BINARY = os.environ.get("SPEED_ADVISOR_BIN", str(ROOT / "target" / "release" / "speed-advisor"))
@@ -26,13 +26,7 @@ def run(tmp_path_factory):
     tmp = tmp_path_factory.mktemp("retarget")
     log = tmp / "node.log"
     script = str(Path(__file__).with_name("scenario_retarget.py"))
-    proc = in_netns([sys.executable, script, BINARY, str(log), str(GENERATIONS)], timeout_s=150)
-    node_log = log.read_text() if log.exists() else ""
-    assert proc.stdout.strip(), f"scenario printed nothing; stderr:\n{proc.stderr[-3000:]}\nnode log:\n{node_log[-3000:]}"
-    result = json.loads(proc.stdout.strip().splitlines()[-1])
-    assert not result["errors"], f"{result['errors']}\nnode log:\n{node_log[-3000:]}"
-    result["node_log"] = node_log
-    return result
+    return run_scenario([script, BINARY, str(log), str(GENERATIONS)], log, timeout_s=150)
 
 
 def evaluate(road, advice):

@@ -1,7 +1,6 @@
 """Issue 13 §4: the optional Autoware velocity-limit output over real DDS against Cyclone,
 in a private network namespace, with Autoware's DDS type and topic names."""
 
-import json
 import os
 import struct
 import sys
@@ -10,7 +9,7 @@ from pathlib import Path
 import pytest
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-from rosdds import in_netns  # noqa: E402
+from rosdds import run_scenario  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[2]
 BINARY = os.environ.get("SPEED_ADVISOR_BIN", str(ROOT / "target" / "release" / "speed-advisor"))
@@ -24,13 +23,7 @@ def scenario(tmp_path_factory, mode):
     tmp = tmp_path_factory.mktemp(f"velocity_limit_{mode}")
     log = tmp / "node.log"
     script = str(Path(__file__).with_name("scenario_velocity_limit.py"))
-    proc = in_netns([sys.executable, script, BINARY, str(log), mode], timeout_s=90)
-    node_log = log.read_text() if log.exists() else ""
-    assert proc.stdout.strip(), f"scenario printed nothing; stderr:\n{proc.stderr[-3000:]}\nnode log:\n{node_log[-3000:]}"
-    result = json.loads(proc.stdout.strip().splitlines()[-1])
-    assert not result["errors"], f"{result['errors']}\nnode log:\n{node_log[-3000:]}"
-    result["node_log"] = node_log
-    return result
+    return run_scenario([script, BINARY, str(log), mode], log, timeout_s=90)
 
 
 @pytest.fixture(scope="module")
