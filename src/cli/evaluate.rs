@@ -1,7 +1,7 @@
 //! `speed-advisor evaluate`: one operating point over one road.
 
 use super::report::EvaluationReport;
-use super::{flag_of, point_from, speed_mps, RoadArgs, SimArgs};
+use super::{flag_of, point_from, speed_mps, RoadArgs, SimArgs, SpeedRangeArgs};
 use anyhow::{anyhow, Result};
 use clap::{ArgGroup, Args};
 use speed_advisor::model::{SimulationError, Vehicle};
@@ -27,28 +27,8 @@ pub struct EvaluateArgs {
     /// Rear damper coefficient C_r2 in rebound (N s/m).
     #[arg(long, allow_negative_numbers = true)]
     damping_rear: f64,
-    /// v_lo of the comfort objective J (m/s); default bounds.speed_min_mps.
-    #[arg(
-        long,
-        allow_negative_numbers = true,
-        value_name = "M_PER_S",
-        conflicts_with = "speed_min_kmh"
-    )]
-    speed_min: Option<f64>,
-    /// v_lo of the comfort objective J (km/h), instead of --speed-min.
-    #[arg(long, allow_negative_numbers = true, value_name = "KM_PER_H")]
-    speed_min_kmh: Option<f64>,
-    /// v_hi of the comfort objective J (m/s); default bounds.speed_max_mps.
-    #[arg(
-        long,
-        allow_negative_numbers = true,
-        value_name = "M_PER_S",
-        conflicts_with = "speed_max_kmh"
-    )]
-    speed_max: Option<f64>,
-    /// v_hi of the comfort objective J (km/h), instead of --speed-max.
-    #[arg(long, allow_negative_numbers = true, value_name = "KM_PER_H")]
-    speed_max_kmh: Option<f64>,
+    #[command(flatten)]
+    speed_range: SpeedRangeArgs,
     #[command(flatten)]
     sim: SimArgs,
     /// Print one JSON object instead of a table.
@@ -75,12 +55,9 @@ pub fn explain(e: ObjectiveError) -> anyhow::Error {
 pub fn run(args: EvaluateArgs) -> Result<ExitCode> {
     let speed = speed_mps("--speed-kmh", args.speed, args.speed_kmh)?
         .ok_or_else(|| anyhow!("--speed or --speed-kmh: the vehicle speed is required"))?;
-    let speed_min = speed_mps("--speed-min-kmh", args.speed_min, args.speed_min_kmh)?;
-    let speed_max = speed_mps("--speed-max-kmh", args.speed_max, args.speed_max_kmh)?;
     let mut config = args.sim.config()?;
-    config.bounds.speed_mps.min = speed_min.unwrap_or(config.bounds.speed_mps.min);
-    let v_hi = speed_max.unwrap_or(config.bounds.speed_mps.max);
-    let objective_config = config.objective_config(v_hi);
+    args.speed_range.apply(&mut config.bounds.speed_mps)?;
+    let objective_config = config.objective_config(config.bounds.speed_mps.max);
     let road = args.road.road();
     let point = point_from(speed, args.damping_front, args.damping_rear);
     let vehicle = Vehicle::new(config.vehicle.clone())?;

@@ -14,6 +14,7 @@ use anyhow::Result;
 use clap::{Args, Parser, Subcommand};
 use speed_advisor::model::road::{defaults, BumpShape};
 use speed_advisor::model::{OperatingPoint, Road};
+use speed_advisor::optimiser::Range;
 use speed_advisor::params::Config;
 use speed_advisor::units::kmh_to_mps;
 use std::path::PathBuf;
@@ -160,6 +161,47 @@ pub fn speed_mps(
             anyhow::bail!("{kmh_flag}: must be a finite number > 0 km/h, got {kmh}")
         }
         (None, None) => Ok(None),
+    }
+}
+
+/// The speed range of `evaluate` and `optimize`, each end in m/s or in km/h: the optimiser's
+/// speed bounds, which are also v_lo and v_hi of the comfort objective J.
+#[derive(Args, Debug)]
+pub struct SpeedRangeArgs {
+    /// Lowest speed (m/s): the optimiser's bound and v_lo of the comfort objective J; default
+    /// bounds.speed_min_mps.
+    #[arg(
+        long,
+        allow_negative_numbers = true,
+        value_name = "M_PER_S",
+        conflicts_with = "speed_min_kmh"
+    )]
+    speed_min: Option<f64>,
+    /// Lowest speed (km/h), instead of --speed-min.
+    #[arg(long, allow_negative_numbers = true, value_name = "KM_PER_H")]
+    speed_min_kmh: Option<f64>,
+    /// Highest speed (m/s): the optimiser's bound and v_hi of the comfort objective J;
+    /// default bounds.speed_max_mps.
+    #[arg(
+        long,
+        allow_negative_numbers = true,
+        value_name = "M_PER_S",
+        conflicts_with = "speed_max_kmh"
+    )]
+    speed_max: Option<f64>,
+    /// Highest speed (km/h), instead of --speed-max.
+    #[arg(long, allow_negative_numbers = true, value_name = "KM_PER_H")]
+    speed_max_kmh: Option<f64>,
+}
+
+impl SpeedRangeArgs {
+    /// Puts the ends given on the command line into `range` (m/s); the others stay.
+    pub fn apply(&self, range: &mut Range) -> Result<()> {
+        let min = speed_mps("--speed-min-kmh", self.speed_min, self.speed_min_kmh)?;
+        let max = speed_mps("--speed-max-kmh", self.speed_max, self.speed_max_kmh)?;
+        range.min = min.unwrap_or(range.min);
+        range.max = max.unwrap_or(range.max);
+        Ok(())
     }
 }
 

@@ -3,7 +3,7 @@
 use super::evaluate::explain;
 use super::plot;
 use super::report::EvaluationReport;
-use super::{speed_mps, RoadArgs, SimArgs};
+use super::{RoadArgs, SimArgs, SpeedRangeArgs};
 use anyhow::{Context, Result};
 use clap::Args;
 use serde::Serialize;
@@ -31,28 +31,8 @@ pub struct OptimizeArgs {
     /// Generations G.
     #[arg(long)]
     generations: Option<usize>,
-    /// Lowest speed (m/s).
-    #[arg(
-        long,
-        allow_negative_numbers = true,
-        value_name = "M_PER_S",
-        conflicts_with = "speed_min_kmh"
-    )]
-    speed_min: Option<f64>,
-    /// Lowest speed (km/h), instead of --speed-min.
-    #[arg(long, allow_negative_numbers = true, value_name = "KM_PER_H")]
-    speed_min_kmh: Option<f64>,
-    /// Highest speed (m/s).
-    #[arg(
-        long,
-        allow_negative_numbers = true,
-        value_name = "M_PER_S",
-        conflicts_with = "speed_max_kmh"
-    )]
-    speed_max: Option<f64>,
-    /// Highest speed (km/h), instead of --speed-max.
-    #[arg(long, allow_negative_numbers = true, value_name = "KM_PER_H")]
-    speed_max_kmh: Option<f64>,
+    #[command(flatten)]
+    speed_range: SpeedRangeArgs,
     /// Lowest damping, front and rear (N s/m).
     #[arg(long, allow_negative_numbers = true)]
     damping_min: Option<f64>,
@@ -94,10 +74,7 @@ impl OptimizeArgs {
         o.population = self.population.unwrap_or(o.population);
         o.generations = self.generations.unwrap_or(o.generations);
         let b = &mut c.bounds;
-        let speed_min = speed_mps("--speed-min-kmh", self.speed_min, self.speed_min_kmh)?;
-        let speed_max = speed_mps("--speed-max-kmh", self.speed_max, self.speed_max_kmh)?;
-        b.speed_mps.min = speed_min.unwrap_or(b.speed_mps.min);
-        b.speed_mps.max = speed_max.unwrap_or(b.speed_mps.max);
+        self.speed_range.apply(&mut b.speed_mps)?;
         for r in [&mut b.damping_front_ns_per_m, &mut b.damping_rear_ns_per_m] {
             r.min = self.damping_min.unwrap_or(r.min);
             r.max = self.damping_max.unwrap_or(r.max);
