@@ -52,7 +52,7 @@ fn fences(text: &str) -> Result<Vec<Fence>, String> {
     }
 }
 
-/// What the README test does with a fence, by its info string.
+/// What the documentation tests do with a fence, by its info string.
 #[derive(Debug, PartialEq)]
 enum FenceKind {
     /// ```sh: offline commands, each run as written.
@@ -61,7 +61,8 @@ enum FenceKind {
     Node,
     /// ```sh ci: the whole suite (scripts/test.sh); not run (it is what CI runs).
     Ci,
-    /// ```text, ```mermaid: output, synopsis or a diagram; not a command.
+    /// ```text, ```mermaid, ```python, ```cpp: output, a synopsis, a diagram or a code sample
+    /// for adopters; not a command.
     NotCommand,
 }
 
@@ -70,7 +71,7 @@ fn fence_kind(info: &str) -> Option<FenceKind> {
         "sh" => Some(FenceKind::Run),
         "sh node" => Some(FenceKind::Node),
         "sh ci" => Some(FenceKind::Ci),
-        "text" | "mermaid" => Some(FenceKind::NotCommand),
+        "text" | "mermaid" | "python" | "cpp" => Some(FenceKind::NotCommand),
         _ => None,
     }
 }
@@ -99,13 +100,21 @@ fn commands(body: &str) -> Vec<String> {
     out
 }
 
-/// The README's commands as the test runs them: `cargo run --release --` becomes the release
+/// A documented command as the test runs it: `cargo run --release --` becomes the release
 /// binary (found first on PATH as `speed-advisor`, as the README's other commands call it).
 fn as_run(command: &str) -> Result<String, String> {
-    if let Some(rest) = command.strip_prefix("cargo run --release --") {
-        Ok(format!("speed-advisor{rest}"))
-    } else if command.starts_with("speed-advisor ") {
-        Ok(command.to_string())
+    let line = if let Some(rest) = command.strip_prefix("cargo run --release --") {
+        format!("speed-advisor{rest}")
+    } else {
+        command.to_string()
+    };
+    if line.split_whitespace().nth(1) == Some("run") {
+        // The node speaks DDS: outside a private network namespace it must not start.
+        Err(format!(
+            "`{command}` starts the node (DDS): mark its fence ```sh node"
+        ))
+    } else if line.starts_with("speed-advisor ") {
+        Ok(line)
     } else {
         Err(format!(
             "`{command}` is in a ```sh fence but is not a `cargo run --release --` or \
@@ -177,36 +186,42 @@ fn fences_are_parsed_and_classified() {
         "speed-advisor replay x"
     );
     assert!(as_run("cargo build --release").is_err());
+    assert!(as_run("cargo run --release -- run --ros-args").is_err());
+    assert!(as_run("speed-advisor run").is_err());
     assert!(fences("```sh\nx\n").is_err());
     // The runner reports a failing command and kills a hanging one.
     assert_eq!(run_bounded("exit 3", Duration::from_secs(10)).0, Some(3));
     assert_eq!(run_bounded("sleep 30", Duration::from_millis(200)).0, None);
 }
 
-#[test]
-fn readme_commands_run_as_written() {
-    let readme = read("README.md");
-    let fences = fences(&readme).unwrap_or_else(|e| panic!("README.md: {e}"));
+/// Checks the fences of one Markdown file (`rel`, from the repository root): each is marked,
+/// and each command of a runnable (```sh) fence exits 0 within 60 s. Returns the problems
+/// found and how many commands ran.
+fn check_fences(rel: &str) -> (Vec<String>, usize) {
+    let fences = match fences(&read(rel)) {
+        Ok(f) => f,
+        Err(e) => return (vec![format!("{rel}: {e}")], 0),
+    };
     let mut problems = Vec::new();
     let mut ran = 0;
     for fence in &fences {
         match fence_kind(&fence.info) {
             None => problems.push(format!(
-                "README.md:{}: fence ```{} is neither runnable (```sh) nor marked (```sh node, \
-                 ```sh ci, ```text, ```mermaid)",
+                "{rel}:{}: fence ```{} is neither runnable (```sh) nor marked (```sh node, \
+                 ```sh ci, ```text, ```mermaid, or a code sample: ```python, ```cpp)",
                 fence.line, fence.info
             )),
             Some(FenceKind::Run) => {
                 for command in commands(&fence.body) {
                     match as_run(&command) {
-                        Err(e) => problems.push(format!("README.md:{}: {e}", fence.line)),
+                        Err(e) => problems.push(format!("{rel}:{}: {e}", fence.line)),
                         Ok(line) => {
-                            // README commands must be quick: seconds each.
+                            // Documented commands must be quick: seconds each.
                             let (code, err) = run_bounded(&line, Duration::from_secs(60));
                             ran += 1;
                             if code != Some(0) {
                                 problems.push(format!(
-                                    "README.md:{}: `{command}` exited {code:?}: {}",
+                                    "{rel}:{}: `{command}` exited {code:?}: {}",
                                     fence.line,
                                     err.trim()
                                 ));
@@ -218,15 +233,43 @@ fn readme_commands_run_as_written() {
             Some(FenceKind::Node | FenceKind::Ci | FenceKind::NotCommand) => {}
         }
     }
+    (problems, ran)
+}
+
+#[test]
+fn readme_commands_run_as_written() {
+    let (problems, ran) = check_fences("README.md");
     assert!(problems.is_empty(), "{}", problems.join("\n"));
     // The front door shows at least the replay and evaluate commands.
     assert!(ran >= 2, "only {ran} README commands ran");
+    let fences = fences(&read("README.md")).unwrap_or_else(|e| panic!("README.md: {e}"));
     assert!(
         fences
             .iter()
             .any(|f| f.info == "sh ci" && f.body.contains("scripts/test.sh")),
         "README.md no longer shows `scripts/test.sh` in a ```sh ci fence"
     );
+}
+
+#[test]
+fn docs_commands_run_as_written() {
+    let mut problems = Vec::new();
+    let mut ran = 0;
+    for path in markdown_files() {
+        let rel = path
+            .strip_prefix(repo())
+            .unwrap_or(&path)
+            .to_string_lossy()
+            .into_owned();
+        if rel != "README.md" {
+            let (p, n) = check_fences(&rel);
+            problems.extend(p);
+            ran += n;
+        }
+    }
+    assert!(problems.is_empty(), "{}", problems.join("\n"));
+    // docs/cli.md shows at least its evaluate example.
+    assert!(ran >= 1, "no command of docs/ ran");
 }
 
 /// A field or constant of a `.msg` file.
