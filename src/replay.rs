@@ -37,6 +37,7 @@ use crate::bag::{BagError, LogContents};
 use crate::msgs::{OptimiserTrace, SpeedAdvisory, SpeedBump, Time};
 use crate::optimiser::Bounds;
 use crate::params::{Config, ParamError, ParamSet, ParamValue};
+use crate::units::mps_to_kmh;
 use serde::Serialize;
 use std::collections::BTreeMap;
 use thiserror::Error;
@@ -653,7 +654,7 @@ pub fn table(advisories: &[TimedAdvisory]) -> String {
                 format!("{:.4}", d.height_m),
                 format!("{:.3}", d.width_m),
                 format!("{:.2}", d.ego_speed_mps),
-                format!("{:.1}", d.ego_speed_mps * 3.6),
+                format!("{:.1}", mps_to_kmh(d.ego_speed_mps)),
             ),
             None => (dash(), dash(), dash(), dash()),
         };
@@ -661,7 +662,7 @@ pub fn table(advisories: &[TimedAdvisory]) -> String {
         let (v, v_kmh, cf, cr, decel) = if advised {
             (
                 format!("{:.2}", a.speed),
-                format!("{:.2}", a.speed * 3.6),
+                format!("{:.2}", mps_to_kmh(a.speed)),
                 format!("{:.0}", a.damping_front),
                 format!("{:.0}", a.damping_rear),
                 format!("{:.2}", a.required_deceleration),

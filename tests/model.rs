@@ -36,15 +36,7 @@ fn flat_road_stays_at_equilibrium() {
         &config,
     )
     .unwrap();
-    let r = m.rms;
-    for v in [
-        r.body_displacement_m,
-        r.deflection_front_m,
-        r.deflection_rear_m,
-        r.tyre_load_front_n,
-        r.tyre_load_rear_n,
-        r.body_acceleration_mps2,
-    ] {
+    for v in m.rms.values() {
         assert!(v < 1e-9, "metric {v} on a flat road");
     }
     assert!(!m.wheel_lift);
@@ -193,21 +185,9 @@ fn linear_limit_matches_frequency_response() {
     }
 }
 
-fn all_metrics(m: &Metrics) -> [f64; 6] {
-    let r = m.rms;
-    [
-        r.body_displacement_m,
-        r.deflection_front_m,
-        r.deflection_rear_m,
-        r.tyre_load_front_n,
-        r.tyre_load_rear_n,
-        r.body_acceleration_mps2,
-    ]
-}
-
 /// Every figure of a run: the rms metrics, each seat's comfort figures and the safety margins.
 fn every_figure(m: &Metrics) -> Vec<f64> {
-    let mut out = all_metrics(m).to_vec();
+    let mut out = m.rms.values().to_vec();
     for seat in m.comfort.seats() {
         out.extend([
             seat.mtvv_mps2,
@@ -260,9 +240,10 @@ fn step_size_sensitivity(road: &Road, p: &OperatingPoint) -> f64 {
     };
     let a = simulate(&vehicle, road, p, &coarse).unwrap();
     let b = simulate(&vehicle, road, p, &fine).unwrap();
-    all_metrics(&a)
+    a.rms
+        .values()
         .iter()
-        .zip(all_metrics(&b))
+        .zip(b.rms.values())
         .map(|(x, y)| rel(*x, y))
         .fold(0.0, f64::max)
 }

@@ -107,12 +107,10 @@ proptest! {
         match simulate(&Vehicle::default(), &road, &point, &config) {
             Err(e) => prop_assert!(!e.to_string().is_empty()),
             Ok(m) => {
-                let r = m.rms;
                 let (c, sf) = (m.comfort, m.safety);
-                for v in [r.body_displacement_m, r.deflection_front_m, r.deflection_rear_m,
-                          r.tyre_load_front_n, r.tyre_load_rear_n, r.body_acceleration_mps2,
+                for v in m.rms.values().into_iter().chain([
                           c.worst_mtvv_mps2, c.worst_vdv_mps1_75, sf.min_tyre_load_ratio_front,
-                          sf.min_tyre_load_ratio_rear, sf.max_deflection_front_m, sf.max_deflection_rear_m] {
+                          sf.min_tyre_load_ratio_rear, sf.max_deflection_front_m, sf.max_deflection_rear_m]) {
                     prop_assert!(v.is_finite(), "non-finite metric for {:?} at {}", road, speed);
                 }
             }

@@ -63,7 +63,6 @@ pub fn limited_by_of_code(code: u8) -> Option<LimitedBy> {
 /// Whether every figure an optimised advisory would publish from `e` is finite: a diverged
 /// simulation or a NaN metric must never be advised (it would read as objective 0, perfect).
 pub fn is_finite_evaluation(e: &Evaluation) -> bool {
-    let r = &e.metrics.rms;
     [
         e.objective,
         e.paper_objective,
@@ -76,14 +75,9 @@ pub fn is_finite_evaluation(e: &Evaluation) -> bool {
         e.point.speed_mps,
         e.point.damping_front_ns_per_m,
         e.point.damping_rear_ns_per_m,
-        r.body_displacement_m,
-        r.deflection_front_m,
-        r.deflection_rear_m,
-        r.tyre_load_front_n,
-        r.tyre_load_rear_n,
-        r.body_acceleration_mps2,
     ]
     .iter()
+    .chain(&e.metrics.rms.values())
     .all(|x| x.is_finite())
 }
 

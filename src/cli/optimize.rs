@@ -11,6 +11,7 @@ use speed_advisor::model::{OperatingPoint, Road, Vehicle};
 use speed_advisor::objective::Objective;
 use speed_advisor::optimiser::{GenerationTrace, ImmuneOptimiser};
 use speed_advisor::params::Config;
+use speed_advisor::units::mps_to_kmh;
 use std::io::{IsTerminal, Write};
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
@@ -114,7 +115,7 @@ pub fn optimise_seeded(
                 t.generation,
                 config.objective.mode,
                 t.best.objective,
-                t.best.point.speed_mps * 3.6,
+                mps_to_kmh(t.best.point.speed_mps),
                 t.evaluations
             );
             let _ = std::io::stderr().flush();

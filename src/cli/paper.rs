@@ -12,6 +12,7 @@ use speed_advisor::model::comfort::ComfortAccumulator;
 use speed_advisor::model::metrics::{Observer, RmsAccumulator, Sample};
 use speed_advisor::model::{simulate_observed, BumpShape, OperatingPoint, Road, TimeSeries};
 use speed_advisor::objective::{Evaluation, Objective};
+use speed_advisor::units::mps_to_kmh;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
@@ -115,7 +116,7 @@ fn before_after(r: &ShapeResult, before: Vec<(f64, f64)>, after: Vec<(f64, f64)>
     let label = |name: &str, p: &OperatingPoint| {
         format!(
             "{name} ({:.2} km/h, {:.0}/{:.0})",
-            p.speed_mps * 3.6,
+            mps_to_kmh(p.speed_mps),
             p.damping_front_ns_per_m,
             p.damping_rear_ns_per_m
         )
@@ -300,7 +301,9 @@ fn comfort_table(results: &[ShapeResult], objective: &Objective) -> String {
     let mut out = table_head("figure", results);
     type Row = (&'static str, fn(&Evaluation) -> String);
     let rows: [Row; 8] = [
-        ("v (km/h)", |e| format!("{:.2}", e.point.speed_mps * 3.6)),
+        ("v (km/h)", |e| {
+            format!("{:.2}", mps_to_kmh(e.point.speed_mps))
+        }),
         ("worst-seat MTVV (m/s²)", |e| {
             format!("{:.3}", e.metrics.comfort.worst_mtvv_mps2)
         }),
@@ -394,7 +397,9 @@ fn table(results: &[ShapeResult]) -> String {
     let mut out = table_head("parameter", results);
     type Row = (&'static str, fn(&Evaluation) -> String);
     let rows: [Row; 11] = [
-        ("v (km/h)", |e| format!("{:.2}", e.point.speed_mps * 3.6)),
+        ("v (km/h)", |e| {
+            format!("{:.2}", mps_to_kmh(e.point.speed_mps))
+        }),
         ("C_f2 (N s/m)", |e| {
             format!("{:.0}", e.point.damping_front_ns_per_m)
         }),

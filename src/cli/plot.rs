@@ -5,6 +5,7 @@ use anyhow::{anyhow, Result};
 use plotters::coord::Shift;
 use plotters::prelude::*;
 use speed_advisor::optimiser::GenerationTrace;
+use speed_advisor::units::mps_to_kmh;
 use std::path::Path;
 
 /// One curve: a label, a colour and its (x, y) points.
@@ -137,7 +138,7 @@ pub fn convergence(path: &Path, title: &str, trace: &[GenerationTrace]) -> Resul
             title: "(b) speed v of the best".into(),
             x_label: "generation",
             y_label: "v (km/h)",
-            series: vec![series("v", blue, &|t| t.best.point.speed_mps * 3.6)],
+            series: vec![series("v", blue, &|t| mps_to_kmh(t.best.point.speed_mps))],
         },
         Panel {
             title: "(c) front damping C_f2 of the best".into(),

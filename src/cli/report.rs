@@ -3,6 +3,7 @@
 use serde::Serialize;
 use speed_advisor::model::{RmsMetrics, Road, SafetyMetrics, SeatComfort};
 use speed_advisor::objective::{Evaluation, ObjectiveMode};
+use speed_advisor::units::mps_to_kmh;
 
 /// The road as printed: shape name and sizes in m, the trapezoid ramp resolved.
 #[derive(Debug, Serialize)]
@@ -107,7 +108,7 @@ impl EvaluationReport {
         out += &format!(
             "point       v={:.3} m/s ({:.2} km/h)  C_f2={:.1} N s/m  C_r2={:.1} N s/m\n",
             self.speed_mps,
-            self.speed_mps * 3.6,
+            mps_to_kmh(self.speed_mps),
             self.damping_front_ns_per_m,
             self.damping_rear_ns_per_m
         );

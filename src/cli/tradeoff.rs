@@ -14,6 +14,7 @@ use speed_advisor::model::OperatingPoint;
 use speed_advisor::objective::{LimitedBy, ObjectiveMode};
 use speed_advisor::optimiser::{ImmuneOptimiser, Range};
 use speed_advisor::params::Config;
+use speed_advisor::units::mps_to_kmh;
 use std::path::PathBuf;
 use std::process::ExitCode;
 
@@ -219,7 +220,7 @@ fn table(rows: &[Row], passive_damping: f64) -> String {
         "{:>13}  {:>21}  {:>7}  {:>7}  {:>11}  {:>21}  {:>11}  {:>9}\n",
         "(m/s^2)", "", "(N s/m)", "(N s/m)", "", "", "", ""
     );
-    let speed = |a: &Advice| format!("{:.2} ({:.3})", a.speed_mps * 3.6, a.speed_mps);
+    let speed = |a: &Advice| format!("{:.2} ({:.3})", mps_to_kmh(a.speed_mps), a.speed_mps);
     for r in rows {
         out += &format!(
             "{:>13.3}  {:>21}  {:>7.0}  {:>7.0}  {:>11}  {:>21}  {:>11}  {:>9}\n",
@@ -231,7 +232,7 @@ fn table(rows: &[Row], passive_damping: f64) -> String {
             speed(&r.passive),
             r.passive.limited_by,
             r.gain_mps
-                .map_or_else(|| "-".to_string(), |g| format!("{:+.2}", g * 3.6)),
+                .map_or_else(|| "-".to_string(), |g| format!("{:+.2}", mps_to_kmh(g))),
         );
     }
     out
@@ -243,7 +244,7 @@ fn picture(path: &std::path::Path, args: &TradeoffArgs, rows: &[Row]) -> Result<
     let points = |pick: fn(&Row) -> &Advice, feasible: bool| -> Vec<(f64, f64)> {
         rows.iter()
             .filter(|r| pick(r).feasible == feasible)
-            .map(|r| (r.mtvv_limit_mps2, pick(r).speed_mps * 3.6))
+            .map(|r| (r.mtvv_limit_mps2, mps_to_kmh(pick(r).speed_mps)))
             .collect()
     };
     let optimised: fn(&Row) -> &Advice = |r| &r.optimised;

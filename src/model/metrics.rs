@@ -104,6 +104,13 @@ impl RmsMetrics {
             self.tyre_load_rear_n,
         ]
     }
+
+    /// All six rms values, the objective's five then body acceleration (m, m, m, N, N,
+    /// m/s²).
+    pub fn values(&self) -> [f64; 6] {
+        let [x, df, dr, lf, lr] = self.objective_terms();
+        [x, df, dr, lf, lr, self.body_acceleration_mps2]
+    }
 }
 
 /// The outcome of one simulated run over its evaluation window.
