@@ -236,6 +236,7 @@ fn bad_arguments_get_one_line_naming_them() {
         ),
         (vec!["optimize", "--width", "nan"], "--width"),
         (vec!["optimize", "--speed-min", "0"], "speed"),
+        (vec!["paper", "--objective", "comfort"], "--objective"),
     ] {
         let out = bin().args(&args).output().unwrap();
         assert!(!out.status.success(), "{args:?} succeeded");

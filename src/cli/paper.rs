@@ -5,13 +5,13 @@
 use super::optimize::{optimise, write_trace_csv};
 use super::plot::{self, Panel, Series};
 use super::SimArgs;
-use anyhow::{Context, Result};
+use anyhow::{bail, Context, Result};
 use clap::Args;
 use plotters::style::RGBColor;
 use speed_advisor::model::comfort::ComfortAccumulator;
 use speed_advisor::model::metrics::{Observer, RmsAccumulator, Sample};
 use speed_advisor::model::{simulate_observed, BumpShape, OperatingPoint, Road, TimeSeries};
-use speed_advisor::objective::{Evaluation, Objective};
+use speed_advisor::objective::{Evaluation, Objective, ObjectiveMode};
 use speed_advisor::units::mps_to_kmh;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
@@ -440,9 +440,16 @@ fn table(results: &[ShapeResult]) -> String {
 }
 
 pub fn run(args: PaperArgs) -> Result<ExitCode> {
+    // The paper's experiment is an optimisation of its own objective, Eq. 19: another
+    // objective asked for here would be silently replaced, so it is refused.
+    if args.sim.objective == Some(ObjectiveMode::Comfort) {
+        bail!(
+            "--objective comfort: paper runs the paper's objective (Eq. 19); for the comfort \
+             objective use optimize or tradeoff --objective comfort"
+        );
+    }
     let mut config = args.sim.config()?;
-    // The paper's experiment is an optimisation of its own objective, Eq. 19.
-    config.objective.mode = speed_advisor::objective::ObjectiveMode::Paper;
+    config.objective.mode = ObjectiveMode::Paper;
     if let Some(g) = args.generations {
         config.optimiser.generations = g;
     }
