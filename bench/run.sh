@@ -20,6 +20,10 @@ echo
 if [ "$quick" = --quick ]; then export BENCH_REPEATS=3; fi
 cargo bench -q --bench simulation
 echo
+echo "## the square roots' floor: what 24 exact square roots per antibody-step cost here (cargo bench --bench floor)"
+echo
+cargo bench -q --bench floor
+echo
 echo "## side by side with the Python peer (bench/side_by_side.py)"
 echo
 "$venv/bin/python" bench/side_by_side.py ${quick:+--quick}
@@ -32,7 +36,8 @@ echo "## full paper configuration: N 30, G 200, 120 s horizon, dt 1 ms, one shap
 echo
 cargo build -q --release
 start=$(date +%s%N)
-target/release/speed-advisor optimize --shape trapezoid ${quick:+--generations 10} --json > /tmp/paper-config.json
+target/release/speed-advisor optimize --objective paper --shape trapezoid --seed 1 \
+  --params-file params/paper-bounds.yaml ${quick:+--generations 10} --json > /tmp/paper-config.json
 end=$(date +%s%N)
 python3 - "$start" "$end" <<'PY'
 import json, sys

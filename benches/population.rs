@@ -16,17 +16,16 @@ use speed_advisor::optimiser::search::random_points;
 use speed_advisor::optimiser::Bounds;
 use std::time::Instant;
 
+mod common;
+
+use common::median;
+
 fn arg<T: std::str::FromStr>(args: &[String], name: &str, default: T) -> T {
     args.iter()
         .position(|a| a == name)
         .and_then(|i| args.get(i + 1))
         .and_then(|v| v.parse().ok())
         .unwrap_or(default)
-}
-
-fn median(mut v: Vec<f64>) -> f64 {
-    v.sort_by(f64::total_cmp);
-    v[v.len() / 2]
 }
 
 fn time<T>(repeats: usize, mut f: impl FnMut() -> T) -> (f64, T) {

@@ -11,16 +11,15 @@ use speed_advisor::optimiser::search::random_points;
 use speed_advisor::optimiser::{Bounds, ImmuneConfig, ImmuneOptimiser, Range};
 use std::sync::Arc;
 
+mod common;
+
+use common::median;
+
 fn env(name: &str, default: usize) -> usize {
     std::env::var(name)
         .ok()
         .and_then(|s| s.parse().ok())
         .unwrap_or(default)
-}
-
-fn median(mut v: Vec<f64>) -> f64 {
-    v.sort_by(f64::total_cmp);
-    v[v.len() / 2]
 }
 
 /// Grid with `nv` speeds and `nc` values per damping, bounds included.

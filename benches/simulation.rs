@@ -6,7 +6,9 @@ use speed_advisor::model::batch::{simulate_batch_on, Kernel, LANES};
 use speed_advisor::model::{
     simulate, simulate_baseline, BumpShape, OperatingPoint, Road, SimulationConfig, Vehicle,
 };
-use std::time::Instant;
+mod common;
+
+use common::{median, now_s};
 
 type Sim = fn(
     &Vehicle,
@@ -14,39 +16,6 @@ type Sim = fn(
     &OperatingPoint,
     &SimulationConfig,
 ) -> Result<speed_advisor::model::Metrics, speed_advisor::model::SimulationError>;
-
-/// Seconds of CPU time this thread has used. The machine is shared (2 cores, other builds
-/// running): wall time would count the time spent waiting for a core, so each run is timed
-/// by the thread's own CPU clock (Linux `CLOCK_THREAD_CPUTIME_ID`; wall time elsewhere).
-fn now_s() -> f64 {
-    #[cfg(target_os = "linux")]
-    {
-        #[repr(C)]
-        struct Timespec {
-            tv_sec: i64,
-            tv_nsec: i64,
-        }
-        extern "C" {
-            fn clock_gettime(clock: i32, ts: *mut Timespec) -> i32;
-        }
-        const CLOCK_THREAD_CPUTIME_ID: i32 = 3;
-        let mut ts = Timespec {
-            tv_sec: 0,
-            tv_nsec: 0,
-        };
-        // SAFETY: `ts` is a valid, writable timespec; the call only writes to it.
-        if unsafe { clock_gettime(CLOCK_THREAD_CPUTIME_ID, &mut ts) } == 0 {
-            return ts.tv_sec as f64 + ts.tv_nsec as f64 * 1e-9;
-        }
-    }
-    static START: std::sync::OnceLock<Instant> = std::sync::OnceLock::new();
-    START.get_or_init(Instant::now).elapsed().as_secs_f64()
-}
-
-fn median(mut v: Vec<f64>) -> f64 {
-    v.sort_by(f64::total_cmp);
-    v[v.len() / 2]
-}
 
 fn main() {
     let repeats: usize = std::env::var("BENCH_REPEATS")
