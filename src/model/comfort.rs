@@ -242,6 +242,29 @@ pub fn analog_magnitude(sections: &[AnalogSection], f_hz: f64) -> f64 {
 
 type Lanes<const L: usize> = [f64; L];
 
+/// The larger of a running maximum `max` and a new value `v`: what `max.max(v)` gives for a
+/// `max` that is not NaN (a NaN `v` is ignored; of two equal values, `max` is kept), but one
+/// instruction (`maxpd`) where `f64::max` takes three (its NaN test on `max`). A running
+/// maximum that starts at a number never becomes NaN, so the results are bit-identical.
+#[inline(always)]
+fn running_max(max: f64, v: f64) -> f64 {
+    if v > max {
+        v
+    } else {
+        max
+    }
+}
+
+/// The smaller of a running minimum and a new value, as [`running_max`] (`minpd`).
+#[inline(always)]
+fn running_min(min: f64, v: f64) -> f64 {
+    if v < min {
+        v
+    } else {
+        min
+    }
+}
+
 /// The delay registers of a cascade of `N` biquads, for `L` lanes.
 #[derive(Clone, Copy, Debug)]
 struct CascadeState<const N: usize, const L: usize> {
@@ -430,12 +453,13 @@ impl<const L: usize> ComfortAccumulator<L> {
     #[inline(always)]
     pub fn observe_with_trig(&mut self, s: &RideSample<L>, sin: &Lanes<L>, cos: &Lanes<L>) {
         for l in 0..L {
-            self.min_ratio_front[l] = self.min_ratio_front[l].min(s.tyre_load_ratio_front[l]);
-            self.min_ratio_rear[l] = self.min_ratio_rear[l].min(s.tyre_load_ratio_rear[l]);
+            self.min_ratio_front[l] =
+                running_min(self.min_ratio_front[l], s.tyre_load_ratio_front[l]);
+            self.min_ratio_rear[l] = running_min(self.min_ratio_rear[l], s.tyre_load_ratio_rear[l]);
             self.max_deflection_front[l] =
-                self.max_deflection_front[l].max(s.deflection_front_m[l].abs());
+                running_max(self.max_deflection_front[l], s.deflection_front_m[l].abs());
             self.max_deflection_rear[l] =
-                self.max_deflection_rear[l].max(s.deflection_rear_m[l].abs());
+                running_max(self.max_deflection_rear[l], s.deflection_rear_m[l].abs());
         }
         let weighted_pitch = self.we_state.filter(&self.we, s.pitch_acceleration_radps2);
         let mut a_wtheta = [0.0; L];
@@ -459,20 +483,36 @@ impl<const L: usize> ComfortAccumulator<L> {
             }
             let a_wz = self.wk_state[seat].filter(&self.wk, a_z);
             self.last_awz[seat] = a_wz;
+            // The seat's sums are read into locals, updated, and written back whole: updated in
+            // place, every store into the ring (a heap buffer) might as far as the compiler
+            // knows change the accumulator's own fields, which kept this loop scalar, with a
+            // bounds check per lane. The arithmetic, lane by lane, is unchanged.
             let slot = seat * n + self.ring_pos;
+            let old = self.ring[slot];
+            let mut e = [0.0; L];
+            let mut sum_e = self.sum_e[seat];
+            let mut sum_awz2 = self.sum_awz2[seat];
+            let mut max_abs_awz = self.max_abs_awz[seat];
+            let mut sum_fourth = self.sum_fourth[seat];
+            let mut window_sum = self.window_sum[seat];
+            let mut max_window_sum = self.max_window_sum[seat];
             for l in 0..L {
                 let awz2 = a_wz[l] * a_wz[l];
-                let e = awz2 + a_wtheta2[l];
-                self.sum_e[seat][l] += e;
-                self.sum_awz2[seat][l] += awz2;
-                self.max_abs_awz[seat][l] = self.max_abs_awz[seat][l].max(a_wz[l].abs());
-                self.sum_fourth[seat][l] += awz2 * awz2 + a_wtheta4[l];
-                let old = self.ring[slot][l];
-                self.ring[slot][l] = e;
-                self.window_sum[seat][l] = self.window_sum[seat][l] - old + e;
-                self.max_window_sum[seat][l] =
-                    self.max_window_sum[seat][l].max(self.window_sum[seat][l]);
+                e[l] = awz2 + a_wtheta2[l];
+                sum_e[l] += e[l];
+                sum_awz2[l] += awz2;
+                max_abs_awz[l] = running_max(max_abs_awz[l], a_wz[l].abs());
+                sum_fourth[l] += awz2 * awz2 + a_wtheta4[l];
+                window_sum[l] = window_sum[l] - old[l] + e[l];
+                max_window_sum[l] = running_max(max_window_sum[l], window_sum[l]);
             }
+            self.ring[slot] = e;
+            self.sum_e[seat] = sum_e;
+            self.sum_awz2[seat] = sum_awz2;
+            self.max_abs_awz[seat] = max_abs_awz;
+            self.sum_fourth[seat] = sum_fourth;
+            self.window_sum[seat] = window_sum;
+            self.max_window_sum[seat] = max_window_sum;
         }
         self.ring_pos += 1;
         if self.ring_pos == n {
