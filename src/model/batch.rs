@@ -493,7 +493,8 @@ fn run_batch<PT: Power, PS: Power, B: BumpProfile, R: RunBound, const COMFORT: b
     let static_front = vehicle.static_tyre_load_front_n;
     let static_rear = vehicle.static_tyre_load_rear_n;
     let mut acc = RmsLanes::<LANES>::default();
-    let mut ride = ComfortAccumulator::<LANES>::new(config.seats, dt);
+    let mut ride = ComfortAccumulator::<LANES>::new(config.seats, dt)
+        .with_tyre_forces(static_front, static_rear);
     // Each lane's comfort figures, taken when its window ends (the lane computes on after).
     let mut ride_done: [Option<(ComfortMetrics, SafetyMetrics)>; LANES] = [None; LANES];
     let mut abandoned = [false; LANES];
@@ -568,8 +569,8 @@ fn run_batch<PT: Power, PS: Power, B: BumpProfile, R: RunBound, const COMFORT: b
                     pitch_rad: x[2],
                     pitch_rate_radps: x[3],
                     pitch_acceleration_radps2: derivative[3],
-                    tyre_load_ratio_front: lanes(|l| forces.tyre_front[l] / static_front),
-                    tyre_load_ratio_rear: lanes(|l| forces.tyre_rear[l] / static_rear),
+                    tyre_load_ratio_front: forces.tyre_front,
+                    tyre_load_ratio_rear: forces.tyre_rear,
                     deflection_front_m: forces.deflection_front,
                     deflection_rear_m: forces.deflection_rear,
                 },

@@ -307,9 +307,10 @@ pub struct RideSample<const L: usize> {
     pub pitch_rate_radps: Lanes<L>,
     /// Pitch acceleration θ̈ (rad/s²).
     pub pitch_acceleration_radps2: Lanes<L>,
-    /// Front tyre force over its static load (-).
+    /// Front tyre force over its static load (-); for an accumulator made
+    /// [`ComfortAccumulator::with_tyre_forces`], the force itself (N).
     pub tyre_load_ratio_front: Lanes<L>,
-    /// Rear tyre force over its static load (-).
+    /// Rear tyre force over its static load (-), or the force (N) as the front one.
     pub tyre_load_ratio_rear: Lanes<L>,
     /// Front suspension deflection (m).
     pub deflection_front_m: Lanes<L>,
@@ -394,8 +395,11 @@ pub struct ComfortAccumulator<const L: usize> {
     sum_awz2: [Lanes<L>; MAX_SEATS],
     max_abs_awz: [Lanes<L>; MAX_SEATS],
     sum_fourth: [Lanes<L>; MAX_SEATS],
+    /// The least tyre figure given (ratio, or force if `tyre_divisors` are the static loads).
     min_ratio_front: Lanes<L>,
     min_ratio_rear: Lanes<L>,
+    /// What the least tyre figures are divided by to give ratios: 1, or the static loads (N).
+    tyre_divisors: [f64; 2],
     max_deflection_front: Lanes<L>,
     max_deflection_rear: Lanes<L>,
     last_awz: [Lanes<L>; MAX_SEATS],
@@ -424,10 +428,21 @@ impl<const L: usize> ComfortAccumulator<L> {
             sum_fourth: [[0.0; L]; MAX_SEATS],
             min_ratio_front: [f64::INFINITY; L],
             min_ratio_rear: [f64::INFINITY; L],
+            tyre_divisors: [1.0, 1.0],
             max_deflection_front: [0.0; L],
             max_deflection_rear: [0.0; L],
             last_awz: [[0.0; L]; MAX_SEATS],
         }
+    }
+
+    /// The accumulator, taking the tyre forces (N) in [`RideSample`]'s tyre fields instead of
+    /// their ratios to the static loads `static_front_n` and `static_rear_n`: only the least
+    /// force is divided, when the figures are read. The ratios are the same, bit for bit
+    /// (rounding is monotonic, so the least quotient is the quotient of the least force), and
+    /// the batch kernel saves two divisions per step.
+    pub fn with_tyre_forces(mut self, static_front_n: f64, static_rear_n: f64) -> Self {
+        self.tyre_divisors = [static_front_n, static_rear_n];
+        self
     }
 
     /// The Wk-weighted vertical acceleration a_wz of seat `seat` at the last sample (m/s²),
@@ -546,8 +561,10 @@ impl<const L: usize> ComfortAccumulator<L> {
         // Before any sample the running minima are +∞: a run of no samples has full loads.
         let finite_or_one = |v: f64| if v.is_finite() { v } else { 1.0 };
         SafetyMetrics {
-            min_tyre_load_ratio_front: finite_or_one(self.min_ratio_front[l]),
-            min_tyre_load_ratio_rear: finite_or_one(self.min_ratio_rear[l]),
+            min_tyre_load_ratio_front: finite_or_one(
+                self.min_ratio_front[l] / self.tyre_divisors[0],
+            ),
+            min_tyre_load_ratio_rear: finite_or_one(self.min_ratio_rear[l] / self.tyre_divisors[1]),
             max_deflection_front_m: self.max_deflection_front[l],
             max_deflection_rear_m: self.max_deflection_rear[l],
         }
