@@ -104,32 +104,40 @@ fn main() {
             .collect();
         let steps = config.steps(config.horizon_s);
         // Every kernel this processor has, with the comfort figures (as the optimiser runs
-        // them) and, for the best kernel, without them: their price per step.
+        // them) and, for the best kernel, without them: their price per step. The best
+        // kernel's two variants run alternately, one of each per repeat, so that a change in
+        // the shared machine's speed falls on both alike; the price is the median of the
+        // repeats' ratios.
         let best = Kernel::best();
-        let mut rows: Vec<(Kernel, bool)> =
-            Kernel::available().into_iter().map(|k| (k, true)).collect();
-        rows.push((best, false));
-        let mut with_comfort_s = 0.0;
-        for (kernel, comfort) in rows {
-            let mut times = Vec::new();
-            for _ in 0..repeats {
-                let start = now_s();
-                let m = simulate_batch_on(kernel, comfort, &vehicle, &road, &points, &config);
-                times.push((now_s() - start) / LANES as f64);
-                std::hint::black_box(m);
-            }
-            let t = median(times);
-            if comfort && kernel == best {
-                with_comfort_s = t;
-            }
-            let extra = if comfort {
-                String::new()
-            } else {
-                format!(
-                    ", no comfort figures (comfort costs {:.1} %)",
-                    (with_comfort_s / t - 1.0) * 100.0
-                )
-            };
+        let time = |kernel: Kernel, comfort: bool| {
+            let start = now_s();
+            let m = simulate_batch_on(kernel, comfort, &vehicle, &road, &points, &config);
+            let t = (now_s() - start) / LANES as f64;
+            std::hint::black_box(m);
+            t
+        };
+        let mut rows: Vec<(Kernel, String, f64)> = Vec::new();
+        for kernel in Kernel::available().into_iter().filter(|&k| k != best) {
+            let times = (0..repeats).map(|_| time(kernel, true)).collect();
+            rows.push((kernel, String::new(), median(times)));
+        }
+        let (mut with, mut without, mut ratios) = (Vec::new(), Vec::new(), Vec::new());
+        for _ in 0..repeats {
+            let (a, b) = (time(best, true), time(best, false));
+            with.push(a);
+            without.push(b);
+            ratios.push(a / b);
+        }
+        rows.push((best, String::new(), median(with)));
+        rows.push((
+            best,
+            format!(
+                ", no comfort figures (comfort costs {:.1} %, median of {repeats} paired runs)",
+                (median(ratios) - 1.0) * 100.0
+            ),
+            median(without),
+        ));
+        for (kernel, extra, t) in rows {
             println!(
                 "| {shape} | core, {LANES} lanes, {kernel:?} (per antibody){extra} | {steps} | {:.1} | {:.2} | {:.2}x | {:.2}x |",
                 t * 1e9 / steps as f64,
