@@ -615,6 +615,83 @@ mod tests {
     }
 
     #[test]
+    fn running_max_and_min_are_f64_max_and_min_from_a_number() {
+        let values = [
+            0.5,
+            f64::NAN,
+            -1.0,
+            2.0,
+            2.0,
+            7.5,
+            f64::NAN,
+            -3.0,
+            f64::INFINITY,
+        ];
+        let (mut max, mut run_max) = (0.0_f64, 0.0_f64);
+        let (mut min, mut run_min) = (f64::INFINITY, f64::INFINITY);
+        for v in values {
+            (max, run_max) = (max.max(v), running_max(run_max, v));
+            (min, run_min) = (min.min(v), running_min(run_min, v));
+            assert_eq!(max.to_bits(), run_max.to_bits(), "max after {v}");
+            assert_eq!(min.to_bits(), run_min.to_bits(), "min after {v}");
+        }
+        assert_eq!((run_max, run_min), (f64::INFINITY, -3.0));
+    }
+
+    #[test]
+    fn tyre_forces_give_the_ratios_bit_for_bit() {
+        let (static_front_n, static_rear_n) = (3923.7, 3101.9);
+        let seats = SeatPositions::default();
+        let mut by_ratio = ComfortAccumulator::<2>::new(seats, 1e-3);
+        let mut by_force = ComfortAccumulator::<2>::new(seats, 1e-3)
+            .with_tyre_forces(static_front_n, static_rear_n);
+        let sample = |front: [f64; 2], rear: [f64; 2]| RideSample {
+            body_acceleration_mps2: [0.1, -0.2],
+            pitch_rad: [0.0; 2],
+            pitch_rate_radps: [0.0; 2],
+            pitch_acceleration_radps2: [0.0; 2],
+            tyre_load_ratio_front: front,
+            tyre_load_ratio_rear: rear,
+            deflection_front_m: [0.0; 2],
+            deflection_rear_m: [0.0; 2],
+        };
+        // Forces from a logistic map: irregular, lane 0 lifting off now and then (force 0).
+        let mut x = 0.1234_f64;
+        for k in 1..=3000_u64 {
+            x = 3.9 * x * (1.0 - x);
+            let front = [
+                (x - 0.2).max(0.0) * 2.0 * static_front_n,
+                (0.3 + x) * static_front_n,
+            ];
+            let rear = [(1.3 - x) * static_rear_n, (0.2 + 0.9 * x) * static_rear_n];
+            by_ratio.observe(&sample(
+                [front[0] / static_front_n, front[1] / static_front_n],
+                [rear[0] / static_rear_n, rear[1] / static_rear_n],
+            ));
+            by_force.observe(&sample(front, rear));
+            if k % 250 == 0 {
+                for l in 0..2 {
+                    let (a, b) = (by_ratio.so_far(l).safety, by_force.so_far(l).safety);
+                    for (u, v) in [
+                        (a.min_tyre_load_ratio_front, b.min_tyre_load_ratio_front),
+                        (a.min_tyre_load_ratio_rear, b.min_tyre_load_ratio_rear),
+                    ] {
+                        assert_eq!(u.to_bits(), v.to_bits(), "lane {l} step {k}: {u} vs {v}");
+                    }
+                }
+            }
+        }
+        for l in 0..2 {
+            assert_eq!(by_ratio.finish(l, 3000), by_force.finish(l, 3000));
+        }
+        // Lane 0 lifted off; lane 1 kept its least ratio 0.3 + min x (the map stays above 0.09).
+        let (lifted, kept) = (by_force.finish(0, 3000).1, by_force.finish(1, 3000).1);
+        assert_eq!(lifted.min_tyre_load_ratio_front, 0.0);
+        let least = kept.min_tyre_load_ratio_front;
+        assert!(least > 0.35 && least < 0.5, "{least}");
+    }
+
+    #[test]
     fn bilinear_keeps_dc_gain() {
         // At s = 0 (z = 1) the digital section has the analog gain exactly.
         for s in wk_sections().iter().chain(&we_sections()) {
