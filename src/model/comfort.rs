@@ -242,6 +242,29 @@ pub fn analog_magnitude(sections: &[AnalogSection], f_hz: f64) -> f64 {
 
 type Lanes<const L: usize> = [f64; L];
 
+/// The larger of a running maximum `max` and a new value `v`: what `max.max(v)` gives for a
+/// `max` that is not NaN (a NaN `v` is ignored; of two equal values, `max` is kept), but one
+/// instruction (`maxpd`) where `f64::max` takes three (its NaN test on `max`). A running
+/// maximum that starts at a number never becomes NaN, so the results are bit-identical.
+#[inline(always)]
+fn running_max(max: f64, v: f64) -> f64 {
+    if v > max {
+        v
+    } else {
+        max
+    }
+}
+
+/// The smaller of a running minimum and a new value, as [`running_max`] (`minpd`).
+#[inline(always)]
+fn running_min(min: f64, v: f64) -> f64 {
+    if v < min {
+        v
+    } else {
+        min
+    }
+}
+
 /// The delay registers of a cascade of `N` biquads, for `L` lanes.
 #[derive(Clone, Copy, Debug)]
 struct CascadeState<const N: usize, const L: usize> {
@@ -284,9 +307,10 @@ pub struct RideSample<const L: usize> {
     pub pitch_rate_radps: Lanes<L>,
     /// Pitch acceleration θ̈ (rad/s²).
     pub pitch_acceleration_radps2: Lanes<L>,
-    /// Front tyre force over its static load (-).
+    /// Front tyre force over its static load (-); for an accumulator made
+    /// [`ComfortAccumulator::with_tyre_forces`], the force itself (N).
     pub tyre_load_ratio_front: Lanes<L>,
-    /// Rear tyre force over its static load (-).
+    /// Rear tyre force over its static load (-), or the force (N) as the front one.
     pub tyre_load_ratio_rear: Lanes<L>,
     /// Front suspension deflection (m).
     pub deflection_front_m: Lanes<L>,
@@ -371,8 +395,11 @@ pub struct ComfortAccumulator<const L: usize> {
     sum_awz2: [Lanes<L>; MAX_SEATS],
     max_abs_awz: [Lanes<L>; MAX_SEATS],
     sum_fourth: [Lanes<L>; MAX_SEATS],
+    /// The least tyre figure given (ratio, or force if `tyre_divisors` are the static loads).
     min_ratio_front: Lanes<L>,
     min_ratio_rear: Lanes<L>,
+    /// What the least tyre figures are divided by to give ratios: 1, or the static loads (N).
+    tyre_divisors: [f64; 2],
     max_deflection_front: Lanes<L>,
     max_deflection_rear: Lanes<L>,
     last_awz: [Lanes<L>; MAX_SEATS],
@@ -401,10 +428,21 @@ impl<const L: usize> ComfortAccumulator<L> {
             sum_fourth: [[0.0; L]; MAX_SEATS],
             min_ratio_front: [f64::INFINITY; L],
             min_ratio_rear: [f64::INFINITY; L],
+            tyre_divisors: [1.0, 1.0],
             max_deflection_front: [0.0; L],
             max_deflection_rear: [0.0; L],
             last_awz: [[0.0; L]; MAX_SEATS],
         }
+    }
+
+    /// The accumulator, taking the tyre forces (N) in [`RideSample`]'s tyre fields instead of
+    /// their ratios to the static loads `static_front_n` and `static_rear_n`: only the least
+    /// force is divided, when the figures are read. The ratios are the same, bit for bit
+    /// (rounding is monotonic, so the least quotient is the quotient of the least force), and
+    /// the batch kernel saves two divisions per step.
+    pub fn with_tyre_forces(mut self, static_front_n: f64, static_rear_n: f64) -> Self {
+        self.tyre_divisors = [static_front_n, static_rear_n];
+        self
     }
 
     /// The Wk-weighted vertical acceleration a_wz of seat `seat` at the last sample (m/s²),
@@ -430,12 +468,13 @@ impl<const L: usize> ComfortAccumulator<L> {
     #[inline(always)]
     pub fn observe_with_trig(&mut self, s: &RideSample<L>, sin: &Lanes<L>, cos: &Lanes<L>) {
         for l in 0..L {
-            self.min_ratio_front[l] = self.min_ratio_front[l].min(s.tyre_load_ratio_front[l]);
-            self.min_ratio_rear[l] = self.min_ratio_rear[l].min(s.tyre_load_ratio_rear[l]);
+            self.min_ratio_front[l] =
+                running_min(self.min_ratio_front[l], s.tyre_load_ratio_front[l]);
+            self.min_ratio_rear[l] = running_min(self.min_ratio_rear[l], s.tyre_load_ratio_rear[l]);
             self.max_deflection_front[l] =
-                self.max_deflection_front[l].max(s.deflection_front_m[l].abs());
+                running_max(self.max_deflection_front[l], s.deflection_front_m[l].abs());
             self.max_deflection_rear[l] =
-                self.max_deflection_rear[l].max(s.deflection_rear_m[l].abs());
+                running_max(self.max_deflection_rear[l], s.deflection_rear_m[l].abs());
         }
         let weighted_pitch = self.we_state.filter(&self.we, s.pitch_acceleration_radps2);
         let mut a_wtheta = [0.0; L];
@@ -459,20 +498,36 @@ impl<const L: usize> ComfortAccumulator<L> {
             }
             let a_wz = self.wk_state[seat].filter(&self.wk, a_z);
             self.last_awz[seat] = a_wz;
+            // The seat's sums are read into locals, updated, and written back whole: updated in
+            // place, every store into the ring (a heap buffer) might as far as the compiler
+            // knows change the accumulator's own fields, which kept this loop scalar, with a
+            // bounds check per lane. The arithmetic, lane by lane, is unchanged.
             let slot = seat * n + self.ring_pos;
+            let old = self.ring[slot];
+            let mut e = [0.0; L];
+            let mut sum_e = self.sum_e[seat];
+            let mut sum_awz2 = self.sum_awz2[seat];
+            let mut max_abs_awz = self.max_abs_awz[seat];
+            let mut sum_fourth = self.sum_fourth[seat];
+            let mut window_sum = self.window_sum[seat];
+            let mut max_window_sum = self.max_window_sum[seat];
             for l in 0..L {
                 let awz2 = a_wz[l] * a_wz[l];
-                let e = awz2 + a_wtheta2[l];
-                self.sum_e[seat][l] += e;
-                self.sum_awz2[seat][l] += awz2;
-                self.max_abs_awz[seat][l] = self.max_abs_awz[seat][l].max(a_wz[l].abs());
-                self.sum_fourth[seat][l] += awz2 * awz2 + a_wtheta4[l];
-                let old = self.ring[slot][l];
-                self.ring[slot][l] = e;
-                self.window_sum[seat][l] = self.window_sum[seat][l] - old + e;
-                self.max_window_sum[seat][l] =
-                    self.max_window_sum[seat][l].max(self.window_sum[seat][l]);
+                e[l] = awz2 + a_wtheta2[l];
+                sum_e[l] += e[l];
+                sum_awz2[l] += awz2;
+                max_abs_awz[l] = running_max(max_abs_awz[l], a_wz[l].abs());
+                sum_fourth[l] += awz2 * awz2 + a_wtheta4[l];
+                window_sum[l] = window_sum[l] - old[l] + e[l];
+                max_window_sum[l] = running_max(max_window_sum[l], window_sum[l]);
             }
+            self.ring[slot] = e;
+            self.sum_e[seat] = sum_e;
+            self.sum_awz2[seat] = sum_awz2;
+            self.max_abs_awz[seat] = max_abs_awz;
+            self.sum_fourth[seat] = sum_fourth;
+            self.window_sum[seat] = window_sum;
+            self.max_window_sum[seat] = max_window_sum;
         }
         self.ring_pos += 1;
         if self.ring_pos == n {
@@ -506,8 +561,10 @@ impl<const L: usize> ComfortAccumulator<L> {
         // Before any sample the running minima are +∞: a run of no samples has full loads.
         let finite_or_one = |v: f64| if v.is_finite() { v } else { 1.0 };
         SafetyMetrics {
-            min_tyre_load_ratio_front: finite_or_one(self.min_ratio_front[l]),
-            min_tyre_load_ratio_rear: finite_or_one(self.min_ratio_rear[l]),
+            min_tyre_load_ratio_front: finite_or_one(
+                self.min_ratio_front[l] / self.tyre_divisors[0],
+            ),
+            min_tyre_load_ratio_rear: finite_or_one(self.min_ratio_rear[l] / self.tyre_divisors[1]),
             max_deflection_front_m: self.max_deflection_front[l],
             max_deflection_rear_m: self.max_deflection_rear[l],
         }
@@ -555,6 +612,83 @@ mod tests {
             SeatPositions::new(&[0.1, -0.8]).unwrap(),
             SeatPositions::default()
         );
+    }
+
+    #[test]
+    fn running_max_and_min_are_f64_max_and_min_from_a_number() {
+        let values = [
+            0.5,
+            f64::NAN,
+            -1.0,
+            2.0,
+            2.0,
+            7.5,
+            f64::NAN,
+            -3.0,
+            f64::INFINITY,
+        ];
+        let (mut max, mut run_max) = (0.0_f64, 0.0_f64);
+        let (mut min, mut run_min) = (f64::INFINITY, f64::INFINITY);
+        for v in values {
+            (max, run_max) = (max.max(v), running_max(run_max, v));
+            (min, run_min) = (min.min(v), running_min(run_min, v));
+            assert_eq!(max.to_bits(), run_max.to_bits(), "max after {v}");
+            assert_eq!(min.to_bits(), run_min.to_bits(), "min after {v}");
+        }
+        assert_eq!((run_max, run_min), (f64::INFINITY, -3.0));
+    }
+
+    #[test]
+    fn tyre_forces_give_the_ratios_bit_for_bit() {
+        let (static_front_n, static_rear_n) = (3923.7, 3101.9);
+        let seats = SeatPositions::default();
+        let mut by_ratio = ComfortAccumulator::<2>::new(seats, 1e-3);
+        let mut by_force = ComfortAccumulator::<2>::new(seats, 1e-3)
+            .with_tyre_forces(static_front_n, static_rear_n);
+        let sample = |front: [f64; 2], rear: [f64; 2]| RideSample {
+            body_acceleration_mps2: [0.1, -0.2],
+            pitch_rad: [0.0; 2],
+            pitch_rate_radps: [0.0; 2],
+            pitch_acceleration_radps2: [0.0; 2],
+            tyre_load_ratio_front: front,
+            tyre_load_ratio_rear: rear,
+            deflection_front_m: [0.0; 2],
+            deflection_rear_m: [0.0; 2],
+        };
+        // Forces from a logistic map: irregular, lane 0 lifting off now and then (force 0).
+        let mut x = 0.1234_f64;
+        for k in 1..=3000_u64 {
+            x = 3.9 * x * (1.0 - x);
+            let front = [
+                (x - 0.2).max(0.0) * 2.0 * static_front_n,
+                (0.3 + x) * static_front_n,
+            ];
+            let rear = [(1.3 - x) * static_rear_n, (0.2 + 0.9 * x) * static_rear_n];
+            by_ratio.observe(&sample(
+                [front[0] / static_front_n, front[1] / static_front_n],
+                [rear[0] / static_rear_n, rear[1] / static_rear_n],
+            ));
+            by_force.observe(&sample(front, rear));
+            if k % 250 == 0 {
+                for l in 0..2 {
+                    let (a, b) = (by_ratio.so_far(l).safety, by_force.so_far(l).safety);
+                    for (u, v) in [
+                        (a.min_tyre_load_ratio_front, b.min_tyre_load_ratio_front),
+                        (a.min_tyre_load_ratio_rear, b.min_tyre_load_ratio_rear),
+                    ] {
+                        assert_eq!(u.to_bits(), v.to_bits(), "lane {l} step {k}: {u} vs {v}");
+                    }
+                }
+            }
+        }
+        for l in 0..2 {
+            assert_eq!(by_ratio.finish(l, 3000), by_force.finish(l, 3000));
+        }
+        // Lane 0 lifted off; lane 1 kept its least ratio 0.3 + min x (the map stays above 0.09).
+        let (lifted, kept) = (by_force.finish(0, 3000).1, by_force.finish(1, 3000).1);
+        assert_eq!(lifted.min_tyre_load_ratio_front, 0.0);
+        let least = kept.min_tyre_load_ratio_front;
+        assert!(least > 0.35 && least < 0.5, "{least}");
     }
 
     #[test]
