@@ -23,6 +23,7 @@ speed_advisor:
       dt_s: 0.001
       horizon_s: 120.0
       settle_s: 2.0
+      steady_state_tolerance: 0.0
     objective:
       mode: "comfort"
       weights: [0.2, 0.15, 0.15, 0.25, 0.25]

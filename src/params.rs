@@ -633,6 +633,7 @@ parameters! {
     "simulation.dt_s" => simulation.dt_s: f64, Rule::Between(1e-5, 0.01), "RK4 step (s)";
     "simulation.horizon_s" => simulation.horizon_s: f64, Rule::Between(0.01, 3600.0), "evaluation window for an unbounded bump field (s)";
     "simulation.settle_s" => simulation.settle_s: f64, Rule::Between(0.0, 60.0), "time after the rear wheel leaves a counted field's last bump (s)";
+    "simulation.steady_state_tolerance" => simulation.steady_state_tolerance: f64, Rule::Between(0.0, 0.1), "opt-in shortcut of an unbounded periodic field: stop once each rms sum grows by the same amount, to this relative tolerance, over two blocks of whole road periods, and extrapolate (0 = off, the exact path; an approximation, see docs/model.md)";
     "objective.mode" => objective.mode: ObjectiveMode, Rule::Any, "objective the optimiser minimises: comfort (fastest crossing within the limits) or paper (Eq. 19)";
     "objective.weights" => objective.weights: [f64; 5], Rule::NonNegative, "weights of rms x_b, front/rear deflection, front/rear tyre load (-)";
     "objective.reference_speed_mps" => objective.reference.speed_mps: f64, Rule::Positive, "reference speed at which F = 1 (m/s)";

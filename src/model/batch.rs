@@ -18,6 +18,7 @@ use super::dynamics::{
 use super::metrics::{Figures, Metrics, RmsAccumulator, RmsLanes, RmsSample};
 use super::road::{with_profile, BumpProfile, LaneInputs, LaneSampler, Road, RoadSampler};
 use super::simulation::{check_run, OperatingPoint, SimulationConfig, SimulationError};
+use super::steady::{SteadyWatch, Tally};
 use super::vehicle::{with_powers, Power, Vehicle};
 
 /// Points per batch. Eight f64 lanes fill two AVX2 registers (or one AVX-512 register) and
@@ -369,6 +370,10 @@ fn simulate_batch_with<R: RunBound, const COMFORT: bool>(
         let windows: [f64; LANES] = std::array::from_fn(|l| {
             config.window_s(road, lane_points[l].speed_mps, vehicle.wheelbase_m)
         });
+        let watch: [Option<SteadyWatch>; LANES] = std::array::from_fn(|l| {
+            let steps = config.steps(windows[l]);
+            SteadyWatch::for_run(road, lane_points[l].speed_mps, config, steps)
+        });
         let metrics = with_profile!(road, |bump| {
             // Table 2's exponents in their square-root forms, any other by `powf` (see
             // `with_powers!`: fewer copies of the kernels to compile).
@@ -384,6 +389,7 @@ fn simulate_batch_with<R: RunBound, const COMFORT: bool>(
                         &car,
                         &samplers,
                         &windows,
+                        &watch,
                         config,
                         bound,
                         &thresholds,
@@ -407,6 +413,7 @@ fn run_batch_on<PT: Power, PS: Power, B: BumpProfile, R: RunBound, const COMFORT
     car: &BatchCar<PT, PS>,
     samplers: &[RoadSampler<B>; LANES],
     windows: &[f64; LANES],
+    watch: &[Option<SteadyWatch>; LANES],
     config: &SimulationConfig,
     bound: &R,
     thresholds: &[f64; LANES],
@@ -417,7 +424,7 @@ fn run_batch_on<PT: Power, PS: Power, B: BumpProfile, R: RunBound, const COMFORT
         Kernel::Avx512 if kernel.is_available() => {
             return unsafe {
                 run_batch_avx512::<_, _, _, _, COMFORT>(
-                    vehicle, car, samplers, windows, config, bound, thresholds,
+                    vehicle, car, samplers, windows, watch, config, bound, thresholds,
                 )
             };
         }
@@ -425,14 +432,16 @@ fn run_batch_on<PT: Power, PS: Power, B: BumpProfile, R: RunBound, const COMFORT
         Kernel::Avx2 if kernel.is_available() => {
             return unsafe {
                 run_batch_avx2::<_, _, _, _, COMFORT>(
-                    vehicle, car, samplers, windows, config, bound, thresholds,
+                    vehicle, car, samplers, windows, watch, config, bound, thresholds,
                 )
             };
         }
         _ => {}
     }
     let _ = kernel;
-    run_batch::<_, _, _, _, COMFORT>(vehicle, car, samplers, windows, config, bound, thresholds)
+    run_batch::<_, _, _, _, COMFORT>(
+        vehicle, car, samplers, windows, watch, config, bound, thresholds,
+    )
 }
 
 #[cfg(target_arch = "x86_64")]
@@ -442,11 +451,14 @@ unsafe fn run_batch_avx2<PT: Power, PS: Power, B: BumpProfile, R: RunBound, cons
     car: &BatchCar<PT, PS>,
     samplers: &[RoadSampler<B>; LANES],
     windows: &[f64; LANES],
+    watch: &[Option<SteadyWatch>; LANES],
     config: &SimulationConfig,
     bound: &R,
     thresholds: &[f64; LANES],
 ) -> [Option<Metrics>; LANES] {
-    run_batch::<_, _, _, _, COMFORT>(vehicle, car, samplers, windows, config, bound, thresholds)
+    run_batch::<_, _, _, _, COMFORT>(
+        vehicle, car, samplers, windows, watch, config, bound, thresholds,
+    )
 }
 
 // AVX-512 implies FMA in the target-feature sense, but Rust never contracts a multiply and an
@@ -464,11 +476,14 @@ unsafe fn run_batch_avx512<
     car: &BatchCar<PT, PS>,
     samplers: &[RoadSampler<B>; LANES],
     windows: &[f64; LANES],
+    watch: &[Option<SteadyWatch>; LANES],
     config: &SimulationConfig,
     bound: &R,
     thresholds: &[f64; LANES],
 ) -> [Option<Metrics>; LANES] {
-    run_batch::<_, _, _, _, COMFORT>(vehicle, car, samplers, windows, config, bound, thresholds)
+    run_batch::<_, _, _, _, COMFORT>(
+        vehicle, car, samplers, windows, watch, config, bound, thresholds,
+    )
 }
 
 /// The batch integration loop: every lane from rest, each sampled over its own window.
@@ -478,6 +493,7 @@ fn run_batch<PT: Power, PS: Power, B: BumpProfile, R: RunBound, const COMFORT: b
     car: &BatchCar<PT, PS>,
     samplers: &[RoadSampler<B>; LANES],
     windows: &[f64; LANES],
+    watch: &[Option<SteadyWatch>; LANES],
     config: &SimulationConfig,
     bound: &R,
     thresholds: &[f64; LANES],
@@ -497,13 +513,18 @@ fn run_batch<PT: Power, PS: Power, B: BumpProfile, R: RunBound, const COMFORT: b
     // Each lane's comfort figures, taken when its window ends (the lane computes on after).
     let mut ride_done: [Option<(ComfortMetrics, SafetyMetrics)>; LANES] = [None; LANES];
     let mut abandoned = [false; LANES];
+    // The steady-state shortcut: a lane that settles ends there (`stop_at`), its sums extrapolated.
+    let mut watch = *watch;
+    let watched = watch.iter().any(Option::is_some);
+    let mut stop_at = steps;
     let check = |step: u64,
+                 stop_at: &[u64; LANES],
                  acc: &RmsLanes<LANES>,
                  ride: &ComfortAccumulator<LANES>,
                  abandoned: &mut [bool; LANES]| {
         for l in 0..LANES {
             if !abandoned[l]
-                && step < steps[l]
+                && step < stop_at[l]
                 && thresholds[l] < f64::INFINITY
                 && bound.lower_bound(speed[l], &acc.lane(l), steps[l], &ride.so_far(l))
                     > thresholds[l]
@@ -511,7 +532,7 @@ fn run_batch<PT: Power, PS: Power, B: BumpProfile, R: RunBound, const COMFORT: b
                 abandoned[l] = true;
             }
         }
-        (0..LANES).all(|l| abandoned[l] || step >= steps[l])
+        (0..LANES).all(|l| abandoned[l] || step >= stop_at[l])
     };
     for l in 0..LANES {
         if steps[l] == 0 {
@@ -520,7 +541,7 @@ fn run_batch<PT: Power, PS: Power, B: BumpProfile, R: RunBound, const COMFORT: b
     }
     // A run that loses before its first sample (in the comfort objective, on its speed alone)
     // is not simulated at all.
-    let all_done = check(0, &acc, &ride, &mut abandoned);
+    let all_done = check(0, &stop_at, &acc, &ride, &mut abandoned);
     let mut x: BatchState = [[0.0; LANES]; 8];
     let (mut k1, _) = car.derivative(&x, &first);
     let half = 0.5 * dt;
@@ -544,7 +565,7 @@ fn run_batch<PT: Power, PS: Power, B: BumpProfile, R: RunBound, const COMFORT: b
         let mut load_front = [0.0; LANES];
         let mut load_rear = [0.0; LANES];
         for l in 0..LANES {
-            active[l] = step < steps[l];
+            active[l] = step < stop_at[l];
             lift[l] = (forces.tyre_front[l] <= 0.0) | (forces.tyre_rear[l] <= 0.0);
             load_front[l] = forces.tyre_front[l] - static_front;
             load_rear[l] = forces.tyre_rear[l] - static_rear;
@@ -577,20 +598,44 @@ fn run_batch<PT: Power, PS: Power, B: BumpProfile, R: RunBound, const COMFORT: b
                 &forces.pitch_cos,
             );
         }
+        let mut stopped = false;
+        if watched {
+            for l in 0..LANES {
+                if let Some(w) = &mut watch[l] {
+                    if step < stop_at[l]
+                        && w.is_due(step + 1)
+                        && w.check(step + 1, Tally::of(&acc.lane(l), &ride, l))
+                    {
+                        stop_at[l] = w.settled().map_or(stop_at[l], |e| e.samples);
+                    }
+                }
+            }
+        }
         for l in 0..LANES {
-            if step + 1 == steps[l] {
-                ride_done[l] = Some(ride.finish(l, steps[l]));
+            if step + 1 == stop_at[l] {
+                stopped |= stop_at[l] < steps[l];
+                ride_done[l] = Some(match watch[l].as_ref().and_then(SteadyWatch::settled) {
+                    Some(e) => e.ride(&ride, l),
+                    None => ride.finish(l, steps[l]),
+                });
             }
         }
         k1 = derivative;
-        if (step + 1).is_multiple_of(CUTOFF_CHECK_STEPS)
-            && check(step + 1, &acc, &ride, &mut abandoned)
+        if (stopped || (step + 1).is_multiple_of(CUTOFF_CHECK_STEPS))
+            && check(step + 1, &stop_at, &acc, &ride, &mut abandoned)
         {
             break;
         }
     }
     std::array::from_fn(|l| match (abandoned[l], ride_done[l]) {
-        (false, Some(ride)) => Some(acc.lane(l).finish(ride, windows[l])),
+        (false, Some(ride)) => {
+            let sums = acc.lane(l);
+            let sums = match watch[l].as_ref().and_then(SteadyWatch::settled) {
+                Some(e) => sums.extrapolated(e),
+                None => sums,
+            };
+            Some(sums.finish(ride, windows[l]))
+        }
         _ => None,
     })
 }

@@ -515,6 +515,30 @@ impl<const L: usize> ComfortAccumulator<L> {
 
     /// Lane `l`'s comfort and safety metrics after `samples` samples (its whole window).
     pub fn finish(&self, l: usize, samples: u64) -> (ComfortMetrics, SafetyMetrics) {
+        self.finish_with_sums(l, samples, &self.lane_sums(l))
+    }
+
+    /// Lane `l`'s running sums, three per seat (Σe, Σa_wz², Σ fourth powers; zero past the
+    /// seat list): what grows linearly in a periodic steady state (see [`super::steady`]).
+    pub fn lane_sums(&self, l: usize) -> [f64; 3 * MAX_SEATS] {
+        let mut sums = [0.0; 3 * MAX_SEATS];
+        for seat in 0..self.seats.len() {
+            sums[3 * seat] = self.sum_e[seat][l];
+            sums[3 * seat + 1] = self.sum_awz2[seat][l];
+            sums[3 * seat + 2] = self.sum_fourth[seat][l];
+        }
+        sums
+    }
+
+    /// [`Self::finish`] with the running sums `sums` (in [`Self::lane_sums`]' order) in place
+    /// of the lane's own, over `samples` samples: a steady-state run's extrapolated figures,
+    /// its running maxima and minima as they stand.
+    pub fn finish_with_sums(
+        &self,
+        l: usize,
+        samples: u64,
+        sums: &[f64; 3 * MAX_SEATS],
+    ) -> (ComfortMetrics, SafetyMetrics) {
         let count = samples.max(1) as f64;
         let n = self.window as f64;
         let mut comfort = ComfortMetrics {
@@ -522,12 +546,13 @@ impl<const L: usize> ComfortAccumulator<L> {
             ..ComfortMetrics::default()
         };
         for seat in 0..self.seats.len() {
-            let rms_awz = (self.sum_awz2[seat][l] / count).sqrt();
+            let [sum_e, sum_awz2, sum_fourth] = [0, 1, 2].map(|i| sums[3 * seat + i]);
+            let rms_awz = (sum_awz2 / count).sqrt();
             let c = SeatComfort {
                 position_m: self.seats.positions_m[seat],
                 mtvv_mps2: (self.max_window_sum[seat][l] / n).sqrt(),
-                vdv_mps1_75: (self.sum_fourth[seat][l] * self.dt_s).sqrt().sqrt(),
-                rms_mps2: (self.sum_e[seat][l] / count).sqrt(),
+                vdv_mps1_75: (sum_fourth * self.dt_s).sqrt().sqrt(),
+                rms_mps2: (sum_e / count).sqrt(),
                 crest_factor: if rms_awz > 0.0 {
                     self.max_abs_awz[seat][l] / rms_awz
                 } else {

@@ -5,6 +5,7 @@
 use super::comfort::{
     ComfortAccumulator, ComfortMetrics, RideSample, SafetyMetrics, SeatPositions,
 };
+use super::steady::{Extrapolation, SteadyWatch, Tally};
 use serde::{Deserialize, Serialize};
 
 /// What the simulation shows an observer after each step.
@@ -59,12 +60,24 @@ impl Sample {
 pub trait Observer {
     /// Called once per step, in time order.
     fn observe(&mut self, sample: &Sample);
+
+    /// Whether the run may end after `samples` samples, the rest extrapolated (the opt-in
+    /// steady-state shortcut of [`super::steady`]): never, unless the observer says so.
+    #[inline(always)]
+    fn settled(&mut self, _samples: u64) -> bool {
+        false
+    }
 }
 
 impl<T: Observer + ?Sized> Observer for &mut T {
     #[inline(always)]
     fn observe(&mut self, sample: &Sample) {
         (**self).observe(sample);
+    }
+
+    #[inline(always)]
+    fn settled(&mut self, samples: u64) -> bool {
+        (**self).settled(samples)
     }
 }
 
@@ -183,6 +196,20 @@ impl RmsAccumulator {
             .filter(|&i| weights[i] > 0.0)
             .map(|i| weights[i] * (self.sum_sq[i] / n).sqrt() / reference[i])
             .sum()
+    }
+
+    /// The sums of squares, in the order of [`RmsMetrics`]' fields.
+    pub fn sums(&self) -> [f64; 6] {
+        self.sum_sq
+    }
+
+    /// These sums (taken when the run settled) extended to its window by `e`.
+    pub fn extrapolated(&self, e: &Extrapolation) -> Self {
+        Self {
+            sum_sq: e.tested(&self.sum_sq),
+            count: e.total_samples,
+            wheel_lift: self.wheel_lift,
+        }
     }
 
     /// Number of samples seen.
@@ -308,6 +335,7 @@ impl<const N: usize> RmsLanes<N> {
 pub struct MetricsAccumulator {
     rms: RmsAccumulator,
     ride: ComfortAccumulator<1>,
+    steady: Option<SteadyWatch>,
 }
 
 impl MetricsAccumulator {
@@ -316,13 +344,30 @@ impl MetricsAccumulator {
         Self {
             rms: RmsAccumulator::default(),
             ride: ComfortAccumulator::new(seats, dt_s),
+            steady: None,
         }
     }
 
-    /// The metrics of the samples seen, for a window of `window_s` seconds.
+    /// The accumulator with the steady-state shortcut's `watch` (`None`: the exact path).
+    pub fn with_steady(self, watch: Option<SteadyWatch>) -> Self {
+        Self {
+            steady: watch,
+            ..self
+        }
+    }
+
+    /// The metrics of the samples seen, for a window of `window_s` seconds (extrapolated to
+    /// it when the run settled).
     pub fn finish(&self, window_s: f64) -> Metrics {
-        self.rms
-            .finish(self.ride.finish(0, self.rms.samples()), window_s)
+        match self.steady.as_ref().and_then(SteadyWatch::settled) {
+            Some(e) => self
+                .rms
+                .extrapolated(e)
+                .finish(e.ride(&self.ride, 0), window_s),
+            None => self
+                .rms
+                .finish(self.ride.finish(0, self.rms.samples()), window_s),
+        }
     }
 }
 
@@ -331,6 +376,19 @@ impl Observer for MetricsAccumulator {
     fn observe(&mut self, s: &Sample) {
         self.rms.observe(s);
         self.ride.observe(&s.ride());
+    }
+
+    #[inline(always)]
+    fn settled(&mut self, samples: u64) -> bool {
+        match &mut self.steady {
+            Some(watch) => {
+                if watch.is_due(samples) {
+                    watch.check(samples, Tally::of(&self.rms, &self.ride, 0));
+                }
+                watch.stops_at(samples)
+            }
+            None => false,
+        }
     }
 }
 

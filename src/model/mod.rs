@@ -8,6 +8,7 @@ pub mod integrator;
 pub mod metrics;
 pub mod road;
 pub mod simulation;
+pub mod steady;
 pub mod vehicle;
 
 pub use batch::simulate_batch;

@@ -8,6 +8,7 @@ use super::metrics::{Metrics, MetricsAccumulator, Observer, Sample};
 use super::road::{
     with_profile, BumpProfile, PhaseRotor, Road, RoadError, RoadSampler, WheelInputs,
 };
+use super::steady::SteadyWatch;
 use super::vehicle::{with_powers, Power, Vehicle};
 use serde::{Deserialize, Serialize};
 use thiserror::Error;
@@ -23,6 +24,10 @@ pub struct SimulationConfig {
     pub settle_s: f64,
     /// Where ISO 2631-1 comfort is taken (m forward of the CG).
     pub seats: SeatPositions,
+    /// Relative tolerance of the opt-in steady-state shortcut of an unbounded field (-):
+    /// 0 (the default) is off, the exact path (see [`super::steady`]).
+    #[serde(default)]
+    pub steady_state_tolerance: f64,
 }
 
 impl Default for SimulationConfig {
@@ -32,6 +37,7 @@ impl Default for SimulationConfig {
             horizon_s: 120.0,
             settle_s: 2.0,
             seats: SeatPositions::default(),
+            steady_state_tolerance: 0.0,
         }
     }
 }
@@ -159,16 +165,29 @@ pub fn check_run(
     Ok(window_s)
 }
 
-/// Simulates one run and returns its metrics.
+/// Simulates one run and returns its metrics (ended early and extrapolated when the opt-in
+/// steady-state shortcut applies, see [`super::steady`]).
 pub fn simulate(
     vehicle: &Vehicle,
     road: &Road,
     point: &OperatingPoint,
     config: &SimulationConfig,
 ) -> Result<Metrics, SimulationError> {
-    let mut metrics = MetricsAccumulator::new(config.seats, config.dt_s);
+    let mut metrics = metrics_for(vehicle, road, point, config)?;
     let window_s = simulate_observed(vehicle, road, point, config, &mut metrics)?;
     Ok(metrics.finish(window_s))
+}
+
+/// The accumulator of a run's metrics, with the steady-state watch when the shortcut applies.
+fn metrics_for(
+    vehicle: &Vehicle,
+    road: &Road,
+    point: &OperatingPoint,
+    config: &SimulationConfig,
+) -> Result<MetricsAccumulator, SimulationError> {
+    let steps = config.steps(check_run(vehicle, road, point, config)?);
+    let watch = SteadyWatch::for_run(road, point.speed_mps, config, steps);
+    Ok(MetricsAccumulator::new(config.seats, config.dt_s).with_steady(watch))
 }
 
 /// Simulates one run, handing every sample to `observer`; returns the window T (s).
@@ -191,7 +210,7 @@ pub fn simulate_baseline(
     point: &OperatingPoint,
     config: &SimulationConfig,
 ) -> Result<Metrics, SimulationError> {
-    let mut metrics = MetricsAccumulator::new(config.seats, config.dt_s);
+    let mut metrics = metrics_for(vehicle, road, point, config)?;
     let window_s = simulate_with::<BaselinePath, _>(vehicle, road, point, config, &mut metrics)?;
     Ok(metrics.finish(window_s))
 }
@@ -357,6 +376,9 @@ fn run<PT: Power, PS: Power, T: PitchTrig, I: InputSource, O: Observer>(
             tyre_load_ratio_rear: forces.tyre_rear_n / static_rear_n,
             wheel_lift: forces.tyre_front_n <= 0.0 || forces.tyre_rear_n <= 0.0,
         });
+        if observer.settled(step + 1) {
+            break;
+        }
         k1 = derivative;
     }
 }
