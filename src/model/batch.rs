@@ -445,6 +445,7 @@ fn run_batch_on<PT: Power, PS: Power, B: BumpProfile, R: RunBound, const COMFORT
 }
 
 #[cfg(target_arch = "x86_64")]
+#[allow(clippy::too_many_arguments)]
 #[target_feature(enable = "avx2")]
 unsafe fn run_batch_avx2<PT: Power, PS: Power, B: BumpProfile, R: RunBound, const COMFORT: bool>(
     vehicle: &Vehicle,
@@ -464,6 +465,7 @@ unsafe fn run_batch_avx2<PT: Power, PS: Power, B: BumpProfile, R: RunBound, cons
 // AVX-512 implies FMA in the target-feature sense, but Rust never contracts a multiply and an
 // add into one, so the rounding is still that of the other kernels.
 #[cfg(target_arch = "x86_64")]
+#[allow(clippy::too_many_arguments)]
 #[target_feature(enable = "avx512f,avx512dq,avx512vl")]
 unsafe fn run_batch_avx512<
     PT: Power,
@@ -487,6 +489,7 @@ unsafe fn run_batch_avx512<
 }
 
 /// The batch integration loop: every lane from rest, each sampled over its own window.
+#[allow(clippy::too_many_arguments)]
 #[inline(always)]
 fn run_batch<PT: Power, PS: Power, B: BumpProfile, R: RunBound, const COMFORT: bool>(
     vehicle: &Vehicle,
