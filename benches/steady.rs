@@ -6,7 +6,9 @@
 //! Run: `cargo bench --bench steady` (environment: STEADY_TOLERANCES, comma-separated,
 //! default `1e-3,1e-4,1e-5`). Prints one Markdown table row per shape and tolerance: the
 //! largest relative error of F, of each rms figure and of the comfort figures, the share of
-//! runs that settled, and the wall and user-CPU time of the grid's batch evaluations.
+//! runs that settled, the wall and user-CPU time of the grid's batch evaluations (paper
+//! figures, as a paper-mode search runs them), and the wall time of the same points evaluated
+//! one by one on the scalar path (where no lane waits for a slower one).
 
 use speed_advisor::model::{
     BumpShape, Figures, Metrics, OperatingPoint, Road, SimulationConfig, Vehicle,
@@ -74,6 +76,15 @@ fn comfort(m: &Metrics) -> [f64; 3] {
     ]
 }
 
+/// Wall time (s) of the grid's evaluations one by one on the scalar path (every figure).
+fn scalar_wall_s(objective: &Objective, points: &[OperatingPoint]) -> f64 {
+    let start = Instant::now();
+    for p in points {
+        objective.evaluate(p).expect("valid point");
+    }
+    start.elapsed().as_secs_f64()
+}
+
 /// The grid's evaluations in the paper search's mode (batch, rms figures only), timed, and
 /// again with every figure.
 fn run(
@@ -111,8 +122,8 @@ fn main() {
         "{} points per shape: speeds {SPEEDS_KMH:?} km/h x dampers {DAMPERS_NS_PER_M:?} N s/m front and rear; F's reference simulated with the same setting\n",
         points.len()
     );
-    println!("| shape | tolerance | max rel err F | at (km/h, Cf, Cr) | max rel err rms x_b, def f, def r, load f, load r, acc | max rel err worst MTVV, worst VDV, seat-1 rms | settled | wall s | user CPU s | wall / exact |");
-    println!("|---|---|---|---|---|---|---|---|---|---|");
+    println!("| shape | tolerance | max rel err F | at (km/h, Cf, Cr) | max rel err rms x_b, def f, def r, load f, load r, acc | max rel err worst MTVV, worst VDV, seat-1 rms | settled | batch wall s | batch user CPU s | batch wall / exact | scalar wall s | scalar wall / exact |");
+    println!("|---|---|---|---|---|---|---|---|---|---|---|---|");
     for shape in BumpShape::ALL {
         let road = Road::new(shape);
         let objective = |tol: f64| {
@@ -123,11 +134,13 @@ fn main() {
             Objective::new(Vehicle::default(), road.clone(), sim, config).expect("objective")
         };
         let (exact, exact_wall, exact_cpu, exact_full) = run(&objective(0.0), &points);
+        let exact_scalar = scalar_wall_s(&objective(0.0), &points);
         println!(
-            "| {shape} | 0 (exact) | - | - | - | - | - | {exact_wall:.2} | {exact_cpu:.2} | 1 |"
+            "| {shape} | 0 (exact) | - | - | - | - | - | {exact_wall:.2} | {exact_cpu:.2} | 1 | {exact_scalar:.2} | 1 |"
         );
         for &tol in &tolerances {
             let (fast, wall, cpu, fast_full) = run(&objective(tol), &points);
+            let scalar = scalar_wall_s(&objective(tol), &points);
             let mut worst_f = (0.0, points[0]);
             let mut worst_rms = [0.0f64; 6];
             let mut worst_comfort = [0.0f64; 3];
@@ -157,7 +170,7 @@ fn main() {
             }
             let p = worst_f.1;
             println!(
-                "| {shape} | {tol:e} | {:.2e} | {:.2}, {}, {} | {} | {} | {settled}/{} | {wall:.2} | {cpu:.2} | {:.2} |",
+                "| {shape} | {tol:e} | {:.2e} | {:.2}, {}, {} | {} | {} | {settled}/{} | {wall:.2} | {cpu:.2} | {:.2} | {scalar:.2} | {:.2} |",
                 worst_f.0,
                 p.speed_mps * 3.6,
                 p.damping_front_ns_per_m,
@@ -166,6 +179,7 @@ fn main() {
                 worst_comfort.map(|e| format!("{e:.1e}")).join(", "),
                 points.len(),
                 wall / exact_wall,
+                scalar / exact_scalar,
             );
         }
     }
