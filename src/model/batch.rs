@@ -624,7 +624,13 @@ fn run_batch<PT: Power, PS: Power, B: BumpProfile, R: RunBound, const COMFORT: b
             }
         }
         k1 = derivative;
-        if (stopped || (step + 1).is_multiple_of(CUTOFF_CHECK_STEPS))
+        // A lane's stop only ends the loop early when every lane is done; the cutoff is still
+        // tested on its fixed steps alone, so that whether a lane is abandoned never depends
+        // on when the other lanes of its batch stop.
+        if stopped && (0..LANES).all(|l| abandoned[l] || step + 1 >= stop_at[l]) {
+            break;
+        }
+        if (step + 1).is_multiple_of(CUTOFF_CHECK_STEPS)
             && check(step + 1, &stop_at, &acc, &ride, &mut abandoned)
         {
             break;

@@ -132,7 +132,8 @@ pub struct Metrics {
     pub safety: SafetyMetrics,
     /// The window's length T (s).
     pub window_s: f64,
-    /// Number of samples (integration steps) taken.
+    /// Number of samples (integration steps) of the window: all taken, except that a run the
+    /// opt-in steady-state shortcut ended early counts the samples it was extrapolated to.
     pub samples: u64,
 }
 

@@ -1,7 +1,7 @@
 //! The periodic steady state of an unbounded field: an opt-in shortcut that ends a run early
 //! once its sums verifiably grow by the same amount every road period, and extrapolates them
-//! to the window (docs/model.md "Steady-state shortcut"). Off (tolerance 0) by default: the
-//! exact path, bit for bit.
+//! to the window (docs/model.md, "The steady-state shortcut"). Off (tolerance 0) by default:
+//! the exact path, bit for bit.
 //!
 //! One rule for the scalar path and the batch kernels: a run's [`SteadyWatch`] sees its sums at
 //! the ends of blocks of whole road periods, and [`Extrapolation`] extends them. Both depend
