@@ -55,18 +55,6 @@ fn rel(a: f64, b: f64) -> f64 {
     }
 }
 
-fn rms(m: &Metrics) -> [f64; 6] {
-    let r = m.rms;
-    [
-        r.body_displacement_m,
-        r.deflection_front_m,
-        r.deflection_rear_m,
-        r.tyre_load_front_n,
-        r.tyre_load_rear_n,
-        r.body_acceleration_mps2,
-    ]
-}
-
 fn comfort(m: &Metrics) -> [f64; 3] {
     let s = m.comfort.seats();
     [
@@ -156,7 +144,7 @@ fn main() {
                 }
                 for (w, (a, b)) in worst_rms
                     .iter_mut()
-                    .zip(rms(&f.metrics).iter().zip(rms(&e.metrics)))
+                    .zip(f.metrics.rms.values().iter().zip(e.metrics.rms.values()))
                 {
                     *w = w.max(rel(*a, b));
                 }

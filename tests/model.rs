@@ -11,6 +11,10 @@ use speed_advisor::model::{
 use speed_advisor::objective::{Objective, ObjectiveConfig};
 use std::f64::consts::PI;
 
+mod common;
+
+use common::every_figure;
+
 fn point(speed_mps: f64, front: f64, rear: f64) -> OperatingPoint {
     OperatingPoint {
         speed_mps,
@@ -183,28 +187,6 @@ fn linear_limit_matches_frequency_response() {
             );
         }
     }
-}
-
-/// Every figure of a run: the rms metrics, each seat's comfort figures and the safety margins.
-fn every_figure(m: &Metrics) -> Vec<f64> {
-    let mut out = m.rms.values().to_vec();
-    for seat in m.comfort.seats() {
-        out.extend([
-            seat.mtvv_mps2,
-            seat.vdv_mps1_75,
-            seat.rms_mps2,
-            seat.crest_factor,
-        ]);
-    }
-    let s = m.safety;
-    out.extend([
-        m.comfort.worst_mtvv_mps2,
-        s.min_tyre_load_ratio_front,
-        s.min_tyre_load_ratio_rear,
-        s.max_deflection_front_m,
-        s.max_deflection_rear_m,
-    ]);
-    out
 }
 
 /// The roads of the agreement tests: each shape counted and unbounded, and tall blocks that

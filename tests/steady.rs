@@ -6,9 +6,13 @@
 use speed_advisor::model::batch::{simulate_batch_on, Kernel};
 use speed_advisor::model::steady::SteadyWatch;
 use speed_advisor::model::{
-    simulate, simulate_batch, BumpShape, Metrics, OperatingPoint, Road, SimulationConfig, Vehicle,
+    simulate, simulate_batch, BumpShape, OperatingPoint, Road, SimulationConfig, Vehicle,
 };
 use speed_advisor::objective::{Objective, ObjectiveConfig, ObjectiveMode};
+
+mod common;
+
+use common::every_figure;
 
 /// The recommended tolerance (BENCHMARKS.md, "Issue 12: the steady-state shortcut").
 const TOLERANCE: f64 = 1e-4;
@@ -37,40 +41,6 @@ fn rel(a: f64, b: f64) -> f64 {
     }
 }
 
-fn rms(m: &Metrics) -> [f64; 6] {
-    let r = m.rms;
-    [
-        r.body_displacement_m,
-        r.deflection_front_m,
-        r.deflection_rear_m,
-        r.tyre_load_front_n,
-        r.tyre_load_rear_n,
-        r.body_acceleration_mps2,
-    ]
-}
-
-/// Every figure: the rms metrics, each seat's comfort figures, the safety margins.
-fn every_figure(m: &Metrics) -> Vec<f64> {
-    let mut out = rms(m).to_vec();
-    for seat in m.comfort.seats() {
-        out.extend([
-            seat.mtvv_mps2,
-            seat.vdv_mps1_75,
-            seat.rms_mps2,
-            seat.crest_factor,
-        ]);
-    }
-    let s = m.safety;
-    out.extend([
-        m.comfort.worst_mtvv_mps2,
-        s.min_tyre_load_ratio_front,
-        s.min_tyre_load_ratio_rear,
-        s.max_deflection_front_m,
-        s.max_deflection_rear_m,
-    ]);
-    out
-}
-
 /// Nine points (a full batch and one more), speeds 3–60 km/h, dampers over the paper's box.
 fn points() -> Vec<OperatingPoint> {
     (0..9)
@@ -96,7 +66,7 @@ fn on_differs_from_off_only_within_the_measured_error() {
             assert_eq!(fast.samples, exact.samples);
             settled += usize::from(fast.rms != exact.rms);
             // BENCHMARKS.md measures at most 3.4e-4 on these shapes at this tolerance.
-            for (i, (a, b)) in rms(&fast).iter().zip(rms(&exact)).enumerate() {
+            for (i, (a, b)) in fast.rms.values().iter().zip(exact.rms.values()).enumerate() {
                 assert!(
                     rel(*a, b) < 1e-3,
                     "{shape} {p:?}: rms {i}: {a} vs exact {b}"
@@ -158,7 +128,7 @@ fn batch_matches_scalar_path_with_the_shortcut_on() {
                     );
                 }
                 // The paper objective's figures (no comfort accumulator): the same stop.
-                for (i, (x, y)) in rms(r).iter().zip(rms(&scalar)).enumerate() {
+                for (i, (x, y)) in r.rms.values().iter().zip(scalar.rms.values()).enumerate() {
                     assert!(
                         rel(*x, y) < 1e-9,
                         "{shape} h {height_m:?} {p:?}: paper rms {i}: batch {x} vs scalar {y}"
