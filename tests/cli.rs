@@ -1,19 +1,26 @@
 //! The command line as a user runs it: `evaluate`, `optimize`, `paper` and `params`.
 
 use std::path::Path;
-use std::process::Command;
+use std::process::{Command, Output};
 
 fn bin() -> Command {
     Command::new(env!("CARGO_BIN_EXE_speed-advisor"))
 }
 
-fn run_json(args: &[&str]) -> serde_json::Value {
-    let out = bin().args(args).output().expect("runs");
+/// Runs `command`, asserts that it succeeded (naming it and its stderr if not), and returns
+/// its output.
+fn succeeded(command: &mut Command) -> Output {
+    let out = command.output().expect("runs");
     assert!(
         out.status.success(),
-        "{args:?}: {}",
+        "{command:?}: {}",
         String::from_utf8_lossy(&out.stderr)
     );
+    out
+}
+
+fn run_json(args: &[&str]) -> serde_json::Value {
+    let out = succeeded(bin().args(args));
     serde_json::from_slice(&out.stdout).expect("one JSON object")
 }
 
@@ -90,26 +97,21 @@ fn optimize_writes_trace_and_plot() {
     let dir = tempfile::tempdir().unwrap();
     let trace = dir.path().join("trace.csv");
     let plot = dir.path().join("convergence.svg");
-    let out = bin()
-        .args([
-            "optimize",
-            "--count",
-            "2",
-            "--generations",
-            "4",
-            "--population",
-            "6",
-            "--trace",
-        ])
-        .arg(&trace)
-        .arg("--plot")
-        .arg(&plot)
-        .output()
-        .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
+    succeeded(
+        bin()
+            .args([
+                "optimize",
+                "--count",
+                "2",
+                "--generations",
+                "4",
+                "--population",
+                "6",
+                "--trace",
+            ])
+            .arg(&trace)
+            .arg("--plot")
+            .arg(&plot),
     );
     let csv = std::fs::read_to_string(&trace).unwrap();
     assert_eq!(
@@ -123,24 +125,19 @@ fn optimize_writes_trace_and_plot() {
 #[test]
 fn paper_writes_its_table_and_figures() {
     let dir = tempfile::tempdir().unwrap();
-    let out = bin()
-        .args([
-            "paper",
-            "--generations",
-            "1",
-            "--horizon",
-            "3",
-            "--response-s",
-            "2",
-            "--out",
-        ])
-        .arg(dir.path())
-        .output()
-        .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
+    succeeded(
+        bin()
+            .args([
+                "paper",
+                "--generations",
+                "1",
+                "--horizon",
+                "3",
+                "--response-s",
+                "2",
+                "--out",
+            ])
+            .arg(dir.path()),
     );
     let table = std::fs::read_to_string(dir.path().join("table.md")).unwrap();
     for row in [
@@ -179,8 +176,7 @@ fn paper_writes_its_table_and_figures() {
 
 #[test]
 fn params_prints_the_bundled_default_file() {
-    let out = bin().arg("params").output().unwrap();
-    assert!(out.status.success());
+    let out = succeeded(bin().arg("params"));
     let bundled =
         std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("params/default.yaml"))
             .unwrap();
@@ -259,8 +255,7 @@ fn parameters_page_documents_every_parameter() {
             spec.name
         );
     }
-    let out = bin().args(["params", "--markdown"]).output().unwrap();
-    assert!(out.status.success());
+    let out = succeeded(bin().args(["params", "--markdown"]));
     let table = String::from_utf8(out.stdout).unwrap();
     assert!(
         page.contains(table.trim()),
@@ -402,12 +397,7 @@ fn tradeoff_prints_a_table_and_plots() {
     let plot = dir.path().join("tradeoff.svg");
     let mut args = tradeoff_args("3,1", &["--plot"]);
     args.push(plot.to_string_lossy().into_owned());
-    let out = bin().args(&args).output().unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    let out = succeeded(bin().args(&args));
     let text = String::from_utf8_lossy(&out.stdout);
     assert!(text.contains("MTVV limit"), "{text}");
     assert!(text.contains("passive 1200"), "{text}");
@@ -467,28 +457,23 @@ fn paper_f_cells(table: &str, row: &str) -> Vec<String> {
 fn paper_comfort_figures_from_traces_reproduce_the_run() {
     let dir = tempfile::tempdir().unwrap();
     let paper = |extra: &[&str]| {
-        bin()
-            .args([
-                "paper",
-                "--generations",
-                "2",
-                "--horizon",
-                "3",
-                "--response-s",
-                "2",
-            ])
-            .args(extra)
-            .arg("--out")
-            .arg(dir.path())
-            .output()
-            .unwrap()
+        succeeded(
+            bin()
+                .args([
+                    "paper",
+                    "--generations",
+                    "2",
+                    "--horizon",
+                    "3",
+                    "--response-s",
+                    "2",
+                ])
+                .args(extra)
+                .arg("--out")
+                .arg(dir.path()),
+        )
     };
-    let out = paper(&[]);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    paper(&[]);
     let table = std::fs::read_to_string(dir.path().join("table.md")).unwrap();
     let comfort = std::fs::read_to_string(dir.path().join("comfort.md")).unwrap();
     for row in [
@@ -509,12 +494,7 @@ fn paper_comfort_figures_from_traces_reproduce_the_run() {
         std::fs::remove_file(dir.path().join(format!("{shape}_comfort.png"))).unwrap();
     }
     std::fs::remove_file(dir.path().join("comfort.md")).unwrap();
-    let out = paper(&["--comfort-from-traces"]);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    paper(&["--comfort-from-traces"]);
     assert_eq!(
         std::fs::read_to_string(dir.path().join("comfort.md")).unwrap(),
         comfort
@@ -578,12 +558,7 @@ fn evaluate_reports_the_comfort_objective_and_paper_mode_keeps_eq_19() {
             "--json",
         ];
         args.extend_from_slice(extra);
-        let out = bin().args(&args).output().unwrap();
-        assert!(
-            out.status.success(),
-            "{}",
-            String::from_utf8_lossy(&out.stderr)
-        );
+        let out = succeeded(bin().args(&args));
         serde_json::from_slice::<serde_json::Value>(&out.stdout).unwrap()
     };
     let comfort = run(&["--speed-min", "2", "--speed-max", "16"]);
@@ -718,16 +693,7 @@ fn a_speed_in_both_units_or_a_bad_km_h_speed_is_a_clear_error() {
 fn bag_info_params_prints_the_recorded_parameters_as_a_parameter_file() {
     use speed_advisor::params::{Config, ParamSet, NODE_NAME};
     let bag = Path::new(env!("CARGO_MANIFEST_DIR")).join("bags/exit_ramp_half_sine.mcap");
-    let out = bin()
-        .args(["bag", "info", "--params"])
-        .arg(&bag)
-        .output()
-        .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    let out = succeeded(bin().args(["bag", "info", "--params"]).arg(&bag));
     let text = String::from_utf8(out.stdout).unwrap();
     // The form `params` prints: the same lines, values aside.
     let names = |t: &str| -> Vec<String> {
@@ -779,17 +745,12 @@ fn replay_params_file_says_which_recorded_parameters_it_overrides() {
     let replay_with = |yaml: &str| {
         let file = tmp.path().join("p.yaml");
         std::fs::write(&file, yaml).unwrap();
-        let out = bin()
-            .arg("replay")
-            .arg(&bag)
-            .arg("--params-file")
-            .arg(&file)
-            .output()
-            .unwrap();
-        assert!(
-            out.status.success(),
-            "{}",
-            String::from_utf8_lossy(&out.stderr)
+        let out = succeeded(
+            bin()
+                .arg("replay")
+                .arg(&bag)
+                .arg("--params-file")
+                .arg(&file),
         );
         let lines: Vec<String> = String::from_utf8_lossy(&out.stderr)
             .lines()
@@ -883,16 +844,11 @@ fn replay_times_are_the_issue_times_in_the_bag_from_its_first_message() {
     let tmp = tempfile::tempdir().unwrap();
     let bag = log_starting_with_diagnostics(tmp.path());
     let rows = |job_time: &str| -> Vec<serde_json::Value> {
-        let out = bin()
-            .arg("replay")
-            .arg(&bag)
-            .args(["--json", "--job-time", job_time])
-            .output()
-            .unwrap();
-        assert!(
-            out.status.success(),
-            "{}",
-            String::from_utf8_lossy(&out.stderr)
+        let out = succeeded(
+            bin()
+                .arg("replay")
+                .arg(&bag)
+                .args(["--json", "--job-time", job_time]),
         );
         String::from_utf8(out.stdout)
             .unwrap()
