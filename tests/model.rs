@@ -526,3 +526,110 @@ fn absurd_speeds_are_refused_not_simulated() {
     )
     .is_ok());
 }
+
+/// `f` run on a pool of `threads` threads.
+fn on_threads<T: Send>(threads: usize, f: impl FnOnce() -> T + Send) -> T {
+    rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()
+        .unwrap()
+        .install(f)
+}
+
+#[test]
+fn a_run_is_the_same_alone_and_among_others_in_the_lanes() {
+    use speed_advisor::model::batch::{simulate_batch_on, Kernel, LANES};
+    let vehicle = Vehicle::default();
+    // Nineteen points of different speeds: on a counted field their windows all differ, so
+    // the lanes come free at different steps and take the queued runs at different times;
+    // one worker runs 19 jobs in 8 lanes, two run them in 16.
+    let points: Vec<OperatingPoint> = (0..19)
+        .map(|i| {
+            point(
+                2.0 + 0.9 * i as f64,
+                300.0 + 80.0 * i as f64,
+                1800.0 - 60.0 * i as f64,
+            )
+        })
+        .collect();
+    assert!(points.len() > 2 * LANES);
+    let exact = SimulationConfig {
+        horizon_s: 4.0,
+        ..SimulationConfig::default()
+    };
+    // An unbounded field under the steady-state shortcut: lanes that settle end early.
+    let steady = SimulationConfig {
+        horizon_s: 12.0,
+        steady_state_tolerance: 1e-3,
+        ..SimulationConfig::default()
+    };
+    let mut lifted = false;
+    let mut settled = false;
+    for shape in BumpShape::ALL {
+        for (count, height_m, config) in [
+            (3, None, exact),
+            (3, Some(0.1), exact),
+            (0, None, exact),
+            (0, None, steady),
+        ] {
+            let mut road = Road {
+                count,
+                ..Road::new(shape)
+            };
+            if let Some(h) = height_m {
+                road.height_m = h;
+            }
+            for comfort in [true, false] {
+                let alone: Vec<Metrics> = points
+                    .iter()
+                    .map(|p| {
+                        let m = simulate_batch_on(
+                            Kernel::best(),
+                            comfort,
+                            &vehicle,
+                            &road,
+                            &[*p],
+                            &config,
+                        );
+                        m.into_iter().next().unwrap().unwrap()
+                    })
+                    .collect();
+                for threads in [1, 2] {
+                    let together = on_threads(threads, || {
+                        simulate_batch_on(
+                            Kernel::best(),
+                            comfort,
+                            &vehicle,
+                            &road,
+                            &points,
+                            &config,
+                        )
+                    });
+                    for ((p, t), a) in points.iter().zip(together).zip(&alone) {
+                        assert_eq!(
+                            &t.unwrap(),
+                            a,
+                            "{shape} count {count} h {height_m:?} comfort {comfort} {threads} threads {p:?}"
+                        );
+                    }
+                }
+                lifted |= alone.iter().any(|m| m.wheel_lift);
+                if config.steady_state_tolerance > 0.0 {
+                    // A settled run's extrapolated sums differ from the exact run's.
+                    let off = SimulationConfig {
+                        steady_state_tolerance: 0.0,
+                        ..config
+                    };
+                    let full =
+                        simulate_batch_on(Kernel::best(), comfort, &vehicle, &road, &points, &off);
+                    settled |= full
+                        .iter()
+                        .zip(&alone)
+                        .any(|(f, a)| f.as_ref().unwrap() != a);
+                }
+            }
+        }
+    }
+    assert!(lifted, "no run lifted a wheel");
+    assert!(settled, "no run settled under the steady-state shortcut");
+}

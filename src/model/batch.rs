@@ -10,7 +10,7 @@
 // idiom the vectoriser turns into SIMD; iterator chains over zipped arrays obscure it.
 #![allow(clippy::needless_range_loop)]
 
-use super::comfort::{ComfortAccumulator, ComfortMetrics, RideSample, RideSoFar, SafetyMetrics};
+use super::comfort::{ComfortAccumulator, RideSample, RideSoFar};
 use super::dynamics::{
     small_angle_polynomial, small_angle_sin_cos, HalfCar, SmallAngleTrig, Suspension,
     SMALL_ANGLE_LIMIT_RAD,
@@ -20,6 +20,8 @@ use super::road::{with_profile, BumpProfile, LaneInputs, LaneSampler, Road, Road
 use super::simulation::{check_run, OperatingPoint, SimulationConfig, SimulationError};
 use super::steady::{SteadyWatch, Tally};
 use super::vehicle::{with_powers, Power, Vehicle};
+use rayon::prelude::*;
+use std::sync::atomic::{AtomicUsize, Ordering};
 
 /// Points per batch. Eight f64 lanes fill two AVX2 registers (or one AVX-512 register) and
 /// give enough independent work to hide the latency of the square roots.
@@ -60,6 +62,8 @@ struct BatchForces {
 struct BatchCar<PT: Power, PS: Power> {
     /// The car of lane 0; its dampers are replaced lane by lane.
     car: HalfCar<PT, PS, SmallAngleTrig>,
+    /// Compression damping over rebound damping, ρ.
+    compression_ratio: f64,
     rebound: (Lanes, Lanes),
     compression: (Lanes, Lanes),
 }
@@ -78,9 +82,20 @@ impl<PT: Power, PS: Power> BatchCar<PT, PS> {
         let rear = lanes(|l| points[l].damping_rear_ns_per_m);
         Self {
             car: HalfCar::new(vehicle, front[0], rear[0], tyre_powers, spring_powers),
+            compression_ratio: rho,
             rebound: (front, rear),
             compression: (lanes(|l| rho * front[l]), lanes(|l| rho * rear[l])),
         }
+    }
+
+    /// Lane `l` with the dampers of `point`.
+    fn set_lane(&mut self, l: usize, point: &OperatingPoint) {
+        let rho = self.compression_ratio;
+        let (front, rear) = (point.damping_front_ns_per_m, point.damping_rear_ns_per_m);
+        self.rebound.0[l] = front;
+        self.rebound.1[l] = rear;
+        self.compression.0[l] = rho * front;
+        self.compression.1[l] = rho * rear;
     }
 
     /// ẋ = f(x, road) for every lane, the same arithmetic as `HalfCar::derivative`.
@@ -328,8 +343,37 @@ pub fn simulate_batch_on(
         .collect()
 }
 
+/// One run handed to the lanes: its point, its cutoff threshold and its window.
+#[derive(Clone, Copy, Debug)]
+struct Job {
+    /// Its position in the caller's list.
+    index: usize,
+    point: OperatingPoint,
+    threshold: f64,
+    window_s: f64,
+    steps: u64,
+}
+
+/// The runs still to start, shared by the workers: each lane that comes free takes the next.
+struct JobQueue<'a> {
+    jobs: &'a [Job],
+    next: AtomicUsize,
+}
+
+impl JobQueue<'_> {
+    fn take(&self) -> Option<&Job> {
+        self.jobs.get(self.next.fetch_add(1, Ordering::Relaxed))
+    }
+}
+
 /// [`simulate_batch_below`] on `kernel` (which the caller has checked is available);
 /// `COMFORT` = false skips the comfort accumulator ([`Figures::Paper`]).
+///
+/// The valid points are queued longest run first, and as many workers as there are threads
+/// (and batches' worth of runs) each keep [`LANES`] lanes busy: a lane whose run ends (or is
+/// abandoned) takes the next run from the queue. A lane computes its run exactly as it would
+/// alone in a fresh batch, so neither the queue's order, nor the other lanes, nor the thread
+/// count changes any result.
 fn simulate_batch_with<R: RunBound, const COMFORT: bool>(
     kernel: Kernel,
     vehicle: &Vehicle,
@@ -339,69 +383,60 @@ fn simulate_batch_with<R: RunBound, const COMFORT: bool>(
     bound: &R,
     thresholds: &[f64],
 ) -> Vec<Result<Option<Metrics>, SimulationError>> {
-    let mut out = Vec::with_capacity(points.len());
-    for (index, chunk) in points.chunks(LANES).enumerate() {
-        let thresholds: [f64; LANES] = std::array::from_fn(|l| {
-            thresholds
-                .get(index * LANES + l)
-                .copied()
-                .filter(|_| l < chunk.len())
-                .unwrap_or(f64::INFINITY)
-        });
-        let checks: Vec<_> = chunk
-            .iter()
-            .map(|p| check_run(vehicle, road, p, config))
-            .collect();
-        let Some(valid) = chunk
-            .iter()
-            .zip(&checks)
-            .find(|(_, c)| c.is_ok())
-            .map(|(p, _)| *p)
-        else {
-            out.extend(checks.into_iter().map(|c| c.map(|_| None)));
-            continue;
-        };
-        // Fill empty or invalid lanes with a valid point; their results are dropped.
-        let lane_points: [OperatingPoint; LANES] =
-            std::array::from_fn(|l| match (chunk.get(l), checks.get(l)) {
-                (Some(p), Some(Ok(_))) => *p,
-                _ => valid,
-            });
-        let windows: [f64; LANES] = std::array::from_fn(|l| {
-            config.window_s(road, lane_points[l].speed_mps, vehicle.wheelbase_m)
-        });
-        let watch: [Option<SteadyWatch>; LANES] = std::array::from_fn(|l| {
-            let steps = config.steps(windows[l]);
-            SteadyWatch::for_run(road, lane_points[l].speed_mps, config, steps)
-        });
-        let metrics = with_profile!(road, |bump| {
-            // Table 2's exponents in their square-root forms, any other by `powf` (see
-            // `with_powers!`: fewer copies of the kernels to compile).
-            with_powers!(only FiveQuarters => PowFiveQuarters, vehicle.front_tyre, vehicle.rear_tyre, |tyres| {
-                with_powers!(only ThreeHalves => PowThreeHalves, vehicle.front_spring, vehicle.rear_spring, |springs| {
-                    let car = BatchCar::new(vehicle, &lane_points, tyres, springs);
-                    let samplers: [RoadSampler<_>; LANES] = std::array::from_fn(|l| {
-                        road.sampler_with(bump, lane_points[l].speed_mps, vehicle.wheelbase_m)
-                    });
-                    run_batch_on::<_, _, _, _, COMFORT>(
-                        kernel,
-                        vehicle,
-                        &car,
-                        &samplers,
-                        &windows,
-                        &watch,
-                        config,
-                        bound,
-                        &thresholds,
-                    )
+    let checks: Vec<_> = points
+        .iter()
+        .map(|p| check_run(vehicle, road, p, config))
+        .collect();
+    let mut jobs: Vec<Job> = points
+        .iter()
+        .zip(&checks)
+        .enumerate()
+        .filter(|(_, (_, check))| check.is_ok())
+        .map(|(index, (point, _))| {
+            let window_s = config.window_s(road, point.speed_mps, vehicle.wheelbase_m);
+            Job {
+                index,
+                point: *point,
+                threshold: thresholds.get(index).copied().unwrap_or(f64::INFINITY),
+                window_s,
+                steps: config.steps(window_s),
+            }
+        })
+        .collect();
+    // Longest first (stable): the runs still going when the queue is empty are short ones.
+    jobs.sort_by(|a, b| b.steps.cmp(&a.steps));
+    let queue = JobQueue {
+        jobs: &jobs,
+        next: AtomicUsize::new(0),
+    };
+    let workers = rayon::current_num_threads().min(jobs.len().div_ceil(LANES));
+    let finished: Vec<(usize, Option<Metrics>)> = (0..workers)
+        .into_par_iter()
+        .flat_map_iter(|_| {
+            with_profile!(road, |bump| {
+                // Table 2's exponents in their square-root forms, any other by `powf` (see
+                // `with_powers!`: fewer copies of the kernels to compile).
+                with_powers!(only FiveQuarters => PowFiveQuarters, vehicle.front_tyre, vehicle.rear_tyre, |tyres| {
+                    with_powers!(only ThreeHalves => PowThreeHalves, vehicle.front_spring, vehicle.rear_spring, |springs| {
+                        let sampler = road.sampler_with(bump, jobs[0].point.speed_mps, vehicle.wheelbase_m);
+                        let mut car = BatchCar::new(vehicle, &[jobs[0].point; LANES], tyres, springs);
+                        run_batch_on::<_, _, _, _, COMFORT>(
+                            kernel, vehicle, road, &mut car, &sampler, config, bound, &queue,
+                        )
+                    })
                 })
             })
-        });
-        for (l, check) in checks.into_iter().enumerate() {
-            out.push(check.map(|_| metrics[l]));
-        }
+        })
+        .collect();
+    let mut metrics: Vec<Option<Metrics>> = vec![None; points.len()];
+    for (index, m) in finished {
+        metrics[index] = m;
     }
-    out
+    checks
+        .into_iter()
+        .zip(metrics)
+        .map(|(check, m)| check.map(|_| m))
+        .collect()
 }
 
 /// [`run_batch`] compiled for `kernel`'s instruction set. The arithmetic is the same in
@@ -410,21 +445,20 @@ fn simulate_batch_with<R: RunBound, const COMFORT: bool>(
 fn run_batch_on<PT: Power, PS: Power, B: BumpProfile, R: RunBound, const COMFORT: bool>(
     kernel: Kernel,
     vehicle: &Vehicle,
-    car: &BatchCar<PT, PS>,
-    samplers: &[RoadSampler<B>; LANES],
-    windows: &[f64; LANES],
-    watch: &[Option<SteadyWatch>; LANES],
+    road: &Road,
+    car: &mut BatchCar<PT, PS>,
+    sampler: &RoadSampler<B>,
     config: &SimulationConfig,
     bound: &R,
-    thresholds: &[f64; LANES],
-) -> [Option<Metrics>; LANES] {
+    queue: &JobQueue,
+) -> Vec<(usize, Option<Metrics>)> {
     #[cfg(target_arch = "x86_64")]
     match kernel {
         // SAFETY: `Kernel::is_available` has found the processor's support for it.
         Kernel::Avx512 if kernel.is_available() => {
             return unsafe {
                 run_batch_avx512::<_, _, _, _, COMFORT>(
-                    vehicle, car, samplers, windows, watch, config, bound, thresholds,
+                    vehicle, road, car, sampler, config, bound, queue,
                 )
             };
         }
@@ -432,16 +466,14 @@ fn run_batch_on<PT: Power, PS: Power, B: BumpProfile, R: RunBound, const COMFORT
         Kernel::Avx2 if kernel.is_available() => {
             return unsafe {
                 run_batch_avx2::<_, _, _, _, COMFORT>(
-                    vehicle, car, samplers, windows, watch, config, bound, thresholds,
+                    vehicle, road, car, sampler, config, bound, queue,
                 )
             };
         }
         _ => {}
     }
     let _ = kernel;
-    run_batch::<_, _, _, _, COMFORT>(
-        vehicle, car, samplers, windows, watch, config, bound, thresholds,
-    )
+    run_batch::<_, _, _, _, COMFORT>(vehicle, road, car, sampler, config, bound, queue)
 }
 
 #[cfg(target_arch = "x86_64")]
@@ -449,17 +481,14 @@ fn run_batch_on<PT: Power, PS: Power, B: BumpProfile, R: RunBound, const COMFORT
 #[target_feature(enable = "avx2")]
 unsafe fn run_batch_avx2<PT: Power, PS: Power, B: BumpProfile, R: RunBound, const COMFORT: bool>(
     vehicle: &Vehicle,
-    car: &BatchCar<PT, PS>,
-    samplers: &[RoadSampler<B>; LANES],
-    windows: &[f64; LANES],
-    watch: &[Option<SteadyWatch>; LANES],
+    road: &Road,
+    car: &mut BatchCar<PT, PS>,
+    sampler: &RoadSampler<B>,
     config: &SimulationConfig,
     bound: &R,
-    thresholds: &[f64; LANES],
-) -> [Option<Metrics>; LANES] {
-    run_batch::<_, _, _, _, COMFORT>(
-        vehicle, car, samplers, windows, watch, config, bound, thresholds,
-    )
+    queue: &JobQueue,
+) -> Vec<(usize, Option<Metrics>)> {
+    run_batch::<_, _, _, _, COMFORT>(vehicle, road, car, sampler, config, bound, queue)
 }
 
 // AVX-512 implies FMA in the target-feature sense, but Rust never contracts a multiply and an
@@ -475,85 +504,167 @@ unsafe fn run_batch_avx512<
     const COMFORT: bool,
 >(
     vehicle: &Vehicle,
-    car: &BatchCar<PT, PS>,
-    samplers: &[RoadSampler<B>; LANES],
-    windows: &[f64; LANES],
-    watch: &[Option<SteadyWatch>; LANES],
+    road: &Road,
+    car: &mut BatchCar<PT, PS>,
+    sampler: &RoadSampler<B>,
     config: &SimulationConfig,
     bound: &R,
-    thresholds: &[f64; LANES],
-) -> [Option<Metrics>; LANES] {
-    run_batch::<_, _, _, _, COMFORT>(
-        vehicle, car, samplers, windows, watch, config, bound, thresholds,
-    )
+    queue: &JobQueue,
+) -> Vec<(usize, Option<Metrics>)> {
+    run_batch::<_, _, _, _, COMFORT>(vehicle, road, car, sampler, config, bound, queue)
 }
 
-/// The batch integration loop: every lane from rest, each sampled over its own window.
+/// A lane of the batch: free, or running one job.
+#[derive(Clone, Copy, Debug)]
+enum Lane {
+    /// No run: its arithmetic goes on, unread, until it is given one.
+    Free,
+    /// Running `job`.
+    Running {
+        job: Job,
+        /// Where the run ends: its window's step count, or earlier if it settled.
+        stop_at: u64,
+        /// The steady-state shortcut's watch, if it applies.
+        watch: Option<SteadyWatch>,
+    },
+}
+
+/// The batch integration loop: each lane runs jobs from `queue`, one after another, every run
+/// from rest and sampled over its own window; returns each job's index and metrics (`None`
+/// for a run abandoned because `bound` proved it exceeds its threshold).
+///
+/// Every change of a lane's state is made here, in `start`, and at its run's end, in the
+/// step loop. A lane is given a new run only where the road sampler can restart it, every
+/// [`LaneSampler::RESYNC`] stages (32 steps: a free lane waits 31 steps at most).
 #[allow(clippy::too_many_arguments)]
 #[inline(always)]
 fn run_batch<PT: Power, PS: Power, B: BumpProfile, R: RunBound, const COMFORT: bool>(
     vehicle: &Vehicle,
-    car: &BatchCar<PT, PS>,
-    samplers: &[RoadSampler<B>; LANES],
-    windows: &[f64; LANES],
-    watch: &[Option<SteadyWatch>; LANES],
+    road_spec: &Road,
+    car: &mut BatchCar<PT, PS>,
+    sampler: &RoadSampler<B>,
     config: &SimulationConfig,
     bound: &R,
-    thresholds: &[f64; LANES],
-) -> [Option<Metrics>; LANES] {
+    queue: &JobQueue,
+) -> Vec<(usize, Option<Metrics>)> {
     let dt = config.dt_s;
-    let steps: [u64; LANES] = std::array::from_fn(|l| config.steps(windows[l]));
-    let max_steps = steps.iter().copied().max().unwrap_or(0);
-    // One road, a speed per lane: the lanes share the road's geometry (that of lane 0's
-    // sampler), so that the inputs of all lanes are computed together.
-    let speed: Lanes = lanes(|l| samplers[l].speed());
-    let mut road = LaneSampler::new(&samplers[0], speed, 0.5 * dt);
-    let first = road.start();
+    let half = 0.5 * dt;
     let static_front = vehicle.static_tyre_load_front_n;
     let static_rear = vehicle.static_tyre_load_rear_n;
+    let mut road = LaneSampler::new(sampler, [sampler.speed(); LANES], half);
     let mut acc = RmsLanes::<LANES>::default();
     let mut ride = ComfortAccumulator::<LANES>::new(config.seats, dt)
         .with_tyre_forces(static_front, static_rear);
-    // Each lane's comfort figures, taken when its window ends (the lane computes on after).
-    let mut ride_done: [Option<(ComfortMetrics, SafetyMetrics)>; LANES] = [None; LANES];
-    let mut abandoned = [false; LANES];
-    // The steady-state shortcut: a lane that settles ends there (`stop_at`), its sums extrapolated.
-    let mut watch = *watch;
-    let watched = watch.iter().any(Option::is_some);
-    let mut stop_at = steps;
-    let check = |step: u64,
-                 stop_at: &[u64; LANES],
-                 acc: &RmsLanes<LANES>,
-                 ride: &ComfortAccumulator<LANES>,
-                 abandoned: &mut [bool; LANES]| {
-        for l in 0..LANES {
-            if !abandoned[l]
-                && step < stop_at[l]
-                && thresholds[l] < f64::INFINITY
-                && bound.lower_bound(speed[l], &acc.lane(l), steps[l], &ride.so_far(l))
-                    > thresholds[l]
-            {
-                abandoned[l] = true;
+    let mut lanes_state = [Lane::Free; LANES];
+    // Each lane's steps since its run started (an integer, exact in f64: its time is
+    // `elapsed · dt`, as in a fresh batch's `step as f64 · dt`).
+    let mut elapsed: Lanes = [0.0; LANES];
+    let mut x: BatchState = [[0.0; LANES]; 8];
+    let mut k1: BatchState = [[0.0; LANES]; 8];
+    let mut out = Vec::new();
+    let mut queue_empty = false;
+
+    // The metrics of lane `l`'s run, which ended after `samples` samples.
+    let metrics_of = |acc: &RmsLanes<LANES>,
+                      ride: &ComfortAccumulator<LANES>,
+                      l: usize,
+                      job: &Job,
+                      watch: &Option<SteadyWatch>| {
+        let sums = acc.lane(l);
+        match watch.as_ref().and_then(SteadyWatch::settled) {
+            Some(e) => sums.extrapolated(e).finish(e.ride(ride, l), job.window_s),
+            None => sums.finish(ride.finish(l, job.steps), job.window_s),
+        }
+    };
+    let loses = |acc: &RmsLanes<LANES>, ride: &ComfortAccumulator<LANES>, l: usize, job: &Job| {
+        job.threshold < f64::INFINITY
+            && bound.lower_bound(
+                job.point.speed_mps,
+                &acc.lane(l),
+                job.steps,
+                &ride.so_far(l),
+            ) > job.threshold
+    };
+
+    loop {
+        if !queue_empty && road.can_restart() {
+            // Free lanes take the next runs: each from rest, at its own t = 0.
+            let mut started = [false; LANES];
+            let mut first = LaneInputs {
+                y_front_m: [0.0; LANES],
+                ydot_front_mps: [0.0; LANES],
+                y_rear_m: [0.0; LANES],
+                ydot_rear_mps: [0.0; LANES],
+            };
+            for l in 0..LANES {
+                while matches!(lanes_state[l], Lane::Free) {
+                    let Some(job) = queue.take() else {
+                        queue_empty = true;
+                        break;
+                    };
+                    acc.restart_lane(l);
+                    ride.restart_lane(l);
+                    // A run with no sample is its empty metrics; one that loses before its
+                    // first sample (in the comfort objective, on its speed alone) is not
+                    // simulated at all.
+                    if job.steps == 0 {
+                        out.push((job.index, Some(metrics_of(&acc, &ride, l, job, &None))));
+                    } else if loses(&acc, &ride, l, job) {
+                        out.push((job.index, None));
+                    } else {
+                        let inputs = road.restart_lane(l, job.point.speed_mps);
+                        first.y_front_m[l] = inputs.y_front_m;
+                        first.ydot_front_mps[l] = inputs.ydot_front_mps;
+                        first.y_rear_m[l] = inputs.y_rear_m;
+                        first.ydot_rear_mps[l] = inputs.ydot_rear_mps;
+                        car.set_lane(l, &job.point);
+                        for state in &mut x {
+                            state[l] = 0.0;
+                        }
+                        elapsed[l] = 0.0;
+                        started[l] = true;
+                        lanes_state[l] = Lane::Running {
+                            job: *job,
+                            stop_at: job.steps,
+                            watch: SteadyWatch::for_run(
+                                road_spec,
+                                job.point.speed_mps,
+                                config,
+                                job.steps,
+                            ),
+                        };
+                    }
+                }
+            }
+            if started.contains(&true) {
+                let (k, _) = car.derivative(&x, &first);
+                for l in 0..LANES {
+                    if started[l] {
+                        for i in 0..8 {
+                            k1[i][l] = k[i][l];
+                        }
+                    }
+                }
             }
         }
-        (0..LANES).all(|l| abandoned[l] || step >= stop_at[l])
-    };
-    for l in 0..LANES {
-        if steps[l] == 0 {
-            ride_done[l] = Some(ride.finish(l, 0));
+        let mut active = [false; LANES];
+        for l in 0..LANES {
+            active[l] = matches!(lanes_state[l], Lane::Running { .. });
         }
-    }
-    // A run that loses before its first sample (in the comfort objective, on its speed alone)
-    // is not simulated at all.
-    let all_done = check(0, &stop_at, &acc, &ride, &mut abandoned);
-    let mut x: BatchState = [[0.0; LANES]; 8];
-    let (mut k1, _) = car.derivative(&x, &first);
-    let half = 0.5 * dt;
-    for step in 0..if all_done { 0 } else { max_steps } {
-        let t = step as f64 * dt;
-        let t_next = (step + 1) as f64 * dt;
-        let mid = road.advance(t + half);
-        let end = road.advance(t_next);
+        // Every lane free: done, or (runs still queued) until the next restart stage.
+        if queue_empty && !active.contains(&true) {
+            break;
+        }
+        let mut t = [0.0; LANES];
+        let mut t_mid = [0.0; LANES];
+        let mut t_next = [0.0; LANES];
+        for l in 0..LANES {
+            t[l] = elapsed[l] * dt;
+            t_mid[l] = t[l] + half;
+            t_next[l] = (elapsed[l] + 1.0) * dt;
+        }
+        let mid = road.advance_lanes(&t_mid);
+        let end = road.advance_lanes(&t_next);
         let (k2, _) = car.derivative(&axpy(&x, &k1, half), &mid);
         let (k3, _) = car.derivative(&axpy(&x, &k2, half), &mid);
         let (k4, _) = car.derivative(&axpy(&x, &k3, dt), &end);
@@ -564,12 +675,10 @@ fn run_batch<PT: Power, PS: Power, B: BumpProfile, R: RunBound, const COMFORT: b
             }
         }
         let (derivative, forces) = car.derivative(&x, &end);
-        let mut active = [false; LANES];
         let mut lift = [false; LANES];
         let mut load_front = [0.0; LANES];
         let mut load_rear = [0.0; LANES];
         for l in 0..LANES {
-            active[l] = step < stop_at[l];
             lift[l] = (forces.tyre_front[l] <= 0.0) | (forces.tyre_rear[l] <= 0.0);
             load_front[l] = forces.tyre_front[l] - static_front;
             load_rear[l] = forces.tyre_rear[l] - static_rear;
@@ -602,50 +711,37 @@ fn run_batch<PT: Power, PS: Power, B: BumpProfile, R: RunBound, const COMFORT: b
                 &forces.pitch_cos,
             );
         }
-        let mut stopped = false;
-        if watched {
-            for l in 0..LANES {
-                if let Some(w) = &mut watch[l] {
-                    if step < stop_at[l]
-                        && w.is_due(step + 1)
-                        && w.check(step + 1, Tally::of(&acc.lane(l), &ride, l))
-                    {
-                        stop_at[l] = w.settled().map_or(stop_at[l], |e| e.samples);
-                    }
+        for l in 0..LANES {
+            elapsed[l] += 1.0;
+            let Lane::Running {
+                job,
+                stop_at,
+                watch,
+            } = &mut lanes_state[l]
+            else {
+                continue;
+            };
+            let samples = elapsed[l] as u64;
+            if let Some(w) = watch {
+                if w.is_due(samples) && w.check(samples, Tally::of(&acc.lane(l), &ride, l)) {
+                    *stop_at = w.settled().map_or(*stop_at, |e| e.samples);
                 }
             }
-        }
-        for l in 0..LANES {
-            if step + 1 == stop_at[l] {
-                stopped |= stop_at[l] < steps[l];
-                ride_done[l] = Some(match watch[l].as_ref().and_then(SteadyWatch::settled) {
-                    Some(e) => e.ride(&ride, l),
-                    None => ride.finish(l, steps[l]),
-                });
+            // The run's end; else the cutoff, tested on the run's own fixed steps.
+            let index = job.index;
+            let ended = if samples == *stop_at {
+                Some(Some(metrics_of(&acc, &ride, l, job, watch)))
+            } else if samples.is_multiple_of(CUTOFF_CHECK_STEPS) && loses(&acc, &ride, l, job) {
+                Some(None)
+            } else {
+                None
+            };
+            if let Some(metrics) = ended {
+                out.push((index, metrics));
+                lanes_state[l] = Lane::Free;
             }
         }
         k1 = derivative;
-        // A lane's stop only ends the loop early when every lane is done; the cutoff is still
-        // tested on its fixed steps alone, so that whether a lane is abandoned never depends
-        // on when the other lanes of its batch stop.
-        if stopped && (0..LANES).all(|l| abandoned[l] || step + 1 >= stop_at[l]) {
-            break;
-        }
-        if (step + 1).is_multiple_of(CUTOFF_CHECK_STEPS)
-            && check(step + 1, &stop_at, &acc, &ride, &mut abandoned)
-        {
-            break;
-        }
     }
-    std::array::from_fn(|l| match (abandoned[l], ride_done[l]) {
-        (false, Some(ride)) => {
-            let sums = acc.lane(l);
-            let sums = match watch[l].as_ref().and_then(SteadyWatch::settled) {
-                Some(e) => sums.extrapolated(e),
-                None => sums,
-            };
-            Some(sums.finish(ride, windows[l]))
-        }
-        _ => None,
-    })
+    out
 }

@@ -280,6 +280,14 @@ impl<const N: usize, const L: usize> CascadeState<N, L> {
         }
     }
 
+    /// Lane `l` at rest again.
+    fn zero_lane(&mut self, l: usize) {
+        for s in 0..N {
+            self.z1[s][l] = 0.0;
+            self.z2[s][l] = 0.0;
+        }
+    }
+
     /// Filters one sample of every lane through the cascade.
     #[inline(always)]
     fn filter(&mut self, w: &Weighting<N>, mut x: Lanes<L>) -> Lanes<L> {
@@ -389,6 +397,9 @@ pub struct ComfortAccumulator<const L: usize> {
     ring: Vec<Lanes<L>>,
     window: usize,
     ring_pos: usize,
+    /// The ring position of each lane's first sample (0, or where the lane was restarted):
+    /// a lane's window is re-summed whenever `ring_pos` comes back to it.
+    origin: [usize; L],
     window_sum: [Lanes<L>; MAX_SEATS],
     max_window_sum: [Lanes<L>; MAX_SEATS],
     sum_e: [Lanes<L>; MAX_SEATS],
@@ -420,6 +431,7 @@ impl<const L: usize> ComfortAccumulator<L> {
             ring: vec![[0.0; L]; window * seats.len()],
             window,
             ring_pos: 0,
+            origin: [0; L],
             window_sum: [[0.0; L]; MAX_SEATS],
             max_window_sum: [[0.0; L]; MAX_SEATS],
             sum_e: [[0.0; L]; MAX_SEATS],
@@ -532,17 +544,58 @@ impl<const L: usize> ComfortAccumulator<L> {
         self.ring_pos += 1;
         if self.ring_pos == n {
             self.ring_pos = 0;
-            // Re-sum the window once per pass, so that the running sum's rounding cannot drift.
+        }
+        // Re-sum a lane's window after each n of its samples, so that the running sum's
+        // rounding cannot drift: oldest sample first, from the lane's own first position.
+        let mut due = [false; L];
+        let mut any = false;
+        for l in 0..L {
+            due[l] = self.origin[l] == self.ring_pos;
+            any |= due[l];
+        }
+        if any {
+            let p = self.ring_pos;
             for seat in 0..self.seats.len() {
+                let ring = &self.ring[seat * n..(seat + 1) * n];
                 let mut sum = [0.0; L];
-                for entry in &self.ring[seat * n..(seat + 1) * n] {
+                for entry in ring[p..].iter().chain(&ring[..p]) {
                     for l in 0..L {
                         sum[l] += entry[l];
                     }
                 }
-                self.window_sum[seat] = sum;
+                for l in 0..L {
+                    if due[l] {
+                        self.window_sum[seat][l] = sum[l];
+                    }
+                }
             }
         }
+    }
+
+    /// Lane `l` with no sample again (a new run in it), the other lanes unchanged: from here
+    /// on it computes, bit for bit, what a fresh accumulator's lane would.
+    pub fn restart_lane(&mut self, l: usize) {
+        self.we_state.zero_lane(l);
+        for state in &mut self.wk_state {
+            state.zero_lane(l);
+        }
+        for entry in &mut self.ring {
+            entry[l] = 0.0;
+        }
+        self.origin[l] = self.ring_pos;
+        for seat in 0..MAX_SEATS {
+            self.window_sum[seat][l] = 0.0;
+            self.max_window_sum[seat][l] = 0.0;
+            self.sum_e[seat][l] = 0.0;
+            self.sum_awz2[seat][l] = 0.0;
+            self.max_abs_awz[seat][l] = 0.0;
+            self.sum_fourth[seat][l] = 0.0;
+            self.last_awz[seat][l] = 0.0;
+        }
+        self.min_ratio_front[l] = f64::INFINITY;
+        self.min_ratio_rear[l] = f64::INFINITY;
+        self.max_deflection_front[l] = 0.0;
+        self.max_deflection_rear[l] = 0.0;
     }
 
     /// What lane `l`'s samples so far prove (see [`RideSoFar`]).

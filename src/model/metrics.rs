@@ -328,6 +328,15 @@ impl<const N: usize> RmsLanes<N> {
         }
     }
 
+    /// Lane `l` empty again (a new run in it), the other lanes unchanged.
+    pub fn restart_lane(&mut self, l: usize) {
+        for sums in &mut self.sum_sq {
+            sums[l] = 0.0;
+        }
+        self.count[l] = 0;
+        self.wheel_lift[l] = false;
+    }
+
     /// Lane `l`'s sums as a [`RmsAccumulator`].
     pub fn lane(&self, l: usize) -> RmsAccumulator {
         RmsAccumulator {

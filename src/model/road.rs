@@ -427,6 +427,7 @@ struct BumpAngle<const N: usize> {
 #[derive(Clone, Copy, Debug)]
 pub struct LaneSampler<B: BumpProfile, const N: usize> {
     road: RoadSampler<B>,
+    stage_s: f64,
     speed_mps: [f64; N],
     unevenness: PhaseRotor<N>,
     front: BumpAngle<N>,
@@ -457,6 +458,7 @@ impl<B: BumpProfile, const N: usize> LaneSampler<B, N> {
         };
         Self {
             road: *road,
+            stage_s,
             speed_mps,
             unevenness: PhaseRotor::for_rates(
                 speed_mps.map(|v| v * road.wavenumber_per_m),
@@ -470,25 +472,66 @@ impl<B: BumpProfile, const N: usize> LaneSampler<B, N> {
 
     /// The inputs at t = 0 (before the first [`LaneSampler::advance`]).
     pub fn start(&mut self) -> LaneInputs<N> {
-        self.sample(0.0, true)
+        self.sample(&[0.0; N], true)
     }
 
     /// Moves one stage on and returns the inputs at `t_s` (s), the time of that stage (the
     /// caller computes it from the step count, so that it carries no accumulated rounding).
     #[inline(always)]
     pub fn advance(&mut self, t_s: f64) -> LaneInputs<N> {
+        self.advance_lanes(&[t_s; N])
+    }
+
+    /// [`LaneSampler::advance`] with each lane at its own time `t_s` (s): lanes restarted
+    /// with [`LaneSampler::restart_lane`] count their time from their restart.
+    #[inline(always)]
+    pub fn advance_lanes(&mut self, t_s: &[f64; N]) -> LaneInputs<N> {
         self.unevenness.advance_all();
         self.stages += 1;
         self.sample(t_s, self.stages.is_multiple_of(Self::RESYNC))
     }
 
+    /// Whether a lane can be restarted now: at a multiple of [`LaneSampler::RESYNC`] stages,
+    /// where a restarted lane's re-evaluations fall on the stages of a fresh sampler's.
+    pub fn can_restart(&self) -> bool {
+        self.stages.is_multiple_of(Self::RESYNC)
+    }
+
+    /// Lane `l` at t = 0 again, for a vehicle at `speed_mps` (m/s), the other lanes going on:
+    /// from here lane `l` computes, bit for bit, what lane 0 of a fresh sampler at that speed
+    /// would, its time (in [`LaneSampler::advance_lanes`]) counted from now. Returns its
+    /// inputs at t = 0. Only where [`LaneSampler::can_restart`] holds.
+    pub fn restart_lane(&mut self, l: usize, speed_mps: f64) -> WheelInputs {
+        debug_assert!(self.can_restart(), "a lane restarts on a resync stage only");
+        let mut fresh = Self::new(&self.road, [speed_mps; N], self.stage_s);
+        let start = fresh.start();
+        self.speed_mps[l] = speed_mps;
+        self.unevenness.restart_lane(l, &fresh.unevenness);
+        for (mine, theirs) in [
+            (&mut self.front, &fresh.front),
+            (&mut self.rear, &fresh.rear),
+        ] {
+            mine.index[l] = theirs.index[0];
+            mine.sin[l] = theirs.sin[0];
+            mine.cos[l] = theirs.cos[0];
+            mine.step_sin[l] = theirs.step_sin[0];
+            mine.step_cos[l] = theirs.step_cos[0];
+        }
+        WheelInputs {
+            y_front_m: start.y_front_m[0],
+            ydot_front_mps: start.ydot_front_mps[0],
+            y_rear_m: start.y_rear_m[0],
+            ydot_rear_mps: start.ydot_rear_mps[0],
+        }
+    }
+
     #[inline(always)]
-    fn sample(&mut self, t_s: f64, resync: bool) -> LaneInputs<N> {
+    fn sample(&mut self, t_s: &[f64; N], resync: bool) -> LaneInputs<N> {
         let r = &self.road;
         let mut s_front = [0.0; N];
         let mut s_rear = [0.0; N];
         for l in 0..N {
-            s_front[l] = self.speed_mps[l] * t_s;
+            s_front[l] = self.speed_mps[l] * t_s[l];
             s_rear[l] = s_front[l] - r.wheelbase_m;
         }
         let (bump_f, slope_f) = Self::bump_lanes(r, &s_front, &mut self.front, resync);
@@ -583,6 +626,8 @@ pub struct PhaseRotor<const N: usize = 1> {
     step_sin: [f64; N],
     step_cos: [f64; N],
     k: u64,
+    /// The step each rotor's phase 0 fell on (0, or where it was restarted).
+    origin: [u64; N],
     /// sin of the current phase, per rate.
     pub sin: [f64; N],
     /// cos of the current phase, per rate.
@@ -601,9 +646,23 @@ impl<const N: usize> PhaseRotor<N> {
             step_sin: omega_dt.map(f64::sin),
             step_cos: omega_dt.map(f64::cos),
             k: 0,
+            origin: [0; N],
             sin: [0.0; N],
             cos: [1.0; N],
         }
+    }
+
+    /// Rotor `i` at phase 0 again, from here on computing what rotor 0 of `fresh` (a rotor
+    /// at step 0) does; the others go on. Only at a multiple of [`PhaseRotor::RESYNC`]
+    /// steps, so that its exact re-evaluations fall where `fresh`'s would.
+    fn restart_lane<const M: usize>(&mut self, i: usize, fresh: &PhaseRotor<M>) {
+        debug_assert!(self.k.is_multiple_of(Self::RESYNC) && fresh.k == 0);
+        self.omega_dt[i] = fresh.omega_dt[0];
+        self.step_sin[i] = fresh.step_sin[0];
+        self.step_cos[i] = fresh.step_cos[0];
+        self.sin[i] = fresh.sin[0];
+        self.cos[i] = fresh.cos[0];
+        self.origin[i] = self.k;
     }
 
     /// Advances every rotor one step; the new phases are in `sin` and `cos`.
@@ -612,7 +671,8 @@ impl<const N: usize> PhaseRotor<N> {
         self.k += 1;
         if self.k.is_multiple_of(Self::RESYNC) {
             for i in 0..N {
-                (self.sin[i], self.cos[i]) = (self.omega_dt[i] * self.k as f64).sin_cos();
+                let k = self.k - self.origin[i];
+                (self.sin[i], self.cos[i]) = (self.omega_dt[i] * k as f64).sin_cos();
             }
         } else {
             for i in 0..N {

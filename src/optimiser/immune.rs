@@ -7,12 +7,10 @@
 //! order. The same seed gives bit-identical results whatever the number of threads.
 
 use super::bounds::{coordinates, point, Bounds, BoundsError};
-use crate::model::batch::LANES;
 use crate::model::{Figures, Metrics, OperatingPoint};
 use crate::objective::{Evaluation, LimitedBy, Objective};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
-use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 use std::sync::Arc;
 use thiserror::Error;
@@ -483,38 +481,23 @@ fn random_point(bounds: &Bounds, rng: &mut ChaCha8Rng) -> OperatingPoint {
     point([0, 1, 2].map(|i| r[i].min + rng.gen::<f64>() * r[i].width()))
 }
 
-/// Evaluates every point, results in input order. Points are grouped by speed into batches
-/// of [`LANES`] (lanes of one batch then have similar windows, so little work is wasted on
-/// the shorter ones) and the batches run in parallel. A point's run is abandoned once it
-/// provably scores worse than its threshold (it could not survive selection); it then
-/// counts as the worst. Each lane's result depends only on its own point and threshold, so
-/// neither the grouping nor the thread count changes any result.
+/// Evaluates every point, results in input order, all at once in the batch path's lanes
+/// and threads (`model::batch`). A point's run is abandoned once it provably scores worse
+/// than its threshold (it could not survive selection); it then counts as the worst. Each
+/// lane's result depends only on its own point and threshold, so neither the batching nor
+/// the thread count changes any result.
 fn evaluate_below(
     objective: &Objective,
     points: &[OperatingPoint],
     thresholds: &[f64],
     figures: Figures,
 ) -> Vec<Evaluation> {
-    let mut order: Vec<usize> = (0..points.len()).collect();
-    order.sort_by(|&a, &b| points[a].speed_mps.total_cmp(&points[b].speed_mps));
-    let sorted: Vec<OperatingPoint> = order.iter().map(|&i| points[i]).collect();
-    let sorted_thresholds: Vec<f64> = order.iter().map(|&i| thresholds[i]).collect();
-    let evaluated: Vec<Evaluation> = sorted
-        .par_chunks(LANES)
-        .zip(sorted_thresholds.par_chunks(LANES))
-        .flat_map_iter(|(chunk, limits)| {
-            objective
-                .evaluate_many_below(chunk, limits, figures)
-                .into_iter()
-                .zip(chunk)
-                .map(|(e, p)| e.ok().flatten().unwrap_or_else(|| worst(*p)))
-        })
-        .collect();
-    let mut out = vec![worst(OperatingPoint::paper_reference()); points.len()];
-    for (e, &i) in evaluated.into_iter().zip(&order) {
-        out[i] = e;
-    }
-    out
+    objective
+        .evaluate_many_below(points, thresholds, figures)
+        .into_iter()
+        .zip(points)
+        .map(|(e, p)| e.ok().flatten().unwrap_or_else(|| worst(*p)))
+        .collect()
 }
 
 /// Evaluates every point to the end (see [`evaluate_below`]).
