@@ -1,6 +1,7 @@
 //! Benchmark: one 120 s unbounded-field evaluation at dt = 1 ms, per shape.
 //! Run: `cargo bench --bench simulation` (prints ns per RK4 step and ms per evaluation,
-//! median of the repeats, in the thread's CPU time: see `now_s`).
+//! median of the repeats, in the thread's CPU time: see `now_s`; the row on every thread in
+//! wall time).
 
 use speed_advisor::model::batch::{simulate_batch_on, Kernel, LANES};
 use speed_advisor::model::{
@@ -105,6 +106,29 @@ fn main() {
                 (median(ratios) - 1.0) * 100.0
             ),
             median(without),
+        ));
+        // Both cores: the runs of 4 batches on the global pool, in wall time (which counts a
+        // moment's wait for a core on the shared machine, so it can only read worse).
+        let threads = rayon::current_num_threads();
+        let many: Vec<OperatingPoint> = (0..4 * LANES)
+            .map(|l| OperatingPoint {
+                damping_front_ns_per_m: 400.0 + 40.0 * l as f64,
+                ..point
+            })
+            .collect();
+        let walls = (0..repeats)
+            .map(|_| {
+                let start = std::time::Instant::now();
+                let m = simulate_batch_on(best, true, &vehicle, &road, &many, &config);
+                let t = start.elapsed().as_secs_f64() / many.len() as f64;
+                std::hint::black_box(m);
+                t
+            })
+            .collect();
+        rows.push((
+            best,
+            format!(", {} runs on {threads} threads, wall time", many.len()),
+            median(walls),
         ));
         for (kernel, extra, t) in rows {
             println!(

@@ -400,6 +400,67 @@ fn abandoned_only_when_it_must_lose(mode: ObjectiveMode) {
 }
 
 #[test]
+fn a_run_is_abandoned_or_scored_the_same_alone_and_among_others() {
+    // The lanes take queued runs as others end or are abandoned: whether a run is abandoned,
+    // and what it scores, must not depend on which runs share its batch, nor on the threads.
+    for mode in [ObjectiveMode::Paper, ObjectiveMode::Comfort] {
+        for count in [0, 4] {
+            let obj = objective_in(
+                mode,
+                Road {
+                    count,
+                    ..Road::new(BumpShape::Rectangular)
+                },
+            );
+            let points: Vec<OperatingPoint> = (0..21)
+                .map(|i| OperatingPoint {
+                    speed_mps: 2.5 + 0.55 * i as f64,
+                    damping_front_ns_per_m: 250.0 + 90.0 * i as f64,
+                    damping_rear_ns_per_m: 2200.0 - 85.0 * i as f64,
+                })
+                .collect();
+            let full: Vec<f64> = obj
+                .evaluate_many(&points)
+                .into_iter()
+                .map(|e| e.unwrap().objective)
+                .collect();
+            // A third abandoned (far below their own score), a third just above it, a third
+            // with no cutoff.
+            let thresholds: Vec<f64> = full
+                .iter()
+                .enumerate()
+                .map(|(i, f)| match i % 3 {
+                    0 => f * 0.5,
+                    1 => f * 1.000001,
+                    _ => f64::INFINITY,
+                })
+                .collect();
+            let figures = mode.search_figures();
+            let alone: Vec<_> = points
+                .iter()
+                .zip(&thresholds)
+                .map(|(p, t)| {
+                    obj.evaluate_many_below(&[*p], &[*t], figures)
+                        .pop()
+                        .unwrap()
+                        .unwrap()
+                })
+                .collect();
+            assert_eq!(alone.iter().filter(|e| e.is_none()).count(), 7, "{mode:?}");
+            for threads in [1, 2] {
+                let together = rayon::ThreadPoolBuilder::new()
+                    .num_threads(threads)
+                    .build()
+                    .unwrap()
+                    .install(|| obj.evaluate_many_below(&points, &thresholds, figures));
+                let together: Vec<_> = together.into_iter().map(|e| e.unwrap()).collect();
+                assert_eq!(together, alone, "{mode:?} count {count} {threads} threads");
+            }
+        }
+    }
+}
+
+#[test]
 fn rejects_bad_settings() {
     let obj = objective(Road::new(BumpShape::HalfSine));
     let bad = ImmuneConfig {

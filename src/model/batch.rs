@@ -403,31 +403,38 @@ fn simulate_batch_with<R: RunBound, const COMFORT: bool>(
             }
         })
         .collect();
-    // Longest first (stable): the runs still going when the queue is empty are short ones.
-    jobs.sort_by(|a, b| b.steps.cmp(&a.steps));
+    // Longest first (stable), and of equal windows those that cannot be abandoned: the runs
+    // still going when the queue is empty are then short ones.
+    jobs.sort_by(|a, b| {
+        let may_stop = |j: &Job| j.threshold < f64::INFINITY;
+        b.steps.cmp(&a.steps).then(may_stop(a).cmp(&may_stop(b)))
+    });
     let queue = JobQueue {
         jobs: &jobs,
         next: AtomicUsize::new(0),
     };
     let workers = rayon::current_num_threads().min(jobs.len().div_ceil(LANES));
-    let finished: Vec<(usize, Option<Metrics>)> = (0..workers)
-        .into_par_iter()
-        .flat_map_iter(|_| {
-            with_profile!(road, |bump| {
-                // Table 2's exponents in their square-root forms, any other by `powf` (see
-                // `with_powers!`: fewer copies of the kernels to compile).
-                with_powers!(only FiveQuarters => PowFiveQuarters, vehicle.front_tyre, vehicle.rear_tyre, |tyres| {
-                    with_powers!(only ThreeHalves => PowThreeHalves, vehicle.front_spring, vehicle.rear_spring, |springs| {
-                        let sampler = road.sampler_with(bump, jobs[0].point.speed_mps, vehicle.wheelbase_m);
-                        let mut car = BatchCar::new(vehicle, &[jobs[0].point; LANES], tyres, springs);
-                        run_batch_on::<_, _, _, _, COMFORT>(
-                            kernel, vehicle, road, &mut car, &sampler, config, bound, &queue,
-                        )
-                    })
+    let worker = |_| {
+        with_profile!(road, |bump| {
+            // Table 2's exponents in their square-root forms, any other by `powf` (see
+            // `with_powers!`: fewer copies of the kernels to compile).
+            with_powers!(only FiveQuarters => PowFiveQuarters, vehicle.front_tyre, vehicle.rear_tyre, |tyres| {
+                with_powers!(only ThreeHalves => PowThreeHalves, vehicle.front_spring, vehicle.rear_spring, |springs| {
+                    let sampler = road.sampler_with(bump, jobs[0].point.speed_mps, vehicle.wheelbase_m);
+                    let mut car = BatchCar::new(vehicle, &[jobs[0].point; LANES], tyres, springs);
+                    run_batch_on::<_, _, _, _, COMFORT>(
+                        kernel, vehicle, road, &mut car, &sampler, config, bound, &queue,
+                    )
                 })
             })
         })
-        .collect();
+    };
+    // One batch's worth runs on the caller's thread: no hand-over to the pool.
+    let finished: Vec<(usize, Option<Metrics>)> = match workers {
+        0 => Vec::new(),
+        1 => worker(0),
+        _ => (0..workers).into_par_iter().flat_map_iter(worker).collect(),
+    };
     let mut metrics: Vec<Option<Metrics>> = vec![None; points.len()];
     for (index, m) in finished {
         metrics[index] = m;
