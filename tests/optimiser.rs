@@ -454,7 +454,13 @@ fn a_run_is_abandoned_or_scored_the_same_alone_and_among_others() {
                     .unwrap()
                     .install(|| obj.evaluate_many_below(&points, &thresholds, figures));
                 let together: Vec<_> = together.into_iter().map(|e| e.unwrap()).collect();
-                assert_eq!(together, alone, "{mode:?} count {count} {threads} threads");
+                // Compared as printed: every number to its last bit, and a figure that paper
+                // mode leaves NaN (the violation) equal to itself.
+                assert_eq!(
+                    format!("{together:?}"),
+                    format!("{alone:?}"),
+                    "{mode:?} count {count} {threads} threads"
+                );
             }
         }
     }

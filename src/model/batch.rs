@@ -522,6 +522,9 @@ unsafe fn run_batch_avx512<
 }
 
 /// A lane of the batch: free, or running one job.
+// Eight of these live in one array for the batch's lifetime: boxing the large variant would
+// only add an allocation per run.
+#[allow(clippy::large_enum_variant)]
 #[derive(Clone, Copy, Debug)]
 enum Lane {
     /// No run: its arithmetic goes on, unread, until it is given one.
