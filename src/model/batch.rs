@@ -569,6 +569,8 @@ fn run_batch<PT: Power, PS: Power, B: BumpProfile, R: RunBound, const COMFORT: b
     // Each lane's steps since its run started (an integer, exact in f64: its time is
     // `elapsed · dt`, as in a fresh batch's `step as f64 · dt`).
     let mut elapsed: Lanes = [0.0; LANES];
+    // The same count as an integer (converting the f64 each step would cost more).
+    let mut taken = [0u64; LANES];
     let mut x: BatchState = [[0.0; LANES]; 8];
     let mut k1: BatchState = [[0.0; LANES]; 8];
     let mut out = Vec::new();
@@ -632,6 +634,7 @@ fn run_batch<PT: Power, PS: Power, B: BumpProfile, R: RunBound, const COMFORT: b
                             state[l] = 0.0;
                         }
                         elapsed[l] = 0.0;
+                        taken[l] = 0;
                         started[l] = true;
                         lanes_state[l] = Lane::Running {
                             job: *job,
@@ -723,6 +726,9 @@ fn run_batch<PT: Power, PS: Power, B: BumpProfile, R: RunBound, const COMFORT: b
         }
         for l in 0..LANES {
             elapsed[l] += 1.0;
+            taken[l] += 1;
+        }
+        for l in 0..LANES {
             let Lane::Running {
                 job,
                 stop_at,
@@ -731,7 +737,7 @@ fn run_batch<PT: Power, PS: Power, B: BumpProfile, R: RunBound, const COMFORT: b
             else {
                 continue;
             };
-            let samples = elapsed[l] as u64;
+            let samples = taken[l];
             if let Some(w) = watch {
                 if w.is_due(samples) && w.check(samples, Tally::of(&acc.lane(l), &ride, l)) {
                     *stop_at = w.settled().map_or(*stop_at, |e| e.samples);
