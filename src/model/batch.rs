@@ -543,9 +543,11 @@ enum Lane {
 /// from rest and sampled over its own window; returns each job's index and metrics (`None`
 /// for a run abandoned because `bound` proved it exceeds its threshold).
 ///
-/// Every change of a lane's state is made here, in `start`, and at its run's end, in the
-/// step loop. A lane is given a new run only where the road sampler can restart it, every
-/// [`LaneSampler::RESYNC`] stages (32 steps: a free lane waits 31 steps at most).
+/// A lane's state changes in two places only: at a restart point, where a free lane takes a
+/// run (or finishes at once one that has no step or loses on its speed alone), and after a
+/// step, where a running lane ends or is abandoned. Restart points are where the road sampler
+/// can restart a lane, every [`LaneSampler::RESYNC`] stages (32 steps: a free lane waits 31
+/// steps at most).
 #[allow(clippy::too_many_arguments)]
 #[inline(always)]
 fn run_batch<PT: Power, PS: Power, B: BumpProfile, R: RunBound, const COMFORT: bool>(
@@ -576,7 +578,7 @@ fn run_batch<PT: Power, PS: Power, B: BumpProfile, R: RunBound, const COMFORT: b
     let mut out = Vec::new();
     let mut queue_empty = false;
 
-    // The metrics of lane `l`'s run, which ended after `samples` samples.
+    // The metrics of lane `l`'s run `job`, which has ended.
     let metrics_of = |acc: &RmsLanes<LANES>,
                       ride: &ComfortAccumulator<LANES>,
                       l: usize,
