@@ -12,6 +12,10 @@ use speed_advisor::model::{
 use speed_advisor::objective::{Objective, ObjectiveConfig, ObjectiveMode, SpeedRange};
 use std::f64::consts::PI;
 
+mod common;
+
+use common::points_along;
+
 const DT: f64 = 1e-3;
 
 fn rel(a: f64, b: f64) -> f64 {
@@ -368,13 +372,7 @@ fn every_feasible_point_beats_every_infeasible_one_and_faster_wins() {
     let worse = o.evaluation(at(8.0), synthetic(9.0, 1.0, 0.0));
     assert!(bad.objective < worse.objective);
     // The same on simulated points of a real road.
-    let points: Vec<OperatingPoint> = (0..12)
-        .map(|i| OperatingPoint {
-            speed_mps: 2.0 + 1.2 * i as f64,
-            damping_front_ns_per_m: 300.0 + 140.0 * i as f64,
-            damping_rear_ns_per_m: 1800.0 - 120.0 * i as f64,
-        })
-        .collect();
+    let points = points_along(12, [2.0, 1.2], [300.0, 140.0], [1800.0, -120.0]);
     let evaluated: Vec<_> = o
         .evaluate_many(&points)
         .into_iter()

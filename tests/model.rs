@@ -13,7 +13,7 @@ use std::f64::consts::PI;
 
 mod common;
 
-use common::every_figure;
+use common::{every_figure, points_along};
 
 fn point(speed_mps: f64, front: f64, rear: f64) -> OperatingPoint {
     OperatingPoint {
@@ -319,15 +319,7 @@ fn batch_path_matches_straightforward_path() {
     };
     // Eleven points: a full batch of 8 and a partial one, speeds (so windows) all different,
     // one invalid point that must come back as an error without disturbing the others.
-    let mut points: Vec<OperatingPoint> = (0..11)
-        .map(|i| {
-            point(
-                1.5 + 1.8 * i as f64,
-                300.0 + 150.0 * i as f64,
-                1900.0 - 120.0 * i as f64,
-            )
-        })
-        .collect();
+    let mut points = points_along(11, [1.5, 1.8], [300.0, 150.0], [1900.0, -120.0]);
     points[4].speed_mps = -1.0;
     let mut lifted = false;
     for road in agreement_roads() {
@@ -421,15 +413,7 @@ fn every_batch_kernel_matches_straightforward_path() {
     let kernels = Kernel::available();
     assert!(kernels.contains(&Kernel::Baseline));
     // Nine points: a full batch and one more, different speeds (so windows) and dampers.
-    let points: Vec<OperatingPoint> = (0..9)
-        .map(|i| {
-            point(
-                2.0 + 2.1 * i as f64,
-                250.0 + 190.0 * i as f64,
-                1950.0 - 170.0 * i as f64,
-            )
-        })
-        .collect();
+    let points = points_along(9, [2.0, 2.1], [250.0, 190.0], [1950.0, -170.0]);
     let mut lifted = 0;
     for shape in BumpShape::ALL {
         // The paper's bumps (no lift), and 10 cm ones that lift a wheel at speed.
@@ -543,15 +527,7 @@ fn a_run_is_the_same_alone_and_among_others_in_the_lanes() {
     // Nineteen points of different speeds: on a counted field their windows all differ, so
     // the lanes come free at different steps and take the queued runs at different times;
     // one worker runs 19 jobs in 8 lanes, two run them in 16.
-    let points: Vec<OperatingPoint> = (0..19)
-        .map(|i| {
-            point(
-                2.0 + 0.9 * i as f64,
-                300.0 + 80.0 * i as f64,
-                1800.0 - 60.0 * i as f64,
-            )
-        })
-        .collect();
+    let points = points_along(19, [2.0, 0.9], [300.0, 80.0], [1800.0, -60.0]);
     assert!(points.len() > 2 * LANES);
     let exact = SimulationConfig {
         horizon_s: 4.0,

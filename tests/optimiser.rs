@@ -7,6 +7,10 @@ use speed_advisor::optimiser::search::{best_of_points, grid_points};
 use speed_advisor::optimiser::{Bounds, ImmuneConfig, ImmuneOptimiser, Range, StopReason};
 use std::sync::Arc;
 
+mod common;
+
+use common::points_along;
+
 fn objective(road: Road) -> Arc<Objective> {
     objective_in(ObjectiveMode::Paper, road)
 }
@@ -412,13 +416,7 @@ fn a_run_is_abandoned_or_scored_the_same_alone_and_among_others() {
                     ..Road::new(BumpShape::Rectangular)
                 },
             );
-            let points: Vec<OperatingPoint> = (0..21)
-                .map(|i| OperatingPoint {
-                    speed_mps: 2.5 + 0.55 * i as f64,
-                    damping_front_ns_per_m: 250.0 + 90.0 * i as f64,
-                    damping_rear_ns_per_m: 2200.0 - 85.0 * i as f64,
-                })
-                .collect();
+            let points = points_along(21, [2.5, 0.55], [250.0, 90.0], [2200.0, -85.0]);
             let full: Vec<f64> = obj
                 .evaluate_many(&points)
                 .into_iter()

@@ -604,12 +604,7 @@ fn run_batch<PT: Power, PS: Power, B: BumpProfile, R: RunBound, const COMFORT: b
         if !queue_empty && road.can_restart() {
             // Free lanes take the next runs: each from rest, at its own t = 0.
             let mut started = [false; LANES];
-            let mut first = LaneInputs {
-                y_front_m: [0.0; LANES],
-                ydot_front_mps: [0.0; LANES],
-                y_rear_m: [0.0; LANES],
-                ydot_rear_mps: [0.0; LANES],
-            };
+            let mut first = LaneInputs::zero();
             for l in 0..LANES {
                 while matches!(lanes_state[l], Lane::Free) {
                     let Some(job) = queue.take() else {

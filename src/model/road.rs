@@ -403,6 +403,19 @@ pub struct LaneInputs<const N: usize> {
     pub ydot_rear_mps: [f64; N],
 }
 
+impl<const N: usize> LaneInputs<N> {
+    /// Every input 0.
+    #[inline(always)]
+    pub fn zero() -> Self {
+        Self {
+            y_front_m: [0.0; N],
+            ydot_front_mps: [0.0; N],
+            y_rear_m: [0.0; N],
+            ydot_rear_mps: [0.0; N],
+        }
+    }
+}
+
 /// sin and cos of the angle k·p of the bump under one wheel, per lane, advanced by rotation
 /// and recomputed exactly whenever the lane's bump index changes.
 #[derive(Clone, Copy, Debug)]
@@ -539,12 +552,7 @@ impl<B: BumpProfile, const N: usize> LaneSampler<B, N> {
         let (sin_f, cos_f) = (&self.unevenness.sin, &self.unevenness.cos);
         let a = r.amplitude_m;
         let ak = a * r.wavenumber_per_m;
-        let mut out = LaneInputs {
-            y_front_m: [0.0; N],
-            ydot_front_mps: [0.0; N],
-            y_rear_m: [0.0; N],
-            ydot_rear_mps: [0.0; N],
-        };
+        let mut out = LaneInputs::zero();
         // The arithmetic of `RoadSampler::inputs_at_speed`, lane by lane.
         for l in 0..N {
             let v = self.speed_mps[l];
