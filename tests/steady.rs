@@ -12,7 +12,7 @@ use speed_advisor::objective::{Objective, ObjectiveConfig, ObjectiveMode};
 
 mod common;
 
-use common::{every_figure, points_along};
+use common::every_figure;
 
 /// The recommended tolerance (BENCHMARKS.md, "Issue 12: the steady-state shortcut").
 const TOLERANCE: f64 = 1e-4;
@@ -43,7 +43,15 @@ fn rel(a: f64, b: f64) -> f64 {
 
 /// Nine points (a full batch and one more), speeds 3–60 km/h, dampers over the paper's box.
 fn points() -> Vec<OperatingPoint> {
-    points_along(9, [3.0, 7.1], [150.0, 230.0], [1950.0, -210.0])
+    (0..9)
+        .map(|i| {
+            point(
+                3.0 + 7.1 * i as f64,
+                150.0 + 230.0 * i as f64,
+                1950.0 - 210.0 * i as f64,
+            )
+        })
+        .collect()
 }
 
 #[test]
