@@ -7,7 +7,10 @@
 //! straightforward path to 1e-9 relative in `tests/model.rs`).
 
 // Loops over a lane index that address several arrays at once are the structure-of-arrays
-// idiom the vectoriser turns into SIMD; iterator chains over zipped arrays obscure it.
+// idiom the vectoriser turns into SIMD; iterator chains over zipped arrays obscure it. The
+// helpers of the step loop are plain loops and `#[inline(always)]`: closures (as in
+// `std::array::from_fn`) are not inlined there, so they would run as separate functions
+// compiled for the baseline instruction set.
 #![allow(clippy::needless_range_loop)]
 
 use super::comfort::{ComfortAccumulator, RideSample, RideSoFar};
@@ -28,19 +31,6 @@ use std::sync::atomic::{AtomicUsize, Ordering};
 pub const LANES: usize = 8;
 
 type Lanes = [f64; LANES];
-
-/// The lanes' values of `f`. A plain loop, not `std::array::from_fn`: that one's closures are
-/// not inlined, so in a kernel they would run as separate functions compiled for the
-/// baseline instruction set (the same holds for every helper of the loop below: plain loops
-/// and `#[inline(always)]`, no iterator adaptors or closures in the hot path).
-#[inline(always)]
-fn lanes(mut f: impl FnMut(usize) -> f64) -> Lanes {
-    let mut out = [0.0; LANES];
-    for l in 0..LANES {
-        out[l] = f(l);
-    }
-    out
-}
 
 /// Road inputs of every lane at one instant.
 type BatchInputs = LaneInputs<LANES>;
@@ -71,21 +61,25 @@ struct BatchCar<PT: Power, PS: Power> {
 type BatchState = [Lanes; 8];
 
 impl<PT: Power, PS: Power> BatchCar<PT, PS> {
+    /// The car with every lane's dampers those of `point` (a lane's are set again when it
+    /// takes a run: [`BatchCar::set_lane`]).
     fn new(
         vehicle: &Vehicle,
-        points: &[OperatingPoint; LANES],
+        point: &OperatingPoint,
         tyre_powers: (PT, PT),
         spring_powers: (PS, PS),
     ) -> Self {
-        let rho = vehicle.params.compression_ratio;
-        let front = lanes(|l| points[l].damping_front_ns_per_m);
-        let rear = lanes(|l| points[l].damping_rear_ns_per_m);
-        Self {
-            car: HalfCar::new(vehicle, front[0], rear[0], tyre_powers, spring_powers),
-            compression_ratio: rho,
-            rebound: (front, rear),
-            compression: (lanes(|l| rho * front[l]), lanes(|l| rho * rear[l])),
+        let (front, rear) = (point.damping_front_ns_per_m, point.damping_rear_ns_per_m);
+        let mut car = Self {
+            car: HalfCar::new(vehicle, front, rear, tyre_powers, spring_powers),
+            compression_ratio: vehicle.params.compression_ratio,
+            rebound: ([0.0; LANES], [0.0; LANES]),
+            compression: ([0.0; LANES], [0.0; LANES]),
+        };
+        for l in 0..LANES {
+            car.set_lane(l, point);
         }
+        car
     }
 
     /// Lane `l` with the dampers of `point`.
@@ -421,7 +415,7 @@ fn simulate_batch_with<R: RunBound, const COMFORT: bool>(
             with_powers!(only FiveQuarters => PowFiveQuarters, vehicle.front_tyre, vehicle.rear_tyre, |tyres| {
                 with_powers!(only ThreeHalves => PowThreeHalves, vehicle.front_spring, vehicle.rear_spring, |springs| {
                     let sampler = road.sampler_with(bump, jobs[0].point.speed_mps, vehicle.wheelbase_m);
-                    let mut car = BatchCar::new(vehicle, &[jobs[0].point; LANES], tyres, springs);
+                    let mut car = BatchCar::new(vehicle, &jobs[0].point, tyres, springs);
                     run_batch_on::<_, _, _, _, COMFORT>(
                         kernel, vehicle, road, &mut car, &sampler, config, bound, &queue,
                     )
