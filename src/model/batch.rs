@@ -572,18 +572,6 @@ fn run_batch<PT: Power, PS: Power, B: BumpProfile, R: RunBound, const COMFORT: b
     let mut out = Vec::new();
     let mut queue_empty = false;
 
-    // The metrics of lane `l`'s run `job`, which has ended.
-    let metrics_of = |acc: &RmsLanes<LANES>,
-                      ride: &ComfortAccumulator<LANES>,
-                      l: usize,
-                      job: &Job,
-                      watch: &Option<SteadyWatch>| {
-        let sums = acc.lane(l);
-        match watch.as_ref().and_then(SteadyWatch::settled) {
-            Some(e) => sums.extrapolated(e).finish(e.ride(ride, l), job.window_s),
-            None => sums.finish(ride.finish(l, job.steps), job.window_s),
-        }
-    };
     let loses = |acc: &RmsLanes<LANES>, ride: &ComfortAccumulator<LANES>, l: usize, job: &Job| {
         job.threshold < f64::INFINITY
             && bound.lower_bound(
@@ -611,7 +599,8 @@ fn run_batch<PT: Power, PS: Power, B: BumpProfile, R: RunBound, const COMFORT: b
                     // first sample (in the comfort objective, on its speed alone) is not
                     // simulated at all.
                     if job.steps == 0 {
-                        out.push((job.index, Some(metrics_of(&acc, &ride, l, job, &None))));
+                        let metrics = acc.lane(l).finish_run(&ride, l, None, job.window_s);
+                        out.push((job.index, Some(metrics)));
                     } else if loses(&acc, &ride, l, job) {
                         out.push((job.index, None));
                     } else {
@@ -737,7 +726,12 @@ fn run_batch<PT: Power, PS: Power, B: BumpProfile, R: RunBound, const COMFORT: b
             // The run's end; else the cutoff, tested on the run's own fixed steps.
             let index = job.index;
             let ended = if samples == *stop_at {
-                Some(Some(metrics_of(&acc, &ride, l, job, watch)))
+                Some(Some(acc.lane(l).finish_run(
+                    &ride,
+                    l,
+                    watch.as_ref(),
+                    job.window_s,
+                )))
             } else if samples.is_multiple_of(CUTOFF_CHECK_STEPS) && loses(&acc, &ride, l, job) {
                 Some(None)
             } else {

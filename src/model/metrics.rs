@@ -244,6 +244,23 @@ impl RmsAccumulator {
         self.wheel_lift
     }
 
+    /// The [`Metrics`] of a run that has ended with these sums and lane `l` of `ride`, over a
+    /// window of `window_s` seconds: extended to the window by `steady` if the run settled
+    /// (the steady-state shortcut), else as they stand. One rule for the scalar path and
+    /// every batch lane.
+    pub fn finish_run<const L: usize>(
+        &self,
+        ride: &ComfortAccumulator<L>,
+        l: usize,
+        steady: Option<&SteadyWatch>,
+        window_s: f64,
+    ) -> Metrics {
+        match steady.and_then(SteadyWatch::settled) {
+            Some(e) => self.extrapolated(e).finish(e.ride(ride, l), window_s),
+            None => self.finish(ride.finish(l, self.samples()), window_s),
+        }
+    }
+
     /// The [`Metrics`] of a run with these sums, its comfort figures and its window.
     pub fn finish(
         &self,
@@ -376,15 +393,8 @@ impl MetricsAccumulator {
     /// The metrics of the samples seen, for a window of `window_s` seconds (extrapolated to
     /// it when the run settled).
     pub fn finish(&self, window_s: f64) -> Metrics {
-        match self.steady.as_ref().and_then(SteadyWatch::settled) {
-            Some(e) => self
-                .rms
-                .extrapolated(e)
-                .finish(e.ride(&self.ride, 0), window_s),
-            None => self
-                .rms
-                .finish(self.ride.finish(0, self.rms.samples()), window_s),
-        }
+        self.rms
+            .finish_run(&self.ride, 0, self.steady.as_ref(), window_s)
     }
 }
 
