@@ -5,9 +5,7 @@
 //! Run: `cargo bench --bench population -- [--population N] [--horizon S] [--count N]
 //!       [--shape NAME] [--seed N] [--repeats N] [--skip-baseline]`
 
-use rayon::prelude::*;
 use serde_json::json;
-use speed_advisor::model::batch::LANES;
 use speed_advisor::model::{
     simulate, simulate_baseline, simulate_batch, BumpShape, Metrics, OperatingPoint, Road,
     SimulationConfig, Vehicle,
@@ -88,10 +86,11 @@ fn main() {
                 .expect("valid points")
         }
     };
+    // The whole population at once, as the optimiser hands over a generation: the batch
+    // path spreads it over the pool's threads, each keeping its lanes busy.
     let batch = |points: &[OperatingPoint]| -> Vec<Metrics> {
-        points
-            .par_chunks(LANES)
-            .flat_map_iter(|c| simulate_batch(vehicle, road, c, &config))
+        simulate_batch(vehicle, road, points, &config)
+            .into_iter()
             .collect::<Result<Vec<Metrics>, _>>()
             .expect("valid points")
     };

@@ -365,8 +365,8 @@ impl Objective {
         Ok(self.evaluation(*point, metrics))
     }
 
-    /// Simulates and scores many points at once (in SIMD lanes, see `model::batch`); the
-    /// same results as [`Objective::evaluate`] on each, in order.
+    /// Simulates and scores many points at once (in SIMD lanes, on every thread of the pool,
+    /// see `model::batch`); the same results as [`Objective::evaluate`] on each, in order.
     pub fn evaluate_many(
         &self,
         points: &[OperatingPoint],
