@@ -174,12 +174,25 @@ impl<PT: Power, PS: Power> BatchCar<PT, PS> {
 #[inline(always)]
 fn axpy(x: &BatchState, k: &BatchState, h: f64) -> BatchState {
     let mut out = [[0.0; LANES]; 8];
-    for i in 0..8 {
-        for l in 0..LANES {
-            out[i][l] = x[i][l] + k[i][l] * h;
-        }
+    // One flat loop over the 64 values: as a nest over (state, lane), some builds vectorised
+    // across the states, gathering every vector from eight rows.
+    let (o, x, k) = (out.as_flattened_mut(), x.as_flattened(), k.as_flattened());
+    for j in 0..8 * LANES {
+        o[j] = x[j] + k[j] * h;
     }
     out
+}
+
+/// The RK4 update x += (k1 + 2 k2 + 2 k3 + k4) · h/6, lane by lane, as one flat loop (see
+/// [`axpy`]).
+#[inline(always)]
+fn rk4_update(x: &mut BatchState, k: [&BatchState; 4], sixth: f64) {
+    let x = x.as_flattened_mut();
+    let (k1, k2) = (k[0].as_flattened(), k[1].as_flattened());
+    let (k3, k4) = (k[2].as_flattened(), k[3].as_flattened());
+    for j in 0..8 * LANES {
+        x[j] += (k1[j] + (k2[j] + k3[j]) * 2.0 + k4[j]) * sixth;
+    }
 }
 
 /// Simulates every point and returns its metrics (or why it cannot be simulated), in order.
@@ -661,12 +674,7 @@ fn run_batch<PT: Power, PS: Power, B: BumpProfile, R: RunBound, const COMFORT: b
         let (k2, _) = car.derivative(&axpy(&x, &k1, half), &mid);
         let (k3, _) = car.derivative(&axpy(&x, &k2, half), &mid);
         let (k4, _) = car.derivative(&axpy(&x, &k3, dt), &end);
-        let sixth = dt / 6.0;
-        for i in 0..8 {
-            for l in 0..LANES {
-                x[i][l] += (k1[i][l] + (k2[i][l] + k3[i][l]) * 2.0 + k4[i][l]) * sixth;
-            }
-        }
+        rk4_update(&mut x, [&k1, &k2, &k3, &k4], dt / 6.0);
         let (derivative, forces) = car.derivative(&x, &end);
         let mut lift = [false; LANES];
         let mut load_front = [0.0; LANES];
