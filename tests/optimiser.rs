@@ -273,10 +273,11 @@ fn abandoning_losing_mutants_changes_no_result() {
                 };
                 let mut ia = ImmuneOptimiser::new(obj.clone(), bounds(), cfg, &[]).unwrap();
                 ia.run(|_| true);
-                (ia.trace().to_vec(), ia.population(), ia.evaluations())
+                // As printed: in paper mode the trace's violation is NaN (not computed).
+                format!("{:?}", (ia.trace(), ia.population(), ia.best()))
             };
             let (with, without) = (run(true), run(false));
-            assert_eq!((&with.0, &with.1), (&without.0, &without.1), "{mode}");
+            assert_eq!(with, without, "{mode}");
         }
     }
 }
@@ -302,13 +303,31 @@ fn skipping_unread_figures_changes_no_result() {
             };
             let mut ia = ImmuneOptimiser::new(obj.clone(), bounds(), cfg, &[]).unwrap();
             ia.run(|_| true);
-            (ia.trace().to_vec(), ia.population(), ia.evaluations())
+            // What the search read of each generation's best: point, F, affinity, rms.
+            let searched: Vec<_> = ia
+                .trace()
+                .iter()
+                .map(|t| {
+                    let b = t.best;
+                    (t.generation, b.point, b.objective, b.affinity, b.metrics.rms)
+                })
+                .collect();
+            let figures: Vec<Figures> = ia.trace().iter().map(|t| t.best.figures).collect();
+            let means: Vec<f64> = ia.trace().iter().map(|t| t.mean_affinity).collect();
+            let state = (searched, means, ia.population(), ia.evaluations());
+            (state, figures, *ia.best())
         };
-        let (skipped, full) = (run(true), run(false));
-        // The same search, bit for bit: every generation's best point, F, figures and mean
-        // affinity, the final population and the evaluation count.
+        let ((skipped, skipped_figures, best), (full, full_figures, full_best)) =
+            (run(true), run(false));
+        // The same search, bit for bit: every generation's best point, F and rms, the mean
+        // affinity, the final population and the evaluation count; and the same best, every
+        // figure included.
         assert_eq!(skipped, full);
-        let best = skipped.0.last().unwrap().best;
+        assert_eq!(best, full_best);
+        // The trace keeps what each search computed; the best asked for has every figure.
+        assert!(skipped_figures.iter().all(|&f| f == Figures::Paper));
+        assert!(full_figures.iter().all(|&f| f == Figures::Comfort));
+        assert_eq!(best.figures, Figures::Comfort);
         // What is published carries the figures of a full evaluation of its point, not the
         // defaults a skipped run leaves (zero MTVV, full tyre loads: "feasible").
         let again = obj.evaluate_many(&[best.point]).pop().unwrap().unwrap();
@@ -326,14 +345,6 @@ fn skipping_unread_figures_changes_no_result() {
             scalar.metrics.safety.min_tyre_load_ratio_front
         ));
         assert_eq!(best.feasible, scalar.feasible);
-        for t in &skipped.0 {
-            assert_eq!(
-                t.best.figures,
-                Figures::Comfort,
-                "generation {}",
-                t.generation
-            );
-        }
         // A candidate's run without the figures says so, and scores the same F.
         let cut = obj
             .evaluate_many_below(&[best.point], &[f64::INFINITY], Figures::Paper)

@@ -12,7 +12,7 @@ use crate::objective::{Evaluation, LimitedBy, Objective};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
-use std::sync::Arc;
+use std::sync::{Arc, OnceLock};
 use thiserror::Error;
 
 /// The algorithm's settings; defaults are docs/model.md's (values the paper leaves open marked *
@@ -50,7 +50,8 @@ pub struct ImmuneConfig {
     pub abandon_losing_mutants: bool,
     /// Leave out of each candidate's run the figures its objective does not read (the
     /// comfort and safety figures under the paper's F); the best point is evaluated again
-    /// with every figure whenever it changes, so what is published is complete. Exact: the
+    /// with every figure when it is asked for ([`ImmuneOptimiser::best`]), so what is
+    /// published is complete. Exact: the
     /// search is the same either way (`skipping_unread_figures_changes_no_result`). Not a
     /// parameter: it exists to test that claim.
     #[serde(default = "yes")]
@@ -144,7 +145,9 @@ pub enum StopReason {
 pub struct GenerationTrace {
     /// Generation number, 1-based (0 is the initial population).
     pub generation: usize,
-    /// Best antibody ever seen so far.
+    /// Best antibody ever seen so far, with the figures its run computed
+    /// ([`Evaluation::figures`]: in paper mode not the comfort and safety figures, which
+    /// [`ImmuneOptimiser::best`] adds).
     pub best: Evaluation,
     /// Mean affinity of this generation's population.
     pub mean_affinity: f64,
@@ -160,7 +163,11 @@ pub struct ImmuneOptimiser {
     config: ImmuneConfig,
     rng: ChaCha8Rng,
     population: Vec<Evaluation>,
+    /// The best antibody as the search scored it (its figures may be only the search's).
     best: Evaluation,
+    /// `best` with every figure, evaluated on first request: one run per best point asked
+    /// for, not one per change of the best (a serial run, with the other threads idle).
+    best_complete: OnceLock<Evaluation>,
     trace: Vec<GenerationTrace>,
     generation: usize,
     evaluations: u64,
@@ -214,7 +221,7 @@ impl ImmuneOptimiser {
         }
         let figures = candidate_figures(&objective, &config);
         let population = evaluate_all(&objective, &points, figures);
-        let best = with_every_figure(&objective, best_of(&population));
+        let best = best_of(&population);
         let mut optimiser = Self {
             objective,
             bounds,
@@ -223,6 +230,7 @@ impl ImmuneOptimiser {
             evaluations: population.len() as u64,
             population,
             best,
+            best_complete: OnceLock::new(),
             trace: Vec::with_capacity(config.generations + 1),
             generation: 0,
             stale_generations: 0,
@@ -355,7 +363,7 @@ impl ImmuneOptimiser {
 
         let generation_best = best_of(&self.population);
         if better(&generation_best, &self.best) {
-            self.best = with_every_figure(&self.objective, generation_best);
+            self.set_best(generation_best);
             self.stale_generations = 0;
         } else {
             self.stale_generations += 1;
@@ -409,7 +417,7 @@ impl ImmuneOptimiser {
         let figures = candidate_figures(&self.objective, &self.config);
         self.population = evaluate_all(&self.objective, &points, figures);
         self.evaluations += points.len() as u64;
-        self.best = with_every_figure(&self.objective, best_of(&self.population));
+        self.set_best(best_of(&self.population));
         self.stale_generations = 0;
         self.best_limit = None;
     }
@@ -424,9 +432,10 @@ impl ImmuneOptimiser {
     pub fn update_best_limited_by(&mut self) {
         let point = self.best.point;
         if self.best_limit.map(|(p, _)| p) != Some(point) {
+            let best = *self.best();
             self.best_limit = self
                 .objective
-                .limited_by(&self.best)
+                .limited_by(&best)
                 .ok()
                 .map(|limit| (point, limit));
         }
@@ -439,9 +448,17 @@ impl ImmuneOptimiser {
             .map(|(_, limit)| limit)
     }
 
-    /// The best antibody ever seen.
+    /// The best antibody ever seen, with every figure (evaluated again on the first call
+    /// after the best changed, if the search skipped some: one simulation).
     pub fn best(&self) -> &Evaluation {
-        &self.best
+        self.best_complete
+            .get_or_init(|| with_every_figure(&self.objective, self.best))
+    }
+
+    /// A new best antibody; its complete figures are evaluated when first asked for.
+    fn set_best(&mut self, best: Evaluation) {
+        self.best = best;
+        self.best_complete = OnceLock::new();
     }
 
     /// One summary per generation, the initial population first.
@@ -526,7 +543,7 @@ fn candidate_figures(objective: &Objective, config: &ImmuneConfig) -> Figures {
 /// `e` with every figure: evaluated again if its run skipped some. The batch lane's result
 /// depends on its point alone and the skipped figures feed nothing else, so the rms
 /// metrics, F and the objective come out the same as in `e`; only the figures are added.
-/// One more batch run per change of the best point.
+/// One more batch run for each best point asked for ([`ImmuneOptimiser::best`]).
 fn with_every_figure(objective: &Objective, e: Evaluation) -> Evaluation {
     if e.figures == Figures::Comfort {
         return e;
