@@ -309,7 +309,13 @@ fn skipping_unread_figures_changes_no_result() {
                 .iter()
                 .map(|t| {
                     let b = t.best;
-                    (t.generation, b.point, b.objective, b.affinity, b.metrics.rms)
+                    (
+                        t.generation,
+                        b.point,
+                        b.objective,
+                        b.affinity,
+                        b.metrics.rms,
+                    )
                 })
                 .collect();
             let figures: Vec<Figures> = ia.trace().iter().map(|t| t.best.figures).collect();
