@@ -51,9 +51,9 @@ pub struct ImmuneConfig {
     /// Leave out of each candidate's run the figures its objective does not read (the
     /// comfort and safety figures under the paper's F); the best point is evaluated again
     /// with every figure when it is asked for ([`ImmuneOptimiser::best`]), so what is
-    /// published is complete. Exact: the
-    /// search is the same either way (`skipping_unread_figures_changes_no_result`). Not a
-    /// parameter: it exists to test that claim.
+    /// published is complete. Exact: the search is the same either way
+    /// (`skipping_unread_figures_changes_no_result`). Not a parameter: it exists to test
+    /// that claim.
     #[serde(default = "yes")]
     pub skip_unread_figures: bool,
 }
