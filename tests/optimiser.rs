@@ -303,24 +303,24 @@ fn skipping_unread_figures_changes_no_result() {
             };
             let mut ia = ImmuneOptimiser::new(obj.clone(), bounds(), cfg, &[]).unwrap();
             ia.run(|_| true);
-            // What the search read of each generation's best: point, F, affinity, rms.
-            let searched: Vec<_> = ia
+            // What the search read of each generation: its best's point, F, affinity and
+            // rms, and the mean affinity; and, apart, the figures its best carries.
+            let (searched, figures): (Vec<_>, Vec<Figures>) = ia
                 .trace()
                 .iter()
                 .map(|t| {
                     let b = t.best;
-                    (
+                    let read = (
                         t.generation,
                         b.point,
                         b.objective,
                         b.affinity,
                         b.metrics.rms,
-                    )
+                    );
+                    ((read, t.mean_affinity), b.figures)
                 })
-                .collect();
-            let figures: Vec<Figures> = ia.trace().iter().map(|t| t.best.figures).collect();
-            let means: Vec<f64> = ia.trace().iter().map(|t| t.mean_affinity).collect();
-            let state = (searched, means, ia.population(), ia.evaluations());
+                .unzip();
+            let state = (searched, ia.population(), ia.evaluations());
             (state, figures, *ia.best())
         };
         let ((skipped, skipped_figures, best), (full, full_figures, full_best)) =
