@@ -2,7 +2,9 @@
 test_param_services.py: a Cyclone DDS client on the raw rq/.../rr/ topics, each request
 and reply carrying rmw_cyclonedds's 16-byte header (client id, sequence number), gets a
 parameter, sets it to a valid value, then to invalid ones; it reads /parameter_events and
-the advice for a field sent after the valid set. Prints one JSON object with what it saw.
+the advice for a field sent after the valid set. A second client, in a participant of its
+own, creates its response reader only after its request is out (the node must hold the
+response until it has matched that reader). Prints one JSON object with what it saw.
 
     usage: scenario_params_cyclone.py NODE_BINARY LOG_PATH
 Every wait is bounded; the node is stopped with SIGTERM at the end (and dies with this
@@ -38,6 +40,11 @@ NEW_LIMIT_MPS = 5.0
 # The client's 64-bit id in every request header (rmw_cyclonedds uses its writer's instance
 # handle); a reply must echo it with the request's sequence number.
 CLIENT_ID = 0x0123456789ABCDEF
+LATE_CLIENT_ID = 0x0FEDCBA987654321
+# How long the late client waits between its request and creating its response reader: far
+# longer than the node takes to answer, so a response sent at once is sent before the
+# node can have matched the reader.
+LATE_READER_DELAY_S = 1.0
 result = {"calls": [], "events": [], "advisories": [], "errors": []}
 
 
@@ -126,6 +133,33 @@ call("set_valid", set_w, set_r, set_request(ParameterValue_(type=PARAMETER_DOUBL
 call("set_negative", set_w, set_r, set_request(ParameterValue_(type=PARAMETER_DOUBLE, double_value=-1.0)))
 call("set_string", set_w, set_r, set_request(ParameterValue_(type=PARAMETER_STRING, string_value="fast")))
 call("get_after", get_w, get_r, GetParametersRequestCyclone_(names=[NAME]))
+
+# The late client. Its participant is not the first client's, so the node cannot take the
+# first client's response reader for its own.
+late_dp = DomainParticipant(0)
+late_w = DataWriter(late_dp, Topic(late_dp, "rq/speed_advisor/get_parametersRequest", GetParametersRequestCyclone_),
+                    qos=volatile)
+late = {"kind": "get_late_reader", "seq": 1, "reply": None, "other_replies": [], "after_reader_s": None}
+result["calls"].append(late)
+try:
+    wait_for_discovery(node, [late_w], [], what="the late client's request writer")
+except DiscoveryError as e:
+    result["errors"].append(str(e))
+    stop()
+    emit(2)
+late_w.write(GetParametersRequestCyclone_(guid=LATE_CLIENT_ID, seq=1, names=[NAME]))
+time.sleep(LATE_READER_DELAY_S)
+late_r = DataReader(late_dp, Topic(late_dp, "rr/speed_advisor/get_parametersReply", GetParametersReplyCyclone_),
+                    qos=volatile)
+reader_at = time.monotonic()
+while time.monotonic() < reader_at + 5.0 and late["reply"] is None:
+    for r in late_r.take(10):
+        if r.guid == LATE_CLIENT_ID and r.seq == 1:
+            late["reply"] = [value_of(v) for v in r.values]
+            late["after_reader_s"] = time.monotonic() - reader_at
+        else:
+            late["other_replies"].append({"guid": r.guid, "seq": r.seq})
+    time.sleep(0.01)
 
 until = time.monotonic() + 3.0
 while time.monotonic() < until and not result["events"]:

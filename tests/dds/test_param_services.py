@@ -9,7 +9,8 @@ private network namespace (loopback only; vendor/ros2-client/PATCH.md):
   (fastdds_params_peer.cpp, scenario_params_fastdds.py); it also sends a field on
   /speed_bump and reads its advice on /speed_advisory (UDP only).
 Each gets a parameter, sets it to a valid value, to a negative one and to a string (both
-refused with the reason), and gets it again."""
+refused with the reason), and gets it again. A second rmw_cyclonedds client creates its
+response reader only after its request is out, and still gets the response."""
 
 import os
 import subprocess
@@ -94,6 +95,18 @@ def test_invalid_set_is_refused_with_reason(runs, form, kind):
     results = reply(runs(form), kind)
     assert len(results) == 1 and not results[0]["successful"], results
     assert NAME in results[0]["reason"], results
+
+
+def test_response_waits_for_the_clients_response_reader(runs):
+    # A volatile writer never sends a reader what it wrote before it matched that reader. A
+    # client sees its own endpoints match, not the server's, so a server that answers at
+    # once can answer into the void (the CI failure of 2026-12-14); the node holds the
+    # response until the client's response reader is matched (vendor/ros2-client/PATCH.md).
+    run = runs("rmw_cyclonedds")
+    values = reply(run, "get_late_reader")
+    assert values == [{"type": PARAMETER_DOUBLE, "double": NEW_LIMIT_MPS, "string": ""}], values
+    # Released by the match, not sent blind when the wait ran out.
+    assert "did not match" not in run["node_log"], run["node_log"][-2000:]
 
 
 def test_valid_set_is_announced_on_parameter_events(runs):
