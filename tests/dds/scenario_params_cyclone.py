@@ -44,7 +44,7 @@ LATE_CLIENT_ID = 0x0FEDCBA987654321
 # How long the late client waits between its request and creating its response reader: far
 # longer than the node takes to answer, so a response sent at once is sent before the
 # node can have matched the reader.
-LATE_READER_DELAY_S = 1.0
+LATE_READER_DELAY_S = 0.5
 result = {"calls": [], "events": [], "advisories": [], "errors": []}
 
 
