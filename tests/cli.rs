@@ -188,6 +188,47 @@ fn params_prints_the_bundled_default_file() {
 }
 
 #[test]
+fn output_into_a_closed_pipe_is_not_an_error() {
+    // `speed-advisor … | head`: the reader may go before the output is written. That is the
+    // reader's choice; the command still exits 0, without a panic (println! panics).
+    for args in [
+        &["params"][..],
+        &["params", "--markdown"],
+        &[
+            "evaluate",
+            "--speed",
+            "8",
+            "--damping-front",
+            "900",
+            "--damping-rear",
+            "900",
+        ],
+        &[
+            "evaluate",
+            "--speed",
+            "8",
+            "--damping-front",
+            "900",
+            "--damping-rear",
+            "900",
+            "--json",
+        ],
+    ] {
+        let (reader, writer) = std::io::pipe().expect("a pipe");
+        drop(reader);
+        let out = bin()
+            .args(args)
+            .stdout(writer)
+            .stderr(std::process::Stdio::piped())
+            .output()
+            .expect("runs");
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        assert!(out.status.success(), "{args:?}: {:?}: {stderr}", out.status);
+        assert!(!stderr.contains("panicked"), "{args:?}: {stderr}");
+    }
+}
+
+#[test]
 fn bad_arguments_get_one_line_naming_them() {
     for (args, name) in [
         (

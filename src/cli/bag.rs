@@ -11,7 +11,6 @@ use speed_advisor::bag::{self, parameters_of, RunLog, RunLogOptions};
 use speed_advisor::msgs::{Header, OptimiserTrace, SpeedAdvisory, SpeedBump, Time};
 use speed_advisor::params::{Config, PARAMETERS};
 use speed_advisor::replay;
-use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 use std::time::{Duration, SystemTime, UNIX_EPOCH};
@@ -89,14 +88,8 @@ pub fn run(args: BagArgs) -> Result<ExitCode> {
             file,
             params: false,
         } => {
-            let mut out = std::io::stdout().lock();
             for path in bags_of(&file)? {
-                let text = bag::info(&path)?.to_string();
-                // A closed pipe (`| head`) is the reader's choice, not an error.
-                match out.write_all(text.as_bytes()) {
-                    Err(e) if e.kind() == std::io::ErrorKind::BrokenPipe => break,
-                    other => other.context("writing to stdout")?,
-                }
+                super::print_out(&bag::info(&path)?.to_string())?;
             }
             Ok(ExitCode::SUCCESS)
         }
@@ -106,19 +99,19 @@ pub fn run(args: BagArgs) -> Result<ExitCode> {
             }
             let reports = bag::recover_bag(&file)?;
             for report in &reports {
-                println!(
-                    "recovered {} messages ({} chunks) into {}",
+                super::print_out(&format!(
+                    "recovered {} messages ({} chunks) into {}\n",
                     report.messages,
                     report.chunks,
                     report.output.display()
-                );
+                ))?;
             }
-            println!(
-                "{}: {} file(s) recovered, {} rebuilt",
+            super::print_out(&format!(
+                "{}: {} file(s) recovered, {} rebuilt\n",
                 file.display(),
                 reports.len(),
                 bag::METADATA_FILE
-            );
+            ))?;
             Ok(ExitCode::SUCCESS)
         }
         BagCommand::Reindex { dir } => {
@@ -126,13 +119,13 @@ pub fn run(args: BagArgs) -> Result<ExitCode> {
                 bail!("{}: not a directory", dir.display());
             }
             let metadata = bag::reindex(&dir)?;
-            println!(
-                "{}: {} rebuilt: {} files, {} messages",
+            super::print_out(&format!(
+                "{}: {} rebuilt: {} files, {} messages\n",
                 dir.display(),
                 bag::METADATA_FILE,
                 metadata.files.len(),
                 metadata.message_count()
-            );
+            ))?;
             Ok(ExitCode::SUCCESS)
         }
         BagCommand::Recover { file, output } => {
@@ -143,12 +136,12 @@ pub fn run(args: BagArgs) -> Result<ExitCode> {
                 (Some(why), false) => format!("input cut short: {why}"),
                 (None, false) => "input had no summary".to_string(),
             };
-            println!(
-                "recovered {} messages ({} chunks) into {} ({state})",
+            super::print_out(&format!(
+                "recovered {} messages ({} chunks) into {} ({state})\n",
                 report.messages,
                 report.chunks,
                 report.output.display()
-            );
+            ))?;
             Ok(ExitCode::SUCCESS)
         }
         BagCommand::WriteDemo(args) => write_demo(&args),
@@ -196,11 +189,7 @@ fn recorded_params(path: &Path) -> Result<ExitCode> {
             missing.join(", ")
         );
     }
-    let mut out = std::io::stdout().lock();
-    match out.write_all(config.to_yaml().as_bytes()) {
-        Err(e) if e.kind() == std::io::ErrorKind::BrokenPipe => {}
-        other => other.context("writing to stdout")?,
-    }
+    super::print_out(&config.to_yaml())?;
     Ok(ExitCode::SUCCESS)
 }
 
@@ -357,20 +346,21 @@ fn write_demo(args: &DemoArgs) -> Result<ExitCode> {
         .context("creating the run log")?;
     let mut announced_file = None;
     let mut announced_flushed = 0;
-    let mut report = |log: &RunLog| {
+    let mut report = |log: &RunLog| -> Result<()> {
         let current = log.current_path().map(|p| p.to_path_buf());
         if current.is_some() && current != announced_file {
             if let Some(path) = &current {
-                println!("file {}", path.display());
+                super::print_out(&format!("file {}\n", path.display()))?;
             }
             announced_file = current;
         }
         if log.flushed_messages() != announced_flushed {
             announced_flushed = log.flushed_messages();
-            println!("flushed {announced_flushed}");
+            super::print_out(&format!("flushed {announced_flushed}\n"))?;
         }
+        Ok(())
     };
-    report(&log);
+    report(&log)?;
     for i in 0..args.messages {
         let t = clock(i);
         let (bump, advisory, trace, diagnostics) = demo_round(i, t);
@@ -380,15 +370,18 @@ fn write_demo(args: &DemoArgs) -> Result<ExitCode> {
         if let Some(d) = diagnostics {
             log.write_diagnostics(&d, t)?;
         }
-        report(&log);
+        report(&log)?;
         if args.interval_ms > 0 {
             std::thread::sleep(Duration::from_millis(args.interval_ms));
             log.flush_if_due(clock(i))?;
-            report(&log);
+            report(&log)?;
         }
     }
     let total = log.messages();
     let files = log.finish()?;
-    println!("finished {total} messages in {} files", files.len());
+    super::print_out(&format!(
+        "finished {total} messages in {} files\n",
+        files.len()
+    ))?;
     Ok(ExitCode::SUCCESS)
 }

@@ -69,9 +69,9 @@ pub fn run(args: EvaluateArgs) -> Result<ExitCode> {
     let evaluation = objective.evaluate(&point).map_err(explain)?;
     let report = EvaluationReport::new(&road, objective_config.mode, &evaluation);
     if args.json {
-        println!("{}", serde_json::to_string(&report)?);
+        super::print_out(&format!("{}\n", serde_json::to_string(&report)?))?;
     } else {
-        print!("{}", report.table());
+        super::print_out(&report.table())?;
     }
     Ok(ExitCode::SUCCESS)
 }

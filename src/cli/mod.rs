@@ -10,13 +10,14 @@ pub mod report;
 mod run;
 mod tradeoff;
 
-use anyhow::Result;
+use anyhow::{Context, Result};
 use clap::{Args, Parser, Subcommand};
 use speed_advisor::model::road::{defaults, BumpShape};
 use speed_advisor::model::{OperatingPoint, Road};
 use speed_advisor::optimiser::Range;
 use speed_advisor::params::Config;
 use speed_advisor::units::kmh_to_mps;
+use std::io::Write;
 use std::path::PathBuf;
 use std::process::ExitCode;
 
@@ -214,6 +215,16 @@ pub fn point_from(speed: f64, front: f64, rear: f64) -> OperatingPoint {
     }
 }
 
+/// Writes `text` to stdout, the one way every command prints its results. A closed pipe
+/// (`| head`) is the reader's choice, not an error: the rest of the text is dropped.
+pub fn print_out(text: &str) -> Result<()> {
+    let mut out = std::io::stdout().lock();
+    match out.write_all(text.as_bytes()).and_then(|()| out.flush()) {
+        Err(e) if e.kind() == std::io::ErrorKind::BrokenPipe => Ok(()),
+        other => other.context("writing to stdout"),
+    }
+}
+
 /// Runs the parsed command.
 pub fn run(cli: Cli) -> Result<ExitCode> {
     match cli.command {
@@ -223,14 +234,11 @@ pub fn run(cli: Cli) -> Result<ExitCode> {
         Command::Paper(args) => paper::run(args),
         Command::Params { markdown } => {
             let config = Config::default();
-            print!(
-                "{}",
-                if markdown {
-                    config.to_markdown()
-                } else {
-                    config.to_yaml()
-                }
-            );
+            print_out(&if markdown {
+                config.to_markdown()
+            } else {
+                config.to_yaml()
+            })?;
             Ok(ExitCode::SUCCESS)
         }
         Command::Replay(args) => replay::run(args),

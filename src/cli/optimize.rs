@@ -178,17 +178,16 @@ pub fn run(args: OptimizeArgs) -> Result<ExitCode> {
             elapsed_s,
             seed: config.optimiser.seed,
         };
-        println!("{}", serde_json::to_string(&report)?);
+        super::print_out(&format!("{}\n", serde_json::to_string(&report)?))?;
     } else {
-        print!("{}", best.table());
-        println!("limited by  {limited_by}");
-        println!(
-            "optimiser   {} generations, {} evaluations, {:.2} s, seed {}",
+        super::print_out(&format!(
+            "{}limited by  {limited_by}\noptimiser   {} generations, {} evaluations, {:.2} s, seed {}\n",
+            best.table(),
             optimiser.generation(),
             optimiser.evaluations(),
             elapsed_s,
             config.optimiser.seed
-        );
+        ))?;
     }
     Ok(ExitCode::SUCCESS)
 }

@@ -537,7 +537,7 @@ pub fn run(args: PaperArgs) -> Result<ExitCode> {
         let comfort = comfort_table(&results, objective);
         std::fs::write(args.out.join("comfort.md"), &comfort)?;
         if args.comfort_from_traces {
-            print!("{comfort}");
+            super::print_out(&comfort)?;
             return Ok(ExitCode::SUCCESS);
         }
     }
@@ -551,6 +551,6 @@ pub fn run(args: PaperArgs) -> Result<ExitCode> {
         config.simulation.dt_s
     );
     std::fs::write(args.out.join("table.md"), &md)?;
-    print!("{md}");
+    super::print_out(&md)?;
     Ok(ExitCode::SUCCESS)
 }

@@ -9,7 +9,6 @@ use speed_advisor::node::play::{self, PlayOptions, PLAYER_NODE_NAME};
 use speed_advisor::node::{self, ros_args::RosArgs, DEFAULT_NODE_NAME};
 use speed_advisor::params::{Config, ParamSet};
 use speed_advisor::replay::{self, ReplayOptions};
-use std::io::Write;
 use std::path::PathBuf;
 use std::process::ExitCode;
 
@@ -122,10 +121,10 @@ pub fn run(args: ReplayArgs) -> Result<ExitCode> {
                 report.topic, args.wait_for_subscriber
             );
         }
-        println!(
-            "published {} SpeedBump messages on {} (domain {}, node {PLAYER_NODE_NAME})",
+        super::print_out(&format!(
+            "published {} SpeedBump messages on {} (domain {}, node {PLAYER_NODE_NAME})\n",
             report.published, report.topic, report.domain_id
-        );
+        ))?;
         return Ok(ExitCode::SUCCESS);
     }
 
@@ -151,16 +150,12 @@ pub fn run(args: ReplayArgs) -> Result<ExitCode> {
     if let Some(origin_ns) = contents.start_ns() {
         replay::measure_times_from(&mut result.advisories, origin_ns);
     }
-    let mut out = std::io::stdout().lock();
     let text = if args.json {
         replay::json_lines(&result.advisories)?
     } else {
         replay::table(&result.advisories)
     };
-    match out.write_all(text.as_bytes()) {
-        Err(e) if e.kind() == std::io::ErrorKind::BrokenPipe => return Ok(ExitCode::SUCCESS),
-        other => other.context("writing to stdout")?,
-    }
+    super::print_out(&text)?;
     if !args.check {
         return Ok(ExitCode::SUCCESS);
     }
@@ -187,7 +182,7 @@ pub fn run(args: ReplayArgs) -> Result<ExitCode> {
         if args.json {
             eprintln!("{summary}");
         } else {
-            println!("{summary}");
+            super::print_out(&format!("{summary}\n"))?;
         }
         return Ok(ExitCode::SUCCESS);
     }

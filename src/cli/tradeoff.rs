@@ -335,13 +335,15 @@ pub fn run(args: TradeoffArgs) -> Result<ExitCode> {
         picture(path, &args, &rows)?;
     }
     if args.json {
-        println!("{}", serde_json::to_string(&rows)?);
+        super::print_out(&format!("{}\n", serde_json::to_string(&rows)?))?;
     } else {
-        print!("{}", table(&rows, args.passive_damping));
-        println!(
-            "optimiser   N {}, G {} per run, seed {}; two runs per limit, warm-started",
-            config.optimiser.population, config.optimiser.generations, config.optimiser.seed
-        );
+        super::print_out(&format!(
+            "{}optimiser   N {}, G {} per run, seed {}; two runs per limit, warm-started\n",
+            table(&rows, args.passive_damping),
+            config.optimiser.population,
+            config.optimiser.generations,
+            config.optimiser.seed
+        ))?;
     }
     Ok(ExitCode::SUCCESS)
 }
