@@ -191,33 +191,18 @@ fn params_prints_the_bundled_default_file() {
 fn output_into_a_closed_pipe_is_not_an_error() {
     // `speed-advisor … | head`: the reader may go before the output is written. That is the
     // reader's choice; the command still exits 0, without a panic (println! panics).
-    for args in [
-        &["params"][..],
-        &["params", "--markdown"],
-        &[
-            "evaluate",
-            "--speed",
-            "8",
-            "--damping-front",
-            "900",
-            "--damping-rear",
-            "900",
-        ],
-        &[
-            "evaluate",
-            "--speed",
-            "8",
-            "--damping-front",
-            "900",
-            "--damping-rear",
-            "900",
-            "--json",
-        ],
+    let point = "evaluate --speed 8 --damping-front 900 --damping-rear 900";
+    for line in [
+        "params".to_string(),
+        "params --markdown".to_string(),
+        point.to_string(),
+        format!("{point} --json"),
     ] {
+        let args: Vec<&str> = line.split(' ').collect();
         let (reader, writer) = std::io::pipe().expect("a pipe");
         drop(reader);
         let out = bin()
-            .args(args)
+            .args(&args)
             .stdout(writer)
             .stderr(std::process::Stdio::piped())
             .output()
