@@ -116,6 +116,12 @@ fn main() {
                 ..point
             })
             .collect();
+        // One untimed run first: a core that has been idle comes back slowly (measured here:
+        // the first two runs on a fresh pool took 1.3-1.4x as long), which would otherwise
+        // fall on the first shape's two-thread row only.
+        std::hint::black_box(simulate_batch_on(
+            best, true, &vehicle, &road, &many, &config,
+        ));
         let walls = (0..repeats)
             .map(|_| {
                 let start = std::time::Instant::now();
