@@ -13,7 +13,7 @@
 // compiled for the baseline instruction set.
 #![allow(clippy::needless_range_loop)]
 
-use super::comfort::{ComfortAccumulator, RideSample, RideSoFar};
+use super::comfort::{ComfortAccumulator, HeldRide, RideSample, RideSoFar};
 use super::dynamics::{
     small_angle_polynomial, small_angle_sin_cos, HalfCar, SmallAngleTrig, Suspension,
     SMALL_ANGLE_LIMIT_RAD,
@@ -244,6 +244,10 @@ impl RunBound for NoBound {
 
 /// Steps between two checks of the cutoff.
 const CUTOFF_CHECK_STEPS: u64 = 512;
+
+/// Samples the batch's comfort accumulator holds back and takes at once (see [`HeldRide`]):
+/// measured here, 16 and 32 gave the same, 8 less.
+const HELD_SAMPLES: usize = 32;
 
 /// [`simulate_batch`] with a cutoff: `Ok(None)` for a run abandoned because `bound` proves
 /// that its objective would exceed its entry of `thresholds` (+∞ never abandons). Whether a
@@ -572,8 +576,10 @@ fn run_batch<PT: Power, PS: Power, B: BumpProfile, R: RunBound, const COMFORT: b
     let static_rear = vehicle.static_tyre_load_rear_n;
     let mut road = LaneSampler::new(sampler, [sampler.speed(); LANES], half);
     let mut acc = RmsLanes::<LANES>::default();
-    let mut ride = ComfortAccumulator::<LANES>::new(config.seats, dt)
-        .with_tyre_forces(static_front, static_rear);
+    let mut ride = HeldRide::<LANES, HELD_SAMPLES>::new(
+        ComfortAccumulator::<LANES>::new(config.seats, dt)
+            .with_tyre_forces(static_front, static_rear),
+    );
     let mut lanes_state = [Lane::Free; LANES];
     // Each lane's steps since its run started (an integer, exact in f64: its time is
     // `elapsed · dt`, as in a fresh batch's `step as f64 · dt`).
@@ -607,14 +613,15 @@ fn run_batch<PT: Power, PS: Power, B: BumpProfile, R: RunBound, const COMFORT: b
                         break;
                     };
                     acc.restart_lane(l);
+                    let ride = ride.flushed();
                     ride.restart_lane(l);
                     // A run with no sample is its empty metrics; one that loses before its
                     // first sample (in the comfort objective, on its speed alone) is not
                     // simulated at all.
                     if job.steps == 0 {
-                        let metrics = acc.lane(l).finish_run(&ride, l, None, job.window_s);
+                        let metrics = acc.lane(l).finish_run(ride, l, None, job.window_s);
                         out.push((job.index, Some(metrics)));
-                    } else if loses(&acc, &ride, l, job) {
+                    } else if loses(&acc, ride, l, job) {
                         out.push((job.index, None));
                     } else {
                         let inputs = road.restart_lane(l, job.point.speed_mps);
@@ -697,8 +704,8 @@ fn run_batch<PT: Power, PS: Power, B: BumpProfile, R: RunBound, const COMFORT: b
             &active,
         );
         if COMFORT {
-            ride.observe_with_trig(
-                &RideSample {
+            ride.push(
+                RideSample {
                     body_acceleration_mps2: derivative[1],
                     pitch_rad: x[2],
                     pitch_rate_radps: x[3],
@@ -708,8 +715,8 @@ fn run_batch<PT: Power, PS: Power, B: BumpProfile, R: RunBound, const COMFORT: b
                     deflection_front_m: forces.deflection_front,
                     deflection_rear_m: forces.deflection_rear,
                 },
-                &forces.pitch_sin,
-                &forces.pitch_cos,
+                forces.pitch_sin,
+                forces.pitch_cos,
             );
         }
         for l in 0..LANES {
@@ -727,7 +734,8 @@ fn run_batch<PT: Power, PS: Power, B: BumpProfile, R: RunBound, const COMFORT: b
             };
             let samples = taken[l];
             if let Some(w) = watch {
-                if w.is_due(samples) && w.check(samples, Tally::of(&acc.lane(l), &ride, l)) {
+                if w.is_due(samples) && w.check(samples, Tally::of(&acc.lane(l), ride.flushed(), l))
+                {
                     *stop_at = w.settled().map_or(*stop_at, |e| e.samples);
                 }
             }
@@ -735,12 +743,14 @@ fn run_batch<PT: Power, PS: Power, B: BumpProfile, R: RunBound, const COMFORT: b
             let index = job.index;
             let ended = if samples == *stop_at {
                 Some(Some(acc.lane(l).finish_run(
-                    &ride,
+                    ride.flushed(),
                     l,
                     watch.as_ref(),
                     job.window_s,
                 )))
-            } else if samples.is_multiple_of(CUTOFF_CHECK_STEPS) && loses(&acc, &ride, l, job) {
+            } else if samples.is_multiple_of(CUTOFF_CHECK_STEPS)
+                && loses(&acc, ride.flushed(), l, job)
+            {
                 Some(None)
             } else {
                 None

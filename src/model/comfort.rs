@@ -677,6 +677,70 @@ impl<const L: usize> ComfortAccumulator<L> {
     }
 }
 
+/// A [`ComfortAccumulator`] that holds its samples back and takes them `N` at a time, in order,
+/// or at once when its figures are read: they can be read only through
+/// [`HeldRide::flushed`], so no figure is ever read without every sample so far. The calls
+/// are the same and in the same order, so every figure is bit for bit that of taking each
+/// sample at once. Why: the batch path takes one sample per step, between two steps'
+/// derivatives, where the accumulator's long chains of dependent filter sections held up the
+/// processor's reordering window; back to back, a block of samples costs less.
+#[derive(Clone, Debug)]
+pub struct HeldRide<const L: usize, const N: usize> {
+    ride: ComfortAccumulator<L>,
+    held: [(RideSample<L>, Lanes<L>, Lanes<L>); N],
+    len: usize,
+}
+
+impl<const L: usize, const N: usize> HeldRide<L, N> {
+    /// `ride`, holding nothing yet.
+    pub fn new(ride: ComfortAccumulator<L>) -> Self {
+        let zero = [0.0; L];
+        let sample = RideSample {
+            body_acceleration_mps2: zero,
+            pitch_rad: zero,
+            pitch_rate_radps: zero,
+            pitch_acceleration_radps2: zero,
+            tyre_load_ratio_front: zero,
+            tyre_load_ratio_rear: zero,
+            deflection_front_m: zero,
+            deflection_rear_m: zero,
+        };
+        Self {
+            ride,
+            held: [(sample, zero, zero); N],
+            len: 0,
+        }
+    }
+
+    /// Takes one sample, with sin θ and cos θ of its pitch, as
+    /// [`ComfortAccumulator::observe_with_trig`] does (later, with the next ones).
+    #[inline(always)]
+    pub fn push(&mut self, sample: RideSample<L>, sin: Lanes<L>, cos: Lanes<L>) {
+        self.held[self.len] = (sample, sin, cos);
+        self.len += 1;
+        if self.len == N {
+            self.take_held();
+        }
+    }
+
+    #[inline(always)]
+    fn take_held(&mut self) {
+        for (sample, sin, cos) in &self.held[..self.len] {
+            self.ride.observe_with_trig(sample, sin, cos);
+        }
+        self.len = 0;
+    }
+
+    /// The accumulator, every sample so far taken.
+    #[inline(always)]
+    pub fn flushed(&mut self) -> &mut ComfortAccumulator<L> {
+        if self.len > 0 {
+            self.take_held();
+        }
+        &mut self.ride
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -776,6 +840,45 @@ mod tests {
             let analog = s.response(0.0).norm();
             let digital = s.bilinear(1e-3).response(0.0, 1e-3).norm();
             assert!((analog - digital).abs() < 1e-9, "{analog} vs {digital}");
+        }
+    }
+
+    #[test]
+    fn held_samples_give_every_figure_bit_for_bit() {
+        let seats = SeatPositions::default();
+        let mut direct = ComfortAccumulator::<2>::new(seats, 1e-3);
+        let mut held = HeldRide::<2, 5>::new(ComfortAccumulator::<2>::new(seats, 1e-3));
+        let mut x = 0.377_f64;
+        for k in 1..=2500_u64 {
+            // A logistic map: irregular input, and a restart of lane 1 now and then.
+            x = 3.9 * x * (1.0 - x);
+            let s = RideSample {
+                body_acceleration_mps2: [x - 0.5, 0.5 - x * x],
+                pitch_rad: [0.01 * x, -0.02 * x],
+                pitch_rate_radps: [0.3 * x, 0.1 - x],
+                pitch_acceleration_radps2: [2.0 * x - 1.0, x],
+                tyre_load_ratio_front: [1.0 + x, 1.5 - x],
+                tyre_load_ratio_rear: [0.5 + x, 1.0 - x * 0.5],
+                deflection_front_m: [0.02 * x, -0.03 * x],
+                deflection_rear_m: [-0.01 * x, 0.04 * x],
+            };
+            let (sin, cos): (Vec<f64>, Vec<f64>) =
+                s.pitch_rad.iter().map(|&p| small_angle_sin_cos(p)).unzip();
+            direct.observe(&s);
+            held.push(s, [sin[0], sin[1]], [cos[0], cos[1]]);
+            // Read at steps that are and are not multiples of the held count.
+            if k % 7 == 0 || k % 500 == 0 {
+                let ride = held.flushed();
+                for l in 0..2 {
+                    assert_eq!(ride.so_far(l), direct.so_far(l), "step {k} lane {l}");
+                    assert_eq!(ride.finish(l, k), direct.finish(l, k), "step {k} lane {l}");
+                    assert_eq!(ride.lane_sums(l), direct.lane_sums(l), "step {k} lane {l}");
+                }
+            }
+            if k % 613 == 0 {
+                held.flushed().restart_lane(1);
+                direct.restart_lane(1);
+            }
         }
     }
 }
