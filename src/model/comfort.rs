@@ -869,10 +869,12 @@ mod tests {
             // Read at steps that are and are not multiples of the held count.
             if k % 7 == 0 || k % 500 == 0 {
                 let ride = held.flushed();
+                // As printed: `{:?}` tells -0 from +0, where `==` would not.
+                let figures = |r: &ComfortAccumulator<2>, l: usize| {
+                    format!("{:?}", (r.so_far(l), r.finish(l, k), r.lane_sums(l)))
+                };
                 for l in 0..2 {
-                    assert_eq!(ride.so_far(l), direct.so_far(l), "step {k} lane {l}");
-                    assert_eq!(ride.finish(l, k), direct.finish(l, k), "step {k} lane {l}");
-                    assert_eq!(ride.lane_sums(l), direct.lane_sums(l), "step {k} lane {l}");
+                    assert_eq!(figures(ride, l), figures(&direct, l), "step {k} lane {l}");
                 }
             }
             if k % 613 == 0 {
