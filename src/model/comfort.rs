@@ -734,9 +734,7 @@ impl<const L: usize, const N: usize> HeldRide<L, N> {
     /// The accumulator, every sample so far taken.
     #[inline(always)]
     pub fn flushed(&mut self) -> &mut ComfortAccumulator<L> {
-        if self.len > 0 {
-            self.take_held();
-        }
+        self.take_held();
         &mut self.ride
     }
 }
@@ -862,10 +860,9 @@ mod tests {
                 deflection_front_m: [0.02 * x, -0.03 * x],
                 deflection_rear_m: [-0.01 * x, 0.04 * x],
             };
-            let (sin, cos): (Vec<f64>, Vec<f64>) =
-                s.pitch_rad.iter().map(|&p| small_angle_sin_cos(p)).unzip();
+            let trig = s.pitch_rad.map(small_angle_sin_cos);
             direct.observe(&s);
-            held.push(s, [sin[0], sin[1]], [cos[0], cos[1]]);
+            held.push(s, trig.map(|t| t.0), trig.map(|t| t.1));
             // Read at steps that are and are not multiples of the held count.
             if k % 7 == 0 || k % 500 == 0 {
                 let ride = held.flushed();
