@@ -246,7 +246,7 @@ impl RunBound for NoBound {
 const CUTOFF_CHECK_STEPS: u64 = 512;
 
 /// Samples the batch's comfort accumulator holds back and takes at once (see [`HeldRide`]):
-/// measured here, 16 and 32 gave the same, 8 less.
+/// measured here, 16 gave about the same as 32, and 8 less (BENCHMARKS.md, session 8).
 const HELD_SAMPLES: usize = 32;
 
 /// [`simulate_batch`] with a cutoff: `Ok(None)` for a run abandoned because `bound` proves
