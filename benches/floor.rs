@@ -42,6 +42,123 @@ unsafe fn vsqrtpd_s_per_value(iterations: usize) -> f64 {
     elapsed / (iterations * CHAINS * 4) as f64
 }
 
+/// The same with 8-lane AVX-512 `vsqrtpd` (the batch path has no AVX-512 kernel: this row says
+/// what its square roots would cost).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f")]
+unsafe fn vsqrtpd_512_s_per_value(iterations: usize) -> f64 {
+    use std::arch::x86_64::*;
+    let one = _mm512_set1_pd(1.0);
+    let mut x: [__m512d; CHAINS] = std::array::from_fn(|i| _mm512_set1_pd(2.0 + i as f64));
+    let start = now_s();
+    for _ in 0..iterations {
+        for xi in &mut x {
+            *xi = _mm512_sqrt_pd(_mm512_add_pd(*xi, one));
+        }
+    }
+    let elapsed = now_s() - start;
+    for xi in x {
+        let mut lanes = [0.0; 8];
+        _mm512_storeu_pd(lanes.as_mut_ptr(), xi);
+        assert!(lanes
+            .iter()
+            .all(|v| (v - 1.618_033_988_749_895).abs() < 1e-9));
+    }
+    elapsed / (iterations * CHAINS * 8) as f64
+}
+
+/// The candidate for AVX-512 machines: a square root from `vrsqrt14pd` (14 bits), two
+/// Goldschmidt steps and a final Newton step, rounded exactly as `vsqrtpd` rounds by testing
+/// its two neighbours (8 lanes; for 0 and positive normal inputs, which is all the springs
+/// give). Exact, so a kernel could use it without changing a result: this row says whether it
+/// would be faster.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f")]
+#[inline]
+unsafe fn newton_sqrt_512(x: std::arch::x86_64::__m512d) -> std::arch::x86_64::__m512d {
+    use std::arch::x86_64::*;
+    let half = _mm512_set1_pd(0.5);
+    let y = _mm512_rsqrt14_pd(x);
+    // g → √x and h → 1/(2√x), each step squaring the relative error (2^-14, 2^-28, 2^-56).
+    let (mut g, mut h) = (_mm512_mul_pd(x, y), _mm512_mul_pd(half, y));
+    for _ in 0..2 {
+        let r = _mm512_fnmadd_pd(g, h, half);
+        g = _mm512_fmadd_pd(g, r, g);
+        h = _mm512_fmadd_pd(h, r, h);
+    }
+    let s = _mm512_fmadd_pd(_mm512_fnmadd_pd(g, g, x), h, g);
+    // s is within an ulp of √x. With r = x − s² (exact under FMA) and u⁺, u⁻ the gaps to s's
+    // neighbours, s is the rounded √x iff −s·u⁻ < r ≤ s·u⁺ (r, s·u± are multiples of u±²,
+    // and √x is never a midpoint); otherwise the neighbour on r's side is.
+    let bits = _mm512_castpd_si512(s);
+    let one = _mm512_set1_epi64(1);
+    let up = _mm512_castsi512_pd(_mm512_add_epi64(bits, one));
+    let down = _mm512_castsi512_pd(_mm512_sub_epi64(bits, one));
+    let r = _mm512_fnmadd_pd(s, s, x);
+    let above = _mm512_mul_pd(s, _mm512_sub_pd(up, s));
+    let below = _mm512_mul_pd(s, _mm512_sub_pd(down, s));
+    let s = _mm512_mask_blend_pd(_mm512_cmp_pd_mask::<_CMP_GT_OQ>(r, above), s, up);
+    let s = _mm512_mask_blend_pd(_mm512_cmp_pd_mask::<_CMP_LE_OQ>(r, below), s, down);
+    // √0 = 0 (the reciprocal square root of 0 is infinite).
+    _mm512_mask_blend_pd(
+        _mm512_cmp_pd_mask::<_CMP_EQ_OQ>(x, _mm512_setzero_pd()),
+        s,
+        x,
+    )
+}
+
+/// Seconds per square root of [`newton_sqrt_512`], after checking it bit for bit against
+/// `f64::sqrt` on about 2^20 inputs: spring-sized ones, squares and their neighbours, and 0.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f")]
+unsafe fn newton_sqrt_512_s_per_value(iterations: usize) -> f64 {
+    use std::arch::x86_64::*;
+    let mut state: u64 = 0x9e37_79b9_7f4a_7c15;
+    let mut next = || {
+        state ^= state << 13;
+        state ^= state >> 7;
+        state ^= state << 17;
+        state
+    };
+    let mut inputs = vec![0.0];
+    while inputs.len() < 1 << 20 {
+        // Any mantissa, exponents from 2^-60 to 2^60: far wider than a deflection in metres.
+        let x = f64::from_bits(((1023 - 60 + next() % 120) << 52) | (next() >> 12));
+        let square = x * x;
+        for d in [-1i64, 0, 1] {
+            inputs.push(f64::from_bits(square.to_bits().wrapping_add_signed(d)));
+        }
+        inputs.push(x);
+    }
+    for chunk in inputs.chunks_exact(8) {
+        let mut lanes = [0.0; 8];
+        _mm512_storeu_pd(
+            lanes.as_mut_ptr(),
+            newton_sqrt_512(_mm512_loadu_pd(chunk.as_ptr())),
+        );
+        for (x, s) in chunk.iter().zip(lanes) {
+            assert_eq!(s.to_bits(), x.sqrt().to_bits(), "√{x:e}");
+        }
+    }
+    let one = _mm512_set1_pd(1.0);
+    let mut x: [__m512d; CHAINS] = std::array::from_fn(|i| _mm512_set1_pd(2.0 + i as f64));
+    let start = now_s();
+    for _ in 0..iterations {
+        for xi in &mut x {
+            *xi = newton_sqrt_512(_mm512_add_pd(*xi, one));
+        }
+    }
+    let elapsed = now_s() - start;
+    for xi in x {
+        let mut lanes = [0.0; 8];
+        _mm512_storeu_pd(lanes.as_mut_ptr(), xi);
+        assert!(lanes
+            .iter()
+            .all(|v| (v - 1.618_033_988_749_895).abs() < 1e-9));
+    }
+    elapsed / (iterations * CHAINS * 8) as f64
+}
+
 /// The same with scalar `sqrtsd` (one value per instruction, what the core path uses), and
 /// with 2-lane SSE2 `sqrtpd`.
 #[cfg(target_arch = "x86_64")]
@@ -112,5 +229,25 @@ fn main() {
                 .collect(),
         );
         row("AVX2 `vsqrtpd` (4 lanes)", avx2);
+    }
+    #[cfg(target_arch = "x86_64")]
+    if is_x86_feature_detected!("avx512f") {
+        // SAFETY: AVX-512 F is present (checked above).
+        let avx512 = median(
+            (0..repeats)
+                .map(|_| unsafe { vsqrtpd_512_s_per_value(iterations) })
+                .collect(),
+        );
+        row("AVX-512 `vsqrtpd` (8 lanes)", avx512);
+        // SAFETY: as above.
+        let newton = median(
+            (0..repeats)
+                .map(|_| unsafe { newton_sqrt_512_s_per_value(iterations) })
+                .collect(),
+        );
+        row(
+            "AVX-512 `vrsqrt14pd` + Newton, rounded exactly (8 lanes)",
+            newton,
+        );
     }
 }

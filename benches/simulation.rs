@@ -1,7 +1,8 @@
 //! Benchmark: one 120 s unbounded-field evaluation at dt = 1 ms, per shape.
 //! Run: `cargo bench --bench simulation` (prints ns per RK4 step and ms per evaluation,
 //! median of the repeats, in the thread's CPU time: see `now_s`; the row on every thread in
-//! wall time).
+//! wall time). The one-thread paths take turns within each repeat, so every ratio is to a
+//! baseline measured alongside it.
 
 use speed_advisor::model::batch::{simulate_batch_on, Kernel, LANES};
 use speed_advisor::model::{
@@ -32,39 +33,6 @@ fn main() {
     println!("|---|---|---|---|---|---|---|");
     for shape in BumpShape::ALL {
         let road = Road::new(shape);
-        let mut baseline_s = 0.0;
-        let mut core_s = 0.0;
-        for (name, path) in [
-            ("baseline (scalar, powf, libm)", simulate_baseline as Sim),
-            ("core", simulate as Sim),
-        ] {
-            let mut times = Vec::new();
-            let mut steps = 0;
-            for _ in 0..repeats {
-                let start = now_s();
-                let m = path(&vehicle, &road, &point, &config).expect("valid run");
-                times.push(now_s() - start);
-                steps = m.samples;
-                std::hint::black_box(m);
-            }
-            let t = median(times);
-            if baseline_s == 0.0 {
-                baseline_s = t;
-            } else {
-                core_s = t;
-            }
-            println!(
-                "| {shape} | {name} | {steps} | {:.1} | {:.2} | {:.2}x | {} |",
-                t * 1e9 / steps as f64,
-                t * 1e3,
-                baseline_s / t,
-                if core_s == 0.0 {
-                    String::from("-")
-                } else {
-                    format!("{:.2}x", core_s / t)
-                }
-            );
-        }
         // The batch path: LANES points at once; per-antibody figures.
         let points: Vec<OperatingPoint> = (0..LANES)
             .map(|l| OperatingPoint {
@@ -73,32 +41,62 @@ fn main() {
             })
             .collect();
         let steps = config.steps(config.horizon_s);
-        // Every kernel this processor has, with the comfort figures (as the optimiser runs
-        // them) and, for the best kernel, without them: their price per step. The best
-        // kernel's two variants run alternately, one of each per repeat, so that a change in
-        // the shared machine's speed falls on both alike; the price is the median of the
-        // repeats' ratios.
+        // Every one-thread path: the two one-point paths, every kernel this processor has
+        // with the comfort figures (as the optimiser runs them) and, for the best kernel,
+        // without them. Each repeat runs every path once, in turn, so that a change in the
+        // shared machine's speed falls on all alike; each row is the median of its repeats,
+        // and the comfort figures' price is the median of the repeats' paired ratios.
         let best = Kernel::best();
-        let time = |kernel: Kernel, comfort: bool| {
+        let one_point = |path: Sim| {
+            let start = now_s();
+            let m = path(&vehicle, &road, &point, &config).expect("valid run");
+            let t = now_s() - start;
+            assert_eq!(m.samples, steps, "a run of the whole horizon");
+            std::hint::black_box(m);
+            t
+        };
+        let batch = |kernel: Kernel, comfort: bool| {
             let start = now_s();
             let m = simulate_batch_on(kernel, comfort, &vehicle, &road, &points, &config);
             let t = (now_s() - start) / LANES as f64;
             std::hint::black_box(m);
             t
         };
-        let mut rows: Vec<(Kernel, String, f64)> = Vec::new();
-        for kernel in Kernel::available().into_iter().filter(|&k| k != best) {
-            let times = (0..repeats).map(|_| time(kernel, true)).collect();
-            rows.push((kernel, String::new(), median(times)));
-        }
-        let (mut with, mut without, mut ratios) = (Vec::new(), Vec::new(), Vec::new());
+        let kernels = Kernel::available();
+        let best_index = kernels.iter().position(|&k| k == best).unwrap_or(0);
+        let (mut baseline, mut core) = (Vec::new(), Vec::new());
+        let mut with: Vec<Vec<f64>> = vec![Vec::new(); kernels.len()];
+        let (mut without, mut ratios) = (Vec::new(), Vec::new());
         for _ in 0..repeats {
-            let (a, b) = (time(best, true), time(best, false));
-            with.push(a);
+            baseline.push(one_point(simulate_baseline));
+            core.push(one_point(simulate));
+            for (k, &kernel) in kernels.iter().enumerate() {
+                with[k].push(batch(kernel, true));
+            }
+            let b = batch(best, false);
             without.push(b);
-            ratios.push(a / b);
+            ratios.push(with[best_index].last().copied().unwrap_or(b) / b);
         }
-        rows.push((best, String::new(), median(with)));
+        let (baseline_s, core_s) = (median(baseline), median(core));
+        let row = |name: String, t: f64, vs_core: String| {
+            println!(
+                "| {shape} | {name} | {steps} | {:.1} | {:.2} | {:.2}x | {vs_core} |",
+                t * 1e9 / steps as f64,
+                t * 1e3,
+                baseline_s / t,
+            );
+        };
+        row(
+            "baseline (scalar, powf, libm)".into(),
+            baseline_s,
+            "-".into(),
+        );
+        row("core".into(), core_s, "1.00x".into());
+        let mut rows: Vec<(Kernel, String, f64)> = kernels
+            .iter()
+            .zip(with)
+            .map(|(&kernel, times)| (kernel, String::new(), median(times)))
+            .collect();
         rows.push((
             best,
             format!(
@@ -137,12 +135,10 @@ fn main() {
             median(walls),
         ));
         for (kernel, extra, t) in rows {
-            println!(
-                "| {shape} | core, {LANES} lanes, {kernel:?} (per antibody){extra} | {steps} | {:.1} | {:.2} | {:.2}x | {:.2}x |",
-                t * 1e9 / steps as f64,
-                t * 1e3,
-                baseline_s / t,
-                core_s / t
+            row(
+                format!("core, {LANES} lanes, {kernel:?} (per antibody){extra}"),
+                t,
+                format!("{:.2}x", core_s / t),
             );
         }
     }

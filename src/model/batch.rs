@@ -26,8 +26,8 @@ use super::vehicle::{with_powers, Power, Vehicle};
 use rayon::prelude::*;
 use std::sync::atomic::{AtomicUsize, Ordering};
 
-/// Points per batch. Eight f64 lanes fill two AVX2 registers (or one AVX-512 register) and
-/// give enough independent work to hide the latency of the square roots.
+/// Points per batch. Eight f64 lanes fill two AVX2 registers and give enough independent work
+/// to hide the latency of the square roots.
 pub const LANES: usize = 8;
 
 type Lanes = [f64; LANES];
@@ -286,16 +286,17 @@ pub fn simulate_batch_below<R: RunBound>(
 pub enum Kernel {
     /// The target's baseline (SSE2 on x86_64: 2 lanes of f64 per instruction).
     Baseline,
-    /// AVX2 (4 lanes per instruction).
+    /// AVX2 (4 lanes per instruction). There is no AVX-512 kernel: on the one processor with
+    /// AVX-512 measured here (a Xeon, CPU family 6 model 85) it ran 13-28 % slower than this
+    /// one, and an 8-lane `vsqrtpd` took longer per value than a 4-lane one (BENCHMARKS.md,
+    /// session 9).
     Avx2,
-    /// AVX-512 F/DQ/VL (8 lanes per instruction: one batch per register).
-    Avx512,
 }
 
 impl Kernel {
     /// Every kernel this processor can run, baseline first.
     pub fn available() -> Vec<Kernel> {
-        [Kernel::Baseline, Kernel::Avx2, Kernel::Avx512]
+        [Kernel::Baseline, Kernel::Avx2]
             .into_iter()
             .filter(|k| k.is_available())
             .collect()
@@ -307,12 +308,6 @@ impl Kernel {
             Kernel::Baseline => true,
             #[cfg(target_arch = "x86_64")]
             Kernel::Avx2 => std::arch::is_x86_feature_detected!("avx2"),
-            #[cfg(target_arch = "x86_64")]
-            Kernel::Avx512 => {
-                std::arch::is_x86_feature_detected!("avx512f")
-                    && std::arch::is_x86_feature_detected!("avx512dq")
-                    && std::arch::is_x86_feature_detected!("avx512vl")
-            }
             #[cfg(not(target_arch = "x86_64"))]
             _ => false,
         }
@@ -471,24 +466,11 @@ fn run_batch_on<PT: Power, PS: Power, B: BumpProfile, R: RunBound, const COMFORT
     queue: &JobQueue,
 ) -> Vec<(usize, Option<Metrics>)> {
     #[cfg(target_arch = "x86_64")]
-    match kernel {
-        // SAFETY: `Kernel::is_available` has found the processor's support for it.
-        Kernel::Avx512 if kernel.is_available() => {
-            return unsafe {
-                run_batch_avx512::<_, _, _, _, COMFORT>(
-                    vehicle, road, car, sampler, config, bound, queue,
-                )
-            };
-        }
-        // SAFETY: as above.
-        Kernel::Avx2 if kernel.is_available() => {
-            return unsafe {
-                run_batch_avx2::<_, _, _, _, COMFORT>(
-                    vehicle, road, car, sampler, config, bound, queue,
-                )
-            };
-        }
-        _ => {}
+    if kernel == Kernel::Avx2 && kernel.is_available() {
+        // SAFETY: `Kernel::is_available` has found the processor's support for AVX2.
+        return unsafe {
+            run_batch_avx2::<_, _, _, _, COMFORT>(vehicle, road, car, sampler, config, bound, queue)
+        };
     }
     let _ = kernel;
     run_batch::<_, _, _, _, COMFORT>(vehicle, road, car, sampler, config, bound, queue)
@@ -498,29 +480,6 @@ fn run_batch_on<PT: Power, PS: Power, B: BumpProfile, R: RunBound, const COMFORT
 #[allow(clippy::too_many_arguments)]
 #[target_feature(enable = "avx2")]
 unsafe fn run_batch_avx2<PT: Power, PS: Power, B: BumpProfile, R: RunBound, const COMFORT: bool>(
-    vehicle: &Vehicle,
-    road: &Road,
-    car: &mut BatchCar<PT, PS>,
-    sampler: &RoadSampler<B>,
-    config: &SimulationConfig,
-    bound: &R,
-    queue: &JobQueue,
-) -> Vec<(usize, Option<Metrics>)> {
-    run_batch::<_, _, _, _, COMFORT>(vehicle, road, car, sampler, config, bound, queue)
-}
-
-// AVX-512 implies FMA in the target-feature sense, but Rust never contracts a multiply and an
-// add into one, so the rounding is still that of the other kernels.
-#[cfg(target_arch = "x86_64")]
-#[allow(clippy::too_many_arguments)]
-#[target_feature(enable = "avx512f,avx512dq,avx512vl")]
-unsafe fn run_batch_avx512<
-    PT: Power,
-    PS: Power,
-    B: BumpProfile,
-    R: RunBound,
-    const COMFORT: bool,
->(
     vehicle: &Vehicle,
     road: &Road,
     car: &mut BatchCar<PT, PS>,
