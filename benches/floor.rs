@@ -15,31 +15,45 @@ const SQRTS_PER_ANTIBODY_STEP: f64 = 24.0;
 /// a few times its issue interval).
 const CHAINS: usize = 12;
 
-/// Seconds per square root (one f64 value), measured on `iterations` rounds of `CHAINS`
-/// 4-lane `vsqrtpd` each.
+/// Seconds per value of `$step` (a square root of every lane), timed on `iterations` rounds of
+/// `CHAINS` dependent chains x ← step(x + 1) of `$lanes`-lane vectors, each chain's result
+/// checked: √(x + 1) converges to the golden ratio, so the values stay normal, and distinct
+/// starts with every result read mean no chain can be merged or dropped.
+macro_rules! per_value_s {
+    ($iterations:expr, $lanes:literal, $set1:ident, $add:ident, $storeu:ident, $step:path) => {{
+        let one = $set1(1.0);
+        let mut x: [_; CHAINS] = std::array::from_fn(|i| $set1(2.0 + i as f64));
+        let start = now_s();
+        for _ in 0..$iterations {
+            for xi in &mut x {
+                *xi = $step($add(*xi, one));
+            }
+        }
+        let elapsed = now_s() - start;
+        for xi in x {
+            let mut lanes = [0.0; $lanes];
+            $storeu(lanes.as_mut_ptr(), xi);
+            assert!(lanes
+                .iter()
+                .all(|v| (v - 1.618_033_988_749_895).abs() < 1e-9));
+        }
+        elapsed / ($iterations * CHAINS * $lanes) as f64
+    }};
+}
+
+/// Seconds per square root (one f64 value) of 4-lane `vsqrtpd`.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
 unsafe fn vsqrtpd_s_per_value(iterations: usize) -> f64 {
     use std::arch::x86_64::*;
-    let one = _mm256_set1_pd(1.0);
-    // Distinct starts, and every chain's result read: none of them can be merged or dropped.
-    let mut x: [__m256d; CHAINS] = std::array::from_fn(|i| _mm256_set1_pd(2.0 + i as f64));
-    let start = now_s();
-    for _ in 0..iterations {
-        for xi in &mut x {
-            // √(x + 1) converges to the golden ratio: the values stay normal.
-            *xi = _mm256_sqrt_pd(_mm256_add_pd(*xi, one));
-        }
-    }
-    let elapsed = now_s() - start;
-    for xi in x {
-        let mut lanes = [0.0; 4];
-        _mm256_storeu_pd(lanes.as_mut_ptr(), xi);
-        assert!(lanes
-            .iter()
-            .all(|v| (v - 1.618_033_988_749_895).abs() < 1e-9));
-    }
-    elapsed / (iterations * CHAINS * 4) as f64
+    per_value_s!(
+        iterations,
+        4,
+        _mm256_set1_pd,
+        _mm256_add_pd,
+        _mm256_storeu_pd,
+        _mm256_sqrt_pd
+    )
 }
 
 /// The same with 8-lane AVX-512 `vsqrtpd` (the batch path has no AVX-512 kernel: this row says
@@ -48,23 +62,14 @@ unsafe fn vsqrtpd_s_per_value(iterations: usize) -> f64 {
 #[target_feature(enable = "avx512f")]
 unsafe fn vsqrtpd_512_s_per_value(iterations: usize) -> f64 {
     use std::arch::x86_64::*;
-    let one = _mm512_set1_pd(1.0);
-    let mut x: [__m512d; CHAINS] = std::array::from_fn(|i| _mm512_set1_pd(2.0 + i as f64));
-    let start = now_s();
-    for _ in 0..iterations {
-        for xi in &mut x {
-            *xi = _mm512_sqrt_pd(_mm512_add_pd(*xi, one));
-        }
-    }
-    let elapsed = now_s() - start;
-    for xi in x {
-        let mut lanes = [0.0; 8];
-        _mm512_storeu_pd(lanes.as_mut_ptr(), xi);
-        assert!(lanes
-            .iter()
-            .all(|v| (v - 1.618_033_988_749_895).abs() < 1e-9));
-    }
-    elapsed / (iterations * CHAINS * 8) as f64
+    per_value_s!(
+        iterations,
+        8,
+        _mm512_set1_pd,
+        _mm512_add_pd,
+        _mm512_storeu_pd,
+        _mm512_sqrt_pd
+    )
 }
 
 /// The issue's candidate for AVX-512 machines: a square root from `vrsqrt14pd` (14 bits), two
@@ -140,23 +145,14 @@ unsafe fn newton_sqrt_512_s_per_value(iterations: usize) -> f64 {
             assert_eq!(s.to_bits(), x.sqrt().to_bits(), "√{x:e}");
         }
     }
-    let one = _mm512_set1_pd(1.0);
-    let mut x: [__m512d; CHAINS] = std::array::from_fn(|i| _mm512_set1_pd(2.0 + i as f64));
-    let start = now_s();
-    for _ in 0..iterations {
-        for xi in &mut x {
-            *xi = newton_sqrt_512(_mm512_add_pd(*xi, one));
-        }
-    }
-    let elapsed = now_s() - start;
-    for xi in x {
-        let mut lanes = [0.0; 8];
-        _mm512_storeu_pd(lanes.as_mut_ptr(), xi);
-        assert!(lanes
-            .iter()
-            .all(|v| (v - 1.618_033_988_749_895).abs() < 1e-9));
-    }
-    elapsed / (iterations * CHAINS * 8) as f64
+    per_value_s!(
+        iterations,
+        8,
+        _mm512_set1_pd,
+        _mm512_add_pd,
+        _mm512_storeu_pd,
+        newton_sqrt_512
+    )
 }
 
 /// The same with scalar `sqrtsd` (one value per instruction, what the core path uses), and

@@ -287,9 +287,9 @@ pub enum Kernel {
     /// The target's baseline (SSE2 on x86_64: 2 lanes of f64 per instruction).
     Baseline,
     /// AVX2 (4 lanes per instruction). There is no AVX-512 kernel: on the one processor with
-    /// AVX-512 measured here (a Xeon, CPU family 6 model 85) it ran 13-28 % slower than this
-    /// one, and an 8-lane `vsqrtpd` took longer per value than a 4-lane one (BENCHMARKS.md,
-    /// session 9).
+    /// AVX-512 measured here (a Xeon, CPU family 6 model 85) it was no faster than this one,
+    /// because an 8-lane `vsqrtpd` gives no more square roots per second than a 4-lane one
+    /// (BENCHMARKS.md, session 9).
     Avx2,
 }
 
