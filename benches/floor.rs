@@ -73,14 +73,17 @@ unsafe fn vsqrtpd_512_s_per_value(iterations: usize) -> f64 {
 }
 
 /// The candidate for AVX-512 machines: a square root from `vrsqrt14pd` (14 bits), two
-/// Goldschmidt steps and a final Newton step, rounded exactly as `vsqrtpd` rounds by testing
-/// its two neighbours (8 lanes; for 0 and positive normal inputs, which is all the springs
-/// give). Exact, so a kernel could use it without changing a result: this row says whether it
-/// would be faster.
+/// Goldschmidt steps and a final Newton step (8 lanes; for 0 and positive normal inputs away
+/// from the ends of the exponent range, where `s·u±` would underflow or `x` overflow). With
+/// `ROUNDED` it is then rounded exactly as `vsqrtpd` rounds, by testing its two neighbours:
+/// exact, so a kernel could use it without changing a result. Without, it is the last step's
+/// result as it comes. The rows say whether either would be faster.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx512f")]
 #[inline]
-unsafe fn newton_sqrt_512(x: std::arch::x86_64::__m512d) -> std::arch::x86_64::__m512d {
+unsafe fn newton_sqrt_512<const ROUNDED: bool>(
+    x: std::arch::x86_64::__m512d,
+) -> std::arch::x86_64::__m512d {
     use std::arch::x86_64::*;
     let half = _mm512_set1_pd(0.5);
     let y = _mm512_rsqrt14_pd(x);
@@ -92,6 +95,12 @@ unsafe fn newton_sqrt_512(x: std::arch::x86_64::__m512d) -> std::arch::x86_64::_
         h = _mm512_fmadd_pd(h, r, h);
     }
     let s = _mm512_fmadd_pd(_mm512_fnmadd_pd(g, g, x), h, g);
+    let zero = _mm512_cmp_pd_mask::<_CMP_EQ_OQ>(x, _mm512_setzero_pd());
+    if !ROUNDED {
+        // Markstein's last step alone: it matched `f64::sqrt` on every input of
+        // `check_newton_sqrt_512`, but nothing here proves it always does.
+        return _mm512_mask_blend_pd(zero, s, x);
+    }
     // s is within an ulp of √x. With r = x − s² (exact under FMA) and u⁺, u⁻ the gaps to s's
     // neighbours, s is the rounded √x iff −s·u⁻ < r ≤ s·u⁺ (r, s·u± are multiples of u±²,
     // and √x is never a midpoint); otherwise the neighbour on r's side is.
@@ -105,18 +114,14 @@ unsafe fn newton_sqrt_512(x: std::arch::x86_64::__m512d) -> std::arch::x86_64::_
     let s = _mm512_mask_blend_pd(_mm512_cmp_pd_mask::<_CMP_GT_OQ>(r, above), s, up);
     let s = _mm512_mask_blend_pd(_mm512_cmp_pd_mask::<_CMP_LE_OQ>(r, below), s, down);
     // √0 = 0 (the reciprocal square root of 0 is infinite).
-    _mm512_mask_blend_pd(
-        _mm512_cmp_pd_mask::<_CMP_EQ_OQ>(x, _mm512_setzero_pd()),
-        s,
-        x,
-    )
+    _mm512_mask_blend_pd(zero, s, x)
 }
 
-/// Seconds per square root of [`newton_sqrt_512`], after checking it bit for bit against
-/// `f64::sqrt` on about 2^20 inputs: spring-sized ones, squares and their neighbours, and 0.
+/// Checks [`newton_sqrt_512`] bit for bit against `f64::sqrt` on about 2^20 inputs:
+/// spring-sized ones, squares and squared midpoints with their neighbours, and 0.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx512f")]
-unsafe fn newton_sqrt_512_s_per_value(iterations: usize) -> f64 {
+unsafe fn check_newton_sqrt_512<const ROUNDED: bool>() {
     use std::arch::x86_64::*;
     let mut state: u64 = 0x9e37_79b9_7f4a_7c15;
     let mut next = || {
@@ -129,9 +134,13 @@ unsafe fn newton_sqrt_512_s_per_value(iterations: usize) -> f64 {
     while inputs.len() < 1 << 20 {
         // Any mantissa, exponents from 2^-60 to 2^60: far wider than a deflection in metres.
         let x = f64::from_bits(((1023 - 60 + next() % 120) << 52) | (next() >> 12));
-        let square = x * x;
-        for d in [-1i64, 0, 1] {
-            inputs.push(f64::from_bits(square.to_bits().wrapping_add_signed(d)));
+        // x², and the square of the midpoint between x and its upper neighbour: the inputs
+        // whose roots lie nearest a rounding boundary, where a step of rounding can go wrong.
+        let midpoint = x + (f64::from_bits(x.to_bits() + 1) - x) * 0.5;
+        for square in [x * x, midpoint * midpoint] {
+            for d in [-1i64, 0, 1] {
+                inputs.push(f64::from_bits(square.to_bits().wrapping_add_signed(d)));
+            }
         }
         inputs.push(x);
     }
@@ -139,19 +148,26 @@ unsafe fn newton_sqrt_512_s_per_value(iterations: usize) -> f64 {
         let mut lanes = [0.0; 8];
         _mm512_storeu_pd(
             lanes.as_mut_ptr(),
-            newton_sqrt_512(_mm512_loadu_pd(chunk.as_ptr())),
+            newton_sqrt_512::<ROUNDED>(_mm512_loadu_pd(chunk.as_ptr())),
         );
         for (x, s) in chunk.iter().zip(lanes) {
             assert_eq!(s.to_bits(), x.sqrt().to_bits(), "√{x:e}");
         }
     }
+}
+
+/// Seconds per square root of [`newton_sqrt_512`].
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f")]
+unsafe fn newton_sqrt_512_s_per_value<const ROUNDED: bool>(iterations: usize) -> f64 {
+    use std::arch::x86_64::*;
     per_value_s!(
         iterations,
         8,
         _mm512_set1_pd,
         _mm512_add_pd,
         _mm512_storeu_pd,
-        newton_sqrt_512
+        newton_sqrt_512::<ROUNDED>
     )
 }
 
@@ -195,7 +211,9 @@ fn main() {
         "| square root | ns per value | floor, ns per antibody-step (x24) | floor, s per 10^9 antibody-steps on 2 cores |"
     );
     println!("|---|---|---|---|");
-    let row = |name: &str, s_per_value: f64| {
+    // A row per square root: the median of `repeats` timings of `s_per_value`.
+    let row = |name: &str, s_per_value: &dyn Fn() -> f64| {
+        let s_per_value = median((0..repeats).map(|_| s_per_value()).collect());
         let step_s = s_per_value * SQRTS_PER_ANTIBODY_STEP;
         println!(
             "| {name} | {:.2} | {:.1} | {:.1} |",
@@ -209,41 +227,30 @@ fn main() {
         ("scalar `sqrtsd`", false),
         ("SSE2 `sqrtpd` (2 lanes)", true),
     ] {
-        let s = median(
-            (0..repeats)
-                .map(|_| sse2_s_per_value(iterations, packed))
-                .collect(),
-        );
-        row(name, s);
+        row(name, &|| sse2_s_per_value(iterations, packed));
     }
     #[cfg(target_arch = "x86_64")]
     if is_x86_feature_detected!("avx2") {
         // SAFETY: AVX2 is present (checked above).
-        let avx2 = median(
-            (0..repeats)
-                .map(|_| unsafe { vsqrtpd_s_per_value(iterations) })
-                .collect(),
-        );
-        row("AVX2 `vsqrtpd` (4 lanes)", avx2);
+        row("AVX2 `vsqrtpd` (4 lanes)", &|| unsafe {
+            vsqrtpd_s_per_value(iterations)
+        });
     }
     #[cfg(target_arch = "x86_64")]
     if is_x86_feature_detected!("avx512f") {
-        // SAFETY: AVX-512 F is present (checked above).
-        let avx512 = median(
-            (0..repeats)
-                .map(|_| unsafe { vsqrtpd_512_s_per_value(iterations) })
-                .collect(),
-        );
-        row("AVX-512 `vsqrtpd` (8 lanes)", avx512);
-        // SAFETY: as above.
-        let newton = median(
-            (0..repeats)
-                .map(|_| unsafe { newton_sqrt_512_s_per_value(iterations) })
-                .collect(),
-        );
+        // SAFETY (these three): AVX-512 F is present (checked above).
+        row("AVX-512 `vsqrtpd` (8 lanes)", &|| unsafe {
+            vsqrtpd_512_s_per_value(iterations)
+        });
+        unsafe { check_newton_sqrt_512::<true>() };
         row(
             "AVX-512 `vrsqrt14pd` + Newton, rounded exactly (8 lanes)",
-            newton,
+            &|| unsafe { newton_sqrt_512_s_per_value::<true>(iterations) },
+        );
+        unsafe { check_newton_sqrt_512::<false>() };
+        row(
+            "the same without the neighbour test (not proven exact)",
+            &|| unsafe { newton_sqrt_512_s_per_value::<false>(iterations) },
         );
     }
 }

@@ -66,17 +66,22 @@ fn main() {
         let best_index = kernels.iter().position(|&k| k == best).unwrap_or(0);
         let (mut baseline, mut core) = (Vec::new(), Vec::new());
         let mut with: Vec<Vec<f64>> = vec![Vec::new(); kernels.len()];
-        let (mut without, mut ratios) = (Vec::new(), Vec::new());
+        let mut without = Vec::new();
         for _ in 0..repeats {
             baseline.push(one_point(simulate_baseline));
             core.push(one_point(simulate));
             for (k, &kernel) in kernels.iter().enumerate() {
                 with[k].push(batch(kernel, true));
             }
-            let b = batch(best, false);
-            without.push(b);
-            ratios.push(with[best_index].last().copied().unwrap_or(b) / b);
+            without.push(batch(best, false));
         }
+        // The best kernel's time with the comfort figures over its time without, repeat by
+        // repeat (each pair ran one after the other).
+        let ratios: Vec<f64> = with[best_index]
+            .iter()
+            .zip(&without)
+            .map(|(a, b)| a / b)
+            .collect();
         let (baseline_s, core_s) = (median(baseline), median(core));
         let row = |name: String, t: f64, vs_core: String| {
             println!(
