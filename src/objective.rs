@@ -326,6 +326,65 @@ impl Objective {
     ) -> Result<Self, ObjectiveError> {
         config.validate()?;
         let reference = simulate(&vehicle, &road, &config.reference, &simulation)?;
+        Self::with_reference(vehicle, road, simulation, config, reference)
+    }
+
+    /// [`Objective::new`], then [`Objective::evaluate`] of `point` and [`Objective::limited_by`]
+    /// of that evaluation: the same results, bit for bit, but the reference run, the run of
+    /// `point` and the limit's probe run (started before it is known to be needed) go side
+    /// by side on threads of their own, so that a first advice costs about one run of wall
+    /// time where cores are free. The outer error is the objective's or the point's; the
+    /// inner one, the probe's.
+    pub fn new_evaluating(
+        vehicle: Vehicle,
+        road: Road,
+        simulation: SimulationConfig,
+        config: ObjectiveConfig,
+        point: &OperatingPoint,
+    ) -> Result<(Self, Evaluation, Result<LimitedBy, ObjectiveError>), ObjectiveError> {
+        config.validate()?;
+        // The probe as it would be for a feasible `point`; unused if it is not.
+        let probe = match config.limit_probe(point, true) {
+            LimitProbe::Simulate(probe) => Some(probe),
+            LimitProbe::Decided(_) => None,
+        };
+        let run = |p: &OperatingPoint| simulate(&vehicle, &road, p, &simulation);
+        let run_reference = || run(&config.reference);
+        let run_probe = probe.map(|probe| move || run(&probe));
+        let (reference, metrics, probe_metrics) = std::thread::scope(|s| {
+            let reference = side_by_side(s, &run_reference);
+            let probe_metrics = run_probe.as_ref().map(|f| side_by_side(s, f));
+            let metrics = run(point);
+            (
+                reference.join(),
+                metrics,
+                probe_metrics.map(SideBySide::join),
+            )
+        });
+        let objective = Self::with_reference(vehicle, road, simulation, config, reference?)?;
+        let evaluation = objective.evaluation(*point, metrics?);
+        let limit = match objective.config.limit_probe(point, evaluation.feasible) {
+            LimitProbe::Decided(limit) => Ok(limit),
+            LimitProbe::Simulate(_) => match probe_metrics {
+                Some(m) => m
+                    .map(|m| objective.config.binding_limit(&m))
+                    .map_err(Into::into),
+                // Not reached: a feasible point's probe is the one simulated above.
+                None => objective.limited_by(&evaluation),
+            },
+        };
+        Ok((objective, evaluation, limit))
+    }
+
+    /// The objective on the reference run's metrics `reference`; fails if one of the weighted
+    /// reference rms values is too small to normalise by.
+    fn with_reference(
+        vehicle: Vehicle,
+        road: Road,
+        simulation: SimulationConfig,
+        config: ObjectiveConfig,
+        reference: Metrics,
+    ) -> Result<Self, ObjectiveError> {
         for (i, (&r, &w)) in reference
             .rms
             .objective_terms()
@@ -458,23 +517,46 @@ impl Objective {
     /// [`LIMIT_PROBE_SPEEDUP`] with the same dampers (one more simulation). In paper mode:
     /// `SpeedLimit` at v_hi, else `PaperObjective`.
     pub fn limited_by(&self, best: &Evaluation) -> Result<LimitedBy, ObjectiveError> {
-        let c = &self.config;
-        let v_hi = c.speed_range.high_mps;
-        if best.point.speed_mps >= v_hi * (1.0 - 1e-6) {
-            return Ok(LimitedBy::SpeedLimit);
+        match self.config.limit_probe(&best.point, best.feasible) {
+            LimitProbe::Decided(limit) => Ok(limit),
+            LimitProbe::Simulate(faster) => {
+                Ok(self.config.binding_limit(&self.evaluate(&faster)?.metrics))
+            }
         }
-        if c.mode == ObjectiveMode::Paper {
-            return Ok(LimitedBy::PaperObjective);
+    }
+}
+
+/// What [`Objective::limited_by`] knows without a run, or the run it needs.
+enum LimitProbe {
+    /// Known from the point and the mode.
+    Decided(LimitedBy),
+    /// Known from the run of this point: the advised one, [`LIMIT_PROBE_SPEEDUP`] faster.
+    Simulate(OperatingPoint),
+}
+
+impl ObjectiveConfig {
+    /// The first half of [`Objective::limited_by`] for an advised `point`, feasible or not.
+    fn limit_probe(&self, point: &OperatingPoint, feasible: bool) -> LimitProbe {
+        let v_hi = self.speed_range.high_mps;
+        if point.speed_mps >= v_hi * (1.0 - 1e-6) {
+            return LimitProbe::Decided(LimitedBy::SpeedLimit);
         }
-        if !best.feasible {
-            return Ok(LimitedBy::Infeasible);
+        if self.mode == ObjectiveMode::Paper {
+            return LimitProbe::Decided(LimitedBy::PaperObjective);
         }
-        let faster = OperatingPoint {
-            speed_mps: (best.point.speed_mps * (1.0 + LIMIT_PROBE_SPEEDUP)).min(v_hi),
-            ..best.point
-        };
-        let m = self.evaluate(&faster)?.metrics;
-        let l = &c.limits;
+        if !feasible {
+            return LimitProbe::Decided(LimitedBy::Infeasible);
+        }
+        LimitProbe::Simulate(OperatingPoint {
+            speed_mps: (point.speed_mps * (1.0 + LIMIT_PROBE_SPEEDUP)).min(v_hi),
+            ..*point
+        })
+    }
+
+    /// The second half: of the limits, the one whose largest share is used in the probe's
+    /// run `m`.
+    fn binding_limit(&self, m: &Metrics) -> LimitedBy {
+        let l = &self.limits;
         let s = &m.safety;
         let shares = [
             (
@@ -493,7 +575,7 @@ impl Objective {
                 LimitedBy::Deflection,
             ),
         ];
-        Ok(shares
+        shares
             .into_iter()
             .fold((f64::NEG_INFINITY, LimitedBy::Comfort), |best, x| {
                 if x.0 > best.0 {
@@ -502,7 +584,36 @@ impl Objective {
                     best
                 }
             })
-            .1)
+            .1
+    }
+}
+
+/// A run on a thread of its own within a scope, or already done where no thread could be had.
+enum SideBySide<'scope, T> {
+    Thread(std::thread::ScopedJoinHandle<'scope, T>),
+    Done(T),
+}
+
+impl<T> SideBySide<'_, T> {
+    /// Its result; a panic in the run goes on in the caller, as if it had run there.
+    fn join(self) -> T {
+        match self {
+            SideBySide::Thread(handle) => handle
+                .join()
+                .unwrap_or_else(|panic| std::panic::resume_unwind(panic)),
+            SideBySide::Done(value) => value,
+        }
+    }
+}
+
+/// Starts `f` on a new thread of `scope`; runs it here if the system has no thread to give.
+fn side_by_side<'scope, 'env, T: Send + 'scope>(
+    scope: &'scope std::thread::Scope<'scope, 'env>,
+    f: &'env (impl Fn() -> T + Sync),
+) -> SideBySide<'scope, T> {
+    match std::thread::Builder::new().spawn_scoped(scope, f) {
+        Ok(handle) => SideBySide::Thread(handle),
+        Err(_) => SideBySide::Done(f()),
     }
 }
 
@@ -567,6 +678,69 @@ mod tests {
         let e = obj.evaluate(&OperatingPoint::paper_reference()).unwrap();
         assert!((e.objective - 1.0).abs() < 1e-12);
         assert!((e.affinity - 1.0).abs() < 1e-12);
+    }
+
+    /// `new_evaluating` against `new`, `evaluate` and `limited_by` one after another, bit for
+    /// bit; returns the evaluation's feasibility and the limit.
+    fn side_by_side_matches_one_by_one(
+        config: ObjectiveConfig,
+        point: OperatingPoint,
+    ) -> (bool, LimitedBy) {
+        let road = Road {
+            count: 3,
+            ..Road::new(BumpShape::Trapezoid)
+        };
+        let (objective, evaluation, limit) =
+            Objective::new_evaluating(Vehicle::default(), road.clone(), short(), config, &point)
+                .unwrap();
+        let one_by_one = Objective::new(Vehicle::default(), road, short(), config).unwrap();
+        let expected = one_by_one.evaluate(&point).unwrap();
+        // Debug prints every f64 in its shortest exact form: equal text, equal bits.
+        assert_eq!(
+            format!("{:?}", objective.reference),
+            format!("{:?}", one_by_one.reference)
+        );
+        assert_eq!(format!("{evaluation:?}"), format!("{expected:?}"));
+        let limit = limit.unwrap();
+        assert_eq!(limit, one_by_one.limited_by(&expected).unwrap());
+        (evaluation.feasible, limit)
+    }
+
+    #[test]
+    fn side_by_side_runs_give_the_one_by_one_results() {
+        let comfort = ObjectiveConfig::default();
+        let point = |speed_mps| OperatingPoint {
+            speed_mps,
+            damping_front_ns_per_m: 1200.0,
+            damping_rear_ns_per_m: 900.0,
+        };
+        // Feasible: the probe run decides.
+        let (feasible, limit) = side_by_side_matches_one_by_one(comfort, point(8.0));
+        assert!(feasible);
+        assert!(matches!(
+            limit,
+            LimitedBy::Comfort | LimitedBy::TyreLoad | LimitedBy::Deflection
+        ));
+        // Infeasible: the probe ran, and is not used.
+        let fast = comfort.speed_range.high_mps * 0.9;
+        assert_eq!(
+            side_by_side_matches_one_by_one(comfort, point(fast)),
+            (false, LimitedBy::Infeasible)
+        );
+        // At v_hi and in paper mode: decided without a probe.
+        let top = comfort.speed_range.high_mps;
+        assert_eq!(
+            side_by_side_matches_one_by_one(comfort, point(top)).1,
+            LimitedBy::SpeedLimit
+        );
+        let paper = ObjectiveConfig {
+            mode: ObjectiveMode::Paper,
+            ..comfort
+        };
+        assert_eq!(
+            side_by_side_matches_one_by_one(paper, point(8.0)).1,
+            LimitedBy::PaperObjective
+        );
     }
 
     #[test]

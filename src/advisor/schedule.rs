@@ -124,11 +124,9 @@ impl Job {
                 road,
                 seed,
                 settings,
-            } => objective_for(road, &settings)
-                .and_then(|objective| {
-                    let evaluation = objective.evaluate(&settings.bounds.clamp(&seed))?;
-                    let limit = objective.limited_by(&evaluation).ok();
-                    Ok(Outcome::Preview(objective, Box::new(evaluation), limit))
+            } => objective_evaluating(road, &settings, &settings.bounds.clamp(&seed))
+                .map(|(objective, evaluation, limit)| {
+                    Outcome::Preview(Arc::new(objective), Box::new(evaluation), limit.ok())
                 })
                 .map_err(failure),
             JobKind::Start {
@@ -182,6 +180,16 @@ impl JobResult {
 /// the advice's F is the F `evaluate` computes for the same road and settings.
 pub fn objective_for(road: Road, s: &AdvisorSettings) -> Result<Arc<Objective>, ObjectiveError> {
     Objective::new(s.vehicle.clone(), road, s.simulation, s.objective).map(Arc::new)
+}
+
+/// [`objective_for`] with `point` evaluated on it and what limits it
+/// ([`Objective::new_evaluating`]: the three runs side by side).
+fn objective_evaluating(
+    road: Road,
+    s: &AdvisorSettings,
+    point: &OperatingPoint,
+) -> Result<(Objective, Evaluation, Result<LimitedBy, ObjectiveError>), ObjectiveError> {
+    Objective::new_evaluating(s.vehicle.clone(), road, s.simulation, s.objective, point)
 }
 
 /// Urgency of a track at `now_s` (lower is more urgent): first new bumps (oldest detection
