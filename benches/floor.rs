@@ -341,6 +341,8 @@ fn main() {
             "the hardest inputs must catch a square root that is wrong only near midpoints"
         );
         let [general_n, hardest_n] = [general.len(), hardest.len()];
+        // Each of the hardest in [1, 4) is checked once per binade pair.
+        let scales = (2 * HARDEST_SCALE + 1) as usize;
         let counts = |w: &[Vec<f64>; 2]| {
             format!(
                 "{} of the {general_n} general inputs and {} of the {hardest_n} hardest",
@@ -350,11 +352,10 @@ fn main() {
         };
         println!(
             "\nChecked bit for bit against `f64::sqrt`: {general_n} general inputs, and the {} \
-             hardest in [1, 4) (|j| ≤ {HARDEST_J}) in each of {} binade pairs. Differ: rounded \
+             hardest in [1, 4) (|j| ≤ {HARDEST_J}) in each of {scales} binade pairs. Differ: rounded \
              exactly, {}; without the neighbour test, {}; the same with 1/(2√x) off by 2^-44 \
              (the check's own test), {}.",
-            hardest_sqrt_inputs(HARDEST_J).len(),
-            2 * HARDEST_SCALE + 1,
+            hardest_n / scales,
             counts(&rounded_wrong),
             counts(&unrounded_wrong),
             counts(&skewed_wrong),
