@@ -6,7 +6,8 @@ field; both with the worker idle when a bump arrives (each bump's refinement is 
 the period). Warm, busy: refinement of the earlier bumps never ends, so every new bump
 arrives while a generation of another one is under way. Bumps are six-bump trapezoid fields
 with heights spread over 1.2-1.8 cm. Compute: the node's own time for that first advice (its
-compute_time field). A second table splits each latency at the node's run log (MCAP, read
+compute_time field). The reader waits on a WaitSet (woken when data arrives, as a ROS 2
+executor is), not by polling. A second table splits each latency at the node's run log (MCAP, read
 with the mcap reader): inbound, from the write to the node logging the SpeedBump; node, from
 there to it logging the advisory; outbound, from there to this reader taking it.
 
@@ -40,7 +41,7 @@ if [n for _, n in socket.if_nameindex()] != ["lo"]:
     sys.exit(subprocess.run(cmd, timeout=600).returncode)
 
 os.environ["CYCLONEDDS_URI"] = CYCLONE_CONFIG
-from cyclonedds.core import Policy, Qos  # noqa: E402
+from cyclonedds.core import InstanceState, Policy, Qos, ReadCondition, SampleState, ViewState, WaitSet  # noqa: E402
 from cyclonedds.domain import DomainParticipant  # noqa: E402
 from cyclonedds.pub import DataWriter  # noqa: E402
 from cyclonedds.sub import DataReader  # noqa: E402
@@ -83,6 +84,9 @@ def measure(mode):
             writer.write(field(1000, 0.015))
             time.sleep(args.period * 1.5)
             reader.take(100)
+        # Woken by the data's arrival, as a ROS 2 executor's wait set is: no polling delay.
+        waitset = WaitSet(dp)
+        waitset.attach(ReadCondition(reader, SampleState.Any | ViewState.Any | InstanceState.Any))
         latencies, computes, statuses, warm = [], [], {}, 0
         wall_ns = {}  # bump id -> (written, first advisory taken), Unix time as the node logs it
         for i in range(args.bumps):
@@ -95,7 +99,8 @@ def measure(mode):
                     if s.bump_id == i and first is None:
                         first = (time.monotonic() - sent, s)
                         wall_ns[i] = (sent_ns, time.time_ns())
-                time.sleep(0.0005)
+                if first is None:
+                    waitset.wait(duration(milliseconds=100))
             if first is None:
                 sys.exit(f"{mode}: no advisory for bump {i} within 5 s")
             latencies.append(first[0] * 1e3)

@@ -7,7 +7,7 @@
 
 mod common;
 
-use common::{median, now_s};
+use common::{median, now_s, repeats};
 
 /// Square roots per antibody-step of the batch kernel (see the module doc).
 const SQRTS_PER_ANTIBODY_STEP: f64 = 24.0;
@@ -277,10 +277,7 @@ fn sse2_s_per_value(iterations: usize, packed: bool) -> f64 {
 }
 
 fn main() {
-    let repeats: usize = std::env::var("BENCH_REPEATS")
-        .ok()
-        .and_then(|s| s.parse().ok())
-        .unwrap_or(9);
+    let repeats = repeats(9);
     let iterations = 2_000_000;
     println!(
         "| square root | ns per value | floor, ns per antibody-step (x24) | floor, s per 10^9 antibody-steps on 2 cores |"

@@ -10,7 +10,7 @@ use speed_advisor::model::{
 };
 mod common;
 
-use common::{median, now_s};
+use common::{median, now_s, repeats};
 
 type Sim = fn(
     &Vehicle,
@@ -20,10 +20,7 @@ type Sim = fn(
 ) -> Result<speed_advisor::model::Metrics, speed_advisor::model::SimulationError>;
 
 fn main() {
-    let repeats: usize = std::env::var("BENCH_REPEATS")
-        .ok()
-        .and_then(|s| s.parse().ok())
-        .unwrap_or(9);
+    let repeats = repeats(9);
     let vehicle = Vehicle::default();
     let config = SimulationConfig::default();
     let point = OperatingPoint::paper_reference();

@@ -80,6 +80,7 @@ speed_advisor:
       track_expiry_s: 60.0
       max_tracks: 64
       diagnostics_period_s: 1.0
+      refinement_nice: 10
       log_directory: "$ROS_HOME/speed_advisor"
       log_max_file_size_bytes: 67108864
       log_max_file_duration_s: 600.0

@@ -506,6 +506,9 @@ pub struct NodeConfig {
     pub max_tracks: usize,
     /// Period of the /diagnostics messages (s).
     pub diagnostics_period_s: f64,
+    /// How far below the node's own priority the refinement's threads run (nice steps,
+    /// 0 = the same), so that the first advice and the rest of the stack go first.
+    pub refinement_nice: u32,
     /// Directory of the run logs; empty = no run log. A leading `$ROS_HOME` is ROS_HOME
     /// (default `~/.ros`, as ROS 2 has it) and a leading `~` is HOME, expanded at start-up.
     pub log_directory: String,
@@ -563,6 +566,7 @@ impl Default for NodeConfig {
             track_expiry_s: 60.0,
             max_tracks: 64,
             diagnostics_period_s: 1.0,
+            refinement_nice: 10,
             log_directory: DEFAULT_LOG_DIRECTORY.into(),
             log_max_file_size_bytes: 64 * 1024 * 1024,
             log_max_file_duration_s: 600.0,
@@ -684,6 +688,7 @@ parameters! {
     "node.track_expiry_s" => node.track_expiry_s: f64, Rule::Positive, "time after a bump id's last detection when its state is dropped (s)";
     "node.max_tracks" => node.max_tracks: usize, Rule::Between(1.0, 100_000.0), "most bump ids tracked at once (the oldest is dropped first)";
     "node.diagnostics_period_s" => node.diagnostics_period_s: f64, Rule::Between(0.01, 3600.0), "period of the diagnostics messages (s)";
+    "node.refinement_nice" => node.refinement_nice: u32, Rule::Between(0.0, 19.0), "nice steps below the node's priority that the refinement's threads run at (Linux), so that the first advice and the rest of the stack go first; 0 = the same; read at start-up";
     "node.log_directory" => node.log_directory: String, Rule::Any, "directory of the run logs, one bag directory per run; a leading $ROS_HOME (default ~/.ros) or ~ is expanded at start-up; empty = none";
     "node.log_max_file_size_bytes" => node.log_max_file_size_bytes: u64, Rule::Between(0.0, 1e15), "a run-log file is rotated before it passes this size; 0 = no limit (bytes)";
     "node.log_max_file_duration_s" => node.log_max_file_duration_s: f64, Rule::Between(0.0, 1e9), "a run-log file is rotated when it spans this long; 0 = no limit (s)";

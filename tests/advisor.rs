@@ -441,12 +441,24 @@ fn first_advice_lane_takes_only_new_bumps() {
     let step = advisor
         .next_job_in(0.01, Lane::Any)
         .expect("the refinement step");
-    // While bump 1's generation runs, a new bump can start on the other lane.
+    // While bump 1's generation runs, a new bump gets its first advice on the other lane.
     advisor.on_detection(&bump(2), 0.02);
     let other = advisor
         .next_job_in(0.02, Lane::FirstAdvice)
-        .expect("bump 2's start");
+        .expect("bump 2's first advice");
     assert_eq!(other.id(), 2);
     assert!(!advisor.complete(other.run(), 0.03, 0.01).is_empty());
     assert!(!advisor.complete(step.run(), 0.04, 0.01).is_empty() || advisor.has_work());
+    // Bump 2 was warm (bump 1's solution was cached): that was its preview, the first advice.
+    // Its population's start, with that advice out, is refinement.
+    assert_eq!(advisor.phase_of(2), Some("previewed"));
+    assert!(
+        advisor.next_job_in(0.04, Lane::FirstAdvice).is_none(),
+        "a previewed bump's start is refinement"
+    );
+    let start = advisor
+        .next_job_in(0.04, Lane::Any)
+        .expect("bump 2's start");
+    assert_eq!(start.id(), 2);
+    assert_eq!(advisor.phase_of(2), Some("starting"));
 }

@@ -360,7 +360,9 @@ impl Advisor {
             let id = self
                 .tracks
                 .iter()
-                .filter(|(_, t)| t.phase.has_work() && (lane == Lane::Any || t.phase.unstarted()))
+                .filter(|(_, t)| {
+                    t.phase.has_work() && (lane == Lane::Any || t.phase.awaits_first_advice())
+                })
                 .min_by(|a, b| by_urgency(*a, *b, now_s))
                 .map(|(id, _)| *id)?;
             let settings = Box::new(self.settings.clone());

@@ -13,7 +13,8 @@ use std::sync::Arc;
 /// Which jobs a worker takes.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Lane {
-    /// Only the first advice of new bumps (preview and start).
+    /// Only the first advice of new bumps: a warm bump's preview, a cold bump's start (a
+    /// previewed bump's start is refinement, for [`Lane::Any`]).
     FirstAdvice,
     /// Anything, most urgent first.
     Any,

@@ -90,6 +90,12 @@ impl Phase {
         matches!(self, Phase::New | Phase::Previewed { .. })
     }
 
+    /// Whether the track waits for its first advice: the first-advice lane's work. A
+    /// previewed track has had it (the preview's), so its start is refinement.
+    pub fn awaits_first_advice(&self) -> bool {
+        matches!(self, Phase::New)
+    }
+
     /// Whether a job is due.
     pub fn has_work(&self) -> bool {
         matches!(

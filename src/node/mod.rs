@@ -2,9 +2,13 @@
 //! [`Advisor`](crate::advisor::Advisor).
 //!
 //! Threads: the tokio runtime runs the ros2-client spinner (parameter services, graph), the
-//! subscription, the publishers, timers and signals; one worker thread runs the advisor's
-//! CPU-heavy jobs (which spread over rayon's pool), so the runtime never blocks on them. The
-//! advisor's state sits behind a mutex that is only held for bookkeeping, never during a job.
+//! subscription, the publishers, timers and signals; two worker threads run the advisor's
+//! CPU-heavy jobs, so the runtime never blocks on them: one only the first advice of new
+//! bumps (on its own thread and rayon's global pool), the other anything (refinement above
+//! all, on a rayon pool of its own that runs `node.refinement_nice` nice steps below the
+//! node), so that the node's DDS traffic, the first advice of the next bump and the rest of
+//! the stack go first. The advisor's state sits behind a mutex that is only held for bookkeeping,
+//! never during a job.
 
 pub mod autoware;
 pub mod diagnostics;
@@ -52,6 +56,7 @@ pub const STARTUP_ONLY: &[&str] = &[
     "node.log_retention_bytes",
     "node.velocity_limit_topic",
     "node.velocity_limit_clear_topic",
+    "node.refinement_nice",
 ];
 
 /// Why the node cannot start or run.
@@ -249,8 +254,51 @@ enum Output {
     Trace(OptimiserTrace),
 }
 
-/// The worker: takes jobs from the advisor, runs them unlocked, hands back the results.
-fn worker(shared: Arc<Shared>, lane: Lane, out: mpsc::Sender<Output>) {
+/// A rayon pool of as many threads as cores (named `name-0`, `name-1`, ...), each `nice` nice
+/// steps below the thread that makes it ([`lower_this_thread`]: the pool's threads are made
+/// here, so nothing else is lowered). A nice value the system refuses is logged, not fatal.
+fn compute_pool(name: &'static str, nice: u32) -> rayon::ThreadPoolBuilder {
+    rayon::ThreadPoolBuilder::new()
+        .thread_name(move |i| format!("{name}-{i}"))
+        .start_handler(move |_| lower_this_thread(name, nice))
+}
+
+/// Lowers the calling thread's priority by `nice` nice steps (Linux only: elsewhere the
+/// nice value belongs to the whole process, which must not be lowered; a no-op there).
+fn lower_this_thread(name: &str, nice: u32) {
+    let Ok(increment) = i32::try_from(nice) else {
+        return;
+    };
+    if increment == 0 {
+        return;
+    }
+    #[cfg(target_os = "linux")]
+    {
+        // SAFETY: nice(2) only changes the calling thread's own scheduling priority on
+        // Linux. Its -1 is also a valid new value, so errno tells a failure apart.
+        let failed = unsafe {
+            *libc::__errno_location() = 0;
+            libc::nice(increment) == -1 && *libc::__errno_location() != 0
+        };
+        if failed {
+            log::warn!(
+                "{name}: cannot lower this thread by {nice} nice steps: {}",
+                std::io::Error::last_os_error()
+            );
+        }
+    }
+    #[cfg(not(target_os = "linux"))]
+    log::warn!("{name}: node.refinement_nice is {nice}, but only Linux lowers one thread");
+}
+
+/// The worker: takes jobs from the advisor, runs them unlocked (on `pool`, else on this
+/// thread with rayon's global pool), hands back the results.
+fn worker(
+    shared: Arc<Shared>,
+    lane: Lane,
+    pool: Option<rayon::ThreadPool>,
+    out: mpsc::Sender<Output>,
+) {
     let mut version = shared.config_version.load(Ordering::SeqCst);
     while !shared.stop.load(Ordering::SeqCst) {
         let v = shared.config_version.load(Ordering::SeqCst);
@@ -266,13 +314,19 @@ fn worker(shared: Arc<Shared>, lane: Lane, out: mpsc::Sender<Output>) {
         match job {
             Some(job) => {
                 let t0 = Instant::now();
-                let result = job.run();
+                let result = match &pool {
+                    Some(pool) => pool.install(|| job.run()),
+                    None => job.run(),
+                };
                 let compute_s = t0.elapsed().as_secs_f64();
                 let (advisories, traces) = {
                     let mut advisor = lock(&shared.advisor);
                     let advisories = advisor.complete(result, shared.now_s(), compute_s);
                     (advisories, advisor.take_traces())
                 };
+                // The result may be work for the other worker (a started search to refine):
+                // wake it now rather than at its next timeout.
+                shared.notify();
                 let outputs = traces
                     .into_iter()
                     .map(Output::Trace)
@@ -503,17 +557,29 @@ pub async fn run(config: Config, args: RosArgs) -> Result<(), NodeError> {
 
     let (advice_tx, mut advice_rx) = mpsc::channel::<Output>(OUTPUT_CHANNEL_CAPACITY);
     // Two workers: one refines (and takes anything), the other only computes the first
-    // advice of new bumps, so that a new bump never waits for another's generation.
+    // advice of new bumps, so that a new bump never waits for another's generation. The
+    // first advice runs on its worker's thread and rayon's global pool, at the node's
+    // priority, with no hand-over to wake another thread for; the refinement on a pool of
+    // its own, below that priority.
+    if let Err(e) = compute_pool("first-pool", 0).build_global() {
+        log.log(
+            LogLevel::Info,
+            &format!("rayon's global pool was already made: {e}"),
+        );
+    }
+    let refine_pool = compute_pool("refine-pool", config.node.refinement_nice)
+        .build()
+        .map_err(|e| NodeError::Worker(format!("refinement thread pool: {e}")))?;
     let mut workers = Vec::new();
-    for (name, lane) in [
-        ("advisor-refine", Lane::Any),
-        ("advisor-first", Lane::FirstAdvice),
+    for (name, lane, pool) in [
+        ("advisor-refine", Lane::Any, Some(refine_pool)),
+        ("advisor-first", Lane::FirstAdvice, None),
     ] {
         let worker_shared = Arc::clone(&shared);
         let tx = advice_tx.clone();
         let thread = std::thread::Builder::new()
             .name(name.into())
-            .spawn(move || worker(worker_shared, lane, tx))
+            .spawn(move || worker(worker_shared, lane, pool, tx))
             .map_err(|e| NodeError::Worker(e.to_string()))?;
         workers.push(thread);
     }
