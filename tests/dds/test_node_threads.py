@@ -12,16 +12,19 @@ import pytest
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 from rosdds import in_netns  # noqa: E402
 
-ROOT = Path(__file__).resolve().parents[2]
+HERE = Path(__file__).resolve().parent
+ROOT = HERE.parents[1]
 BINARY = os.environ.get("SPEED_ADVISOR_BIN", str(ROOT / "target" / "release" / "speed-advisor"))
 
 # Starts the node, waits (bounded) until both pools' threads exist, reads every thread's
 # name and nice value, stops the node with SIGTERM; prints them as JSON.
 SCENARIO = r"""
-import json, os, signal, subprocess, sys, time
-binary, args = sys.argv[1], sys.argv[2:]
-node = subprocess.Popen([binary, "run", "--ros-args", "-p", "node.log_directory:=", *args],
-                        stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+import json, os, sys, tempfile, time
+here, binary, args = sys.argv[1], sys.argv[2], sys.argv[3:]
+sys.path.insert(0, here)
+from rosdds import start_node, stop_node
+log = os.path.join(tempfile.mkdtemp(prefix="node_threads_"), "node.log")
+node = start_node(binary, ["-p", "node.log_directory:=", *args], log)
 
 def threads():
     out = {}
@@ -49,18 +52,13 @@ while time.monotonic() < deadline and node.poll() is None:
         break
     time.sleep(0.1)
 main_nice = seen.get(str(node.pid), (None, None))[1]
-node.send_signal(signal.SIGTERM)
-try:
-    _, err = node.communicate(timeout=20)
-except subprocess.TimeoutExpired:
-    node.kill()
-    _, err = node.communicate()
-print(json.dumps({"exit": node.returncode, "main_nice": main_nice, "threads": list(seen.values()), "stderr": err[-2000:]}))
+code = stop_node(node, timeout_s=20)
+print(json.dumps({"exit": code, "main_nice": main_nice, "threads": list(seen.values()), "log": open(log).read()[-2000:]}))
 """
 
 
 def node_threads(*args):
-    proc = in_netns([sys.executable, "-c", SCENARIO, BINARY, *args], timeout_s=60)
+    proc = in_netns([sys.executable, "-c", SCENARIO, str(HERE), BINARY, *args], timeout_s=60)
     assert proc.stdout.strip(), proc.stderr[-3000:]
     result = json.loads(proc.stdout.strip().splitlines()[-1])
     assert result["exit"] == 0, result
