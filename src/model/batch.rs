@@ -288,8 +288,9 @@ pub enum Kernel {
     Baseline,
     /// AVX2 (4 lanes per instruction). There is no AVX-512 kernel: on the one processor with
     /// AVX-512 measured here (a Xeon, CPU family 6 model 85) it was no faster than this one,
-    /// because an 8-lane `vsqrtpd` gives no more square roots per second than a 4-lane one
-    /// (BENCHMARKS.md, session 9).
+    /// neither with `vsqrtpd` (an 8-lane one gives no more square roots per second than a
+    /// 4-lane one: BENCHMARKS.md, session 9) nor with its square roots from `vrsqrt14pd` and
+    /// Newton steps, at 8 or 16 lanes (session 12).
     Avx2,
 }
 
