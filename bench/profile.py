@@ -15,8 +15,8 @@ says where the time is spent, not which unit is busy.
     e.g.   python3 bench/profile.py --seconds 25 -- target/release/speed-advisor optimize \\
                --objective paper --shape trapezoid --seed 1 --params-file params/paper-bounds.yaml --json
 
-Needs `perf` (Debian's linux-perf) and `addr2line` (binutils). The command runs for at most
-S seconds (default 25), so a long run is sampled over its start."""
+Needs `perf` (Debian's linux-perf) and `addr2line`, `readelf`, `nm` and `objdump` (binutils).
+The command runs for at most S seconds (default 25), so a long run is sampled over its start."""
 
 import argparse
 import bisect
@@ -37,7 +37,7 @@ parser.add_argument("command", nargs=argparse.REMAINDER)
 args = parser.parse_args()
 command = args.command[1:] if args.command[:1] == ["--"] else args.command
 if not command:
-    sys.exit("usage: profile.py [--seconds S] [--lines N] -- COMMAND [ARG...]")
+    sys.exit("usage: profile.py [--seconds S] [--lines N] [--instructions] -- COMMAND [ARG...]")
 for tool in ("perf", "addr2line", "readelf", "nm", "objdump"):
     if shutil.which(tool) is None:
         sys.exit(f"profile.py needs {tool}")
@@ -122,12 +122,12 @@ for line in subprocess.run(["nm", "-n", binary], capture_output=True, text=True,
     if len(f) == 3 and f[1] in "tTwW":
         symbols.append((int(f[0], 16), f[2]))
 starts = [a for a, _ in symbols]
-per_symbol, per_address = collections.Counter(), collections.Counter()
+per_address = {a: n for n, a in addresses}
+per_symbol = collections.Counter()
 for n, a in addresses:
     i = bisect.bisect_right(starts, a) - 1
     if i >= 0:
         per_symbol[symbols[i][1]] += n
-        per_address[a] += n
 hottest, hot_n = per_symbol.most_common(1)[0]
 listing = subprocess.run(["objdump", "-d", "--no-show-raw-insn", f"--disassemble={hottest}", binary],
                          capture_output=True, text=True, check=True, timeout=600).stdout
@@ -164,7 +164,7 @@ for line in listing.splitlines():
     m = instruction.match(line)
     if m:
         k = kind(m.group(2), m.group(3))
-        kinds[k] += per_address[int(m.group(1), 16)]
+        kinds[k] += per_address.get(int(m.group(1), 16), 0)
         counts[k] += 1
 print()
 print(f"Hottest function: {100 * hot_n / mine:.1f} % of the samples, {sum(counts.values())} instructions "
