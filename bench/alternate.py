@@ -2,8 +2,9 @@
 turn, for several rounds, so that a change in the machine's speed falls on every binary alike,
 and prints a markdown table: each binary's CPU time (user + system, from the kernel's own
 accounting of the child) and wall time per round, its median CPU time, that median over the
-first binary's, and whether its standard output is byte for byte the first binary's once the
-parts matching `--ignore` (by default the JSON field `elapsed_s`) are dropped.
+first binary's, and whether its standard output was, in every round, byte for byte the first
+binary's first one once the parts matching `--ignore` (by default the JSON field `elapsed_s`)
+are dropped.
 
     usage: python3 bench/alternate.py [--rounds N] [--ignore REGEX] [LABEL=]BINARY... -- ARG...
     e.g.   python3 bench/alternate.py main=/tmp/sa-main fma=/tmp/sa-fma -- optimize \\
@@ -64,13 +65,13 @@ def run_once(path):
 
 cpu = {label: [] for label, _ in builds}
 wall = {label: [] for label, _ in builds}
-output = {}
+outputs = {label: [] for label, _ in builds}
 for _ in range(args.rounds):
     for label, path in builds:
         c, w, text = run_once(path)
         cpu[label].append(c)
         wall[label].append(w)
-        output.setdefault(label, text)
+        outputs[label].append(text)
 
 first = builds[0][0]
 reference = statistics.median(cpu[first])
@@ -79,7 +80,7 @@ print("| build | CPU s per round | wall s per round | median CPU s | vs " + firs
 print("|---|---|---|---|---|---|")
 for label, _ in builds:
     median = statistics.median(cpu[label])
-    same = "the same" if output[label] == output[first] else "differs"
+    same = "the same" if set(outputs[label]) == {outputs[first][0]} else "differs"
     print(f"| {label} | {' / '.join(f'{c:.2f}' for c in cpu[label])} "
           f"| {' / '.join(f'{w:.2f}' for w in wall[label])} | {median:.2f} "
           f"| {median / reference:.3f} | {same} |")
