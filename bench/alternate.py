@@ -1,7 +1,7 @@
 """Compares builds of one command on a shared machine: runs `BINARY ARG...` for each binary in
 turn, for several rounds, so that a change in the machine's speed falls on every binary alike,
 and prints a markdown table: each binary's CPU time (user + system, from the kernel's own
-accounting of the child) and wall time per round, its median CPU time, that median over the
+accounting of the finished child) and wall time per round, its median CPU time, that median over the
 first binary's, and whether its standard output was, in every round, byte for byte the first
 binary's first one once the parts matching `--ignore` (by default the JSON field `elapsed_s`)
 are dropped.
@@ -16,10 +16,10 @@ Every run is bounded by `--timeout` seconds (default 600)."""
 import argparse
 import os
 import re
+import resource
 import statistics
 import subprocess
 import sys
-import tempfile
 import time
 
 parser = argparse.ArgumentParser()
@@ -43,24 +43,19 @@ for spec in binaries:
 
 def run_once(path):
     """CPU seconds, wall seconds and standard output of one run."""
-    with tempfile.TemporaryFile() as out:
-        start = time.monotonic()
-        child = subprocess.Popen([path, *command_args], stdout=out, stderr=subprocess.DEVNULL)
-        deadline = start + args.timeout
-        while True:
-            pid, status, usage = os.wait4(child.pid, os.WNOHANG)
-            if pid:
-                break
-            if time.monotonic() > deadline:
-                child.kill()
-                os.wait4(child.pid, 0)
-                sys.exit(f"{path} ran longer than {args.timeout} s")
-            time.sleep(0.01)
-        wall = time.monotonic() - start
-        if os.waitstatus_to_exitcode(status) != 0:
-            sys.exit(f"{path} failed with status {os.waitstatus_to_exitcode(status)}")
-        out.seek(0)
-        return usage.ru_utime + usage.ru_stime, wall, re.sub(args.ignore, "", out.read().decode())
+    before = resource.getrusage(resource.RUSAGE_CHILDREN)
+    start = time.monotonic()
+    try:
+        done = subprocess.run([path, *command_args], stdout=subprocess.PIPE,
+                              stderr=subprocess.DEVNULL, timeout=args.timeout)
+    except subprocess.TimeoutExpired:
+        sys.exit(f"{path} ran longer than {args.timeout} s")
+    wall = time.monotonic() - start
+    if done.returncode != 0:
+        sys.exit(f"{path} failed with status {done.returncode}")
+    after = resource.getrusage(resource.RUSAGE_CHILDREN)
+    cpu = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
+    return cpu, wall, re.sub(args.ignore, "", done.stdout.decode())
 
 
 cpu = {label: [] for label, _ in builds}
