@@ -286,18 +286,20 @@ pub fn simulate_batch_below<R: RunBound>(
 pub enum Kernel {
     /// The target's baseline (SSE2 on x86_64: 2 lanes of f64 per instruction).
     Baseline,
-    /// AVX2 (4 lanes per instruction). There is no AVX-512 kernel: on the one processor with
-    /// AVX-512 measured here (a Xeon, CPU family 6 model 85) it was no faster than this one,
-    /// neither with `vsqrtpd` (an 8-lane one gives no more square roots per second than a
-    /// 4-lane one: BENCHMARKS.md, session 9) nor with its square roots from `vrsqrt14pd` and
-    /// Newton steps, at 8 or 16 lanes (session 12).
+    /// AVX2 (4 lanes per instruction).
     Avx2,
+    /// AVX-512 F, VL and DQ (8 lanes, one register per quantity). On a Zen 5 (AMD EPYC, CPU
+    /// family 26) it takes 36-40 % less time than AVX2 (BENCHMARKS.md, session 14). On the
+    /// Skylake-SP Xeon of sessions 9 and 12 an AVX-512 kernel was no faster than AVX2, but
+    /// that was before the rms sums stopped vectorising across their six quantities
+    /// ([`crate::model::metrics::RmsLanes::observe`]); it has not been measured there since.
+    Avx512,
 }
 
 impl Kernel {
     /// Every kernel this processor can run, baseline first.
     pub fn available() -> Vec<Kernel> {
-        [Kernel::Baseline, Kernel::Avx2]
+        [Kernel::Baseline, Kernel::Avx2, Kernel::Avx512]
             .into_iter()
             .filter(|k| k.is_available())
             .collect()
@@ -309,6 +311,12 @@ impl Kernel {
             Kernel::Baseline => true,
             #[cfg(target_arch = "x86_64")]
             Kernel::Avx2 => std::arch::is_x86_feature_detected!("avx2"),
+            #[cfg(target_arch = "x86_64")]
+            Kernel::Avx512 => {
+                std::arch::is_x86_feature_detected!("avx512f")
+                    && std::arch::is_x86_feature_detected!("avx512vl")
+                    && std::arch::is_x86_feature_detected!("avx512dq")
+            }
             #[cfg(not(target_arch = "x86_64"))]
             _ => false,
         }
@@ -467,6 +475,15 @@ fn run_batch_on<PT: Power, PS: Power, B: BumpProfile, R: RunBound, const COMFORT
     queue: &JobQueue,
 ) -> Vec<(usize, Option<Metrics>)> {
     #[cfg(target_arch = "x86_64")]
+    if kernel == Kernel::Avx512 && kernel.is_available() {
+        // SAFETY: `Kernel::is_available` has found the processor's support for AVX-512.
+        return unsafe {
+            run_batch_avx512::<_, _, _, _, COMFORT>(
+                vehicle, road, car, sampler, config, bound, queue,
+            )
+        };
+    }
+    #[cfg(target_arch = "x86_64")]
     if kernel == Kernel::Avx2 && kernel.is_available() {
         // SAFETY: `Kernel::is_available` has found the processor's support for AVX2.
         return unsafe {
@@ -481,6 +498,27 @@ fn run_batch_on<PT: Power, PS: Power, B: BumpProfile, R: RunBound, const COMFORT
 #[allow(clippy::too_many_arguments)]
 #[target_feature(enable = "avx2")]
 unsafe fn run_batch_avx2<PT: Power, PS: Power, B: BumpProfile, R: RunBound, const COMFORT: bool>(
+    vehicle: &Vehicle,
+    road: &Road,
+    car: &mut BatchCar<PT, PS>,
+    sampler: &RoadSampler<B>,
+    config: &SimulationConfig,
+    bound: &R,
+    queue: &JobQueue,
+) -> Vec<(usize, Option<Metrics>)> {
+    run_batch::<_, _, _, _, COMFORT>(vehicle, road, car, sampler, config, bound, queue)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[allow(clippy::too_many_arguments)]
+#[target_feature(enable = "avx512f,avx512vl,avx512dq")]
+unsafe fn run_batch_avx512<
+    PT: Power,
+    PS: Power,
+    B: BumpProfile,
+    R: RunBound,
+    const COMFORT: bool,
+>(
     vehicle: &Vehicle,
     road: &Road,
     car: &mut BatchCar<PT, PS>,

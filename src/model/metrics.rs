@@ -325,20 +325,23 @@ impl<const N: usize> RmsLanes<N> {
     /// leaves its sums (all ≥ +0.0) exactly as they are: no branch per lane.
     #[inline(always)]
     pub fn observe(&mut self, s: &RmsSample<N>, active: &[bool; N]) {
-        let values = [
-            s.body_displacement_m,
-            s.deflection_front_m,
-            s.deflection_rear_m,
-            s.tyre_load_front_n,
-            s.tyre_load_rear_n,
-            s.body_acceleration_mps2,
-        ];
-        for i in 0..6 {
+        // One lane loop per quantity, each on its own arrays: with the six inputs in an array
+        // of references, LLVM vectorised across the quantities instead (with gathers and
+        // scatters, a third of the AVX-512 kernel's time; BENCHMARKS.md, session 14).
+        #[inline(always)]
+        fn add_squares<const N: usize>(sums: &mut [f64; N], x: &[f64; N], active: &[bool; N]) {
             for l in 0..N {
-                let square = values[i][l] * values[i][l];
-                self.sum_sq[i][l] += if active[l] { square } else { 0.0 };
+                let square = x[l] * x[l];
+                sums[l] += if active[l] { square } else { 0.0 };
             }
         }
+        let [b, df, dr, tf, tr, a] = &mut self.sum_sq;
+        add_squares(b, s.body_displacement_m, active);
+        add_squares(df, s.deflection_front_m, active);
+        add_squares(dr, s.deflection_rear_m, active);
+        add_squares(tf, s.tyre_load_front_n, active);
+        add_squares(tr, s.tyre_load_rear_n, active);
+        add_squares(a, s.body_acceleration_mps2, active);
         for l in 0..N {
             self.count[l] += u64::from(active[l]);
             self.wheel_lift[l] |= active[l] & s.wheel_lift[l];
