@@ -479,61 +479,108 @@ impl<const L: usize> ComfortAccumulator<L> {
     /// already, and a branch-free loop here vectorises.
     #[inline(always)]
     pub fn observe_with_trig(&mut self, s: &RideSample<L>, sin: &Lanes<L>, cos: &Lanes<L>) {
-        for l in 0..L {
-            self.min_ratio_front[l] =
-                running_min(self.min_ratio_front[l], s.tyre_load_ratio_front[l]);
-            self.min_ratio_rear[l] = running_min(self.min_ratio_rear[l], s.tyre_load_ratio_rear[l]);
-            self.max_deflection_front[l] =
-                running_max(self.max_deflection_front[l], s.deflection_front_m[l].abs());
-            self.max_deflection_rear[l] =
-                running_max(self.max_deflection_rear[l], s.deflection_rear_m[l].abs());
+        self.observe_block::<1>(&[(*s, *sin, *cos)]);
+    }
+
+    /// Takes the samples of `block` (at most `B`, each with sin θ and cos θ of its pitch as in
+    /// [`Self::observe_with_trig`]) in order: the figures are bit for bit those of taking
+    /// them one at a time. Each filter runs over the whole block with its state in locals
+    /// (so in registers, where there are enough), then each seat's sums over the block: one
+    /// sample at a time, every state went through memory at every sample (BENCHMARKS.md,
+    /// session 14).
+    #[inline(always)]
+    fn observe_block<const B: usize>(&mut self, block: &[(RideSample<L>, Lanes<L>, Lanes<L>)]) {
+        debug_assert!(block.len() <= B);
+        for (s, _, _) in block {
+            for l in 0..L {
+                self.min_ratio_front[l] =
+                    running_min(self.min_ratio_front[l], s.tyre_load_ratio_front[l]);
+                self.min_ratio_rear[l] =
+                    running_min(self.min_ratio_rear[l], s.tyre_load_ratio_rear[l]);
+                self.max_deflection_front[l] =
+                    running_max(self.max_deflection_front[l], s.deflection_front_m[l].abs());
+                self.max_deflection_rear[l] =
+                    running_max(self.max_deflection_rear[l], s.deflection_rear_m[l].abs());
+            }
         }
-        let weighted_pitch = self.we_state.filter(&self.we, s.pitch_acceleration_radps2);
-        let mut a_wtheta = [0.0; L];
-        let mut a_wtheta4 = [0.0; L];
-        let mut a_wtheta2 = [0.0; L];
+        let mut a_wtheta2 = [[0.0; L]; B];
+        let mut a_wtheta4 = [[0.0; L]; B];
         // θ̈ cos θ − θ̇² sin θ: the rotational part of a seat's vertical acceleration.
-        let mut rotation = [0.0; L];
-        for l in 0..L {
-            a_wtheta[l] = PITCH_SEAT_FACTOR_M_PER_RAD * weighted_pitch[l];
-            a_wtheta2[l] = a_wtheta[l] * a_wtheta[l];
-            a_wtheta4[l] = a_wtheta2[l] * a_wtheta2[l];
-            let rate = s.pitch_rate_radps[l];
-            rotation[l] = s.pitch_acceleration_radps2[l] * cos[l] - rate * rate * sin[l];
+        let mut rotation = [[0.0; L]; B];
+        let mut we_state = self.we_state;
+        for (t, (s, sin, cos)) in block.iter().enumerate() {
+            let weighted_pitch = we_state.filter(&self.we, s.pitch_acceleration_radps2);
+            for l in 0..L {
+                let a_wtheta = PITCH_SEAT_FACTOR_M_PER_RAD * weighted_pitch[l];
+                a_wtheta2[t][l] = a_wtheta * a_wtheta;
+                a_wtheta4[t][l] = a_wtheta2[t][l] * a_wtheta2[t][l];
+                let rate = s.pitch_rate_radps[l];
+                rotation[t][l] = s.pitch_acceleration_radps2[l] * cos[l] - rate * rate * sin[l];
+            }
         }
+        self.we_state = we_state;
         let n = self.window;
+        let first_pos = self.ring_pos;
         for seat in 0..self.seats.len() {
             let p = self.seats.positions_m[seat];
-            let mut a_z = [0.0; L];
-            for l in 0..L {
-                a_z[l] = s.body_acceleration_mps2[l] - p * rotation[l];
-            }
-            let a_wz = self.wk_state[seat].filter(&self.wk, a_z);
-            self.last_awz[seat] = a_wz;
-            // The seat's sums are read into locals, updated, and written back whole: updated in
-            // place, every store into the ring (a heap buffer) might as far as the compiler
-            // knows change the accumulator's own fields, which kept this loop scalar, with a
-            // bounds check per lane. The arithmetic, lane by lane, is unchanged.
-            let slot = seat * n + self.ring_pos;
-            let old = self.ring[slot];
-            let mut e = [0.0; L];
+            let mut wk_state = self.wk_state[seat];
+            let mut a_wz = self.last_awz[seat];
             let mut sum_e = self.sum_e[seat];
             let mut sum_awz2 = self.sum_awz2[seat];
             let mut max_abs_awz = self.max_abs_awz[seat];
             let mut sum_fourth = self.sum_fourth[seat];
             let mut window_sum = self.window_sum[seat];
             let mut max_window_sum = self.max_window_sum[seat];
-            for l in 0..L {
-                let awz2 = a_wz[l] * a_wz[l];
-                e[l] = awz2 + a_wtheta2[l];
-                sum_e[l] += e[l];
-                sum_awz2[l] += awz2;
-                max_abs_awz[l] = running_max(max_abs_awz[l], a_wz[l].abs());
-                sum_fourth[l] += awz2 * awz2 + a_wtheta4[l];
-                window_sum[l] = window_sum[l] - old[l] + e[l];
-                max_window_sum[l] = running_max(max_window_sum[l], window_sum[l]);
+            let ring = &mut self.ring[seat * n..(seat + 1) * n];
+            let mut pos = first_pos;
+            for (t, (s, _, _)) in block.iter().enumerate() {
+                let mut a_z = [0.0; L];
+                for l in 0..L {
+                    a_z[l] = s.body_acceleration_mps2[l] - p * rotation[t][l];
+                }
+                a_wz = wk_state.filter(&self.wk, a_z);
+                let old = ring[pos];
+                let mut e = [0.0; L];
+                for l in 0..L {
+                    let awz2 = a_wz[l] * a_wz[l];
+                    e[l] = awz2 + a_wtheta2[t][l];
+                    sum_e[l] += e[l];
+                    sum_awz2[l] += awz2;
+                    max_abs_awz[l] = running_max(max_abs_awz[l], a_wz[l].abs());
+                    sum_fourth[l] += awz2 * awz2 + a_wtheta4[t][l];
+                    window_sum[l] = window_sum[l] - old[l] + e[l];
+                    max_window_sum[l] = running_max(max_window_sum[l], window_sum[l]);
+                }
+                ring[pos] = e;
+                pos += 1;
+                if pos == n {
+                    pos = 0;
+                }
+                // Re-sum a lane's window after each n of its samples, so that the running
+                // sum's rounding cannot drift: oldest sample first, from the lane's own first
+                // position.
+                let mut due = [false; L];
+                let mut any = false;
+                for l in 0..L {
+                    due[l] = self.origin[l] == pos;
+                    any |= due[l];
+                }
+                if any {
+                    let mut sum = [0.0; L];
+                    for entry in ring[pos..].iter().chain(&ring[..pos]) {
+                        for l in 0..L {
+                            sum[l] += entry[l];
+                        }
+                    }
+                    for l in 0..L {
+                        if due[l] {
+                            window_sum[l] = sum[l];
+                        }
+                    }
+                }
             }
-            self.ring[slot] = e;
+            self.wk_state[seat] = wk_state;
+            self.last_awz[seat] = a_wz;
             self.sum_e[seat] = sum_e;
             self.sum_awz2[seat] = sum_awz2;
             self.max_abs_awz[seat] = max_abs_awz;
@@ -541,35 +588,7 @@ impl<const L: usize> ComfortAccumulator<L> {
             self.window_sum[seat] = window_sum;
             self.max_window_sum[seat] = max_window_sum;
         }
-        self.ring_pos += 1;
-        if self.ring_pos == n {
-            self.ring_pos = 0;
-        }
-        // Re-sum a lane's window after each n of its samples, so that the running sum's
-        // rounding cannot drift: oldest sample first, from the lane's own first position.
-        let mut due = [false; L];
-        let mut any = false;
-        for l in 0..L {
-            due[l] = self.origin[l] == self.ring_pos;
-            any |= due[l];
-        }
-        if any {
-            let p = self.ring_pos;
-            for seat in 0..self.seats.len() {
-                let ring = &self.ring[seat * n..(seat + 1) * n];
-                let mut sum = [0.0; L];
-                for entry in ring[p..].iter().chain(&ring[..p]) {
-                    for l in 0..L {
-                        sum[l] += entry[l];
-                    }
-                }
-                for l in 0..L {
-                    if due[l] {
-                        self.window_sum[seat][l] = sum[l];
-                    }
-                }
-            }
-        }
+        self.ring_pos = (first_pos + block.len()) % n;
     }
 
     /// Lane `l` with no sample again (a new run in it), the other lanes unchanged: from here
@@ -725,9 +744,7 @@ impl<const L: usize, const N: usize> HeldRide<L, N> {
 
     #[inline(always)]
     fn take_held(&mut self) {
-        for (sample, sin, cos) in &self.held[..self.len] {
-            self.ride.observe_with_trig(sample, sin, cos);
-        }
+        self.ride.observe_block::<N>(&self.held[..self.len]);
         self.len = 0;
     }
 
