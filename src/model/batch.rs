@@ -475,60 +475,53 @@ fn run_batch_on<PT: Power, PS: Power, B: BumpProfile, R: RunBound, const COMFORT
     queue: &JobQueue,
 ) -> Vec<(usize, Option<Metrics>)> {
     #[cfg(target_arch = "x86_64")]
-    if kernel == Kernel::Avx512 && kernel.is_available() {
-        // SAFETY: `Kernel::is_available` has found the processor's support for AVX-512.
-        return unsafe {
-            run_batch_avx512::<_, _, _, _, COMFORT>(
-                vehicle, road, car, sampler, config, bound, queue,
-            )
-        };
-    }
-    #[cfg(target_arch = "x86_64")]
-    if kernel == Kernel::Avx2 && kernel.is_available() {
-        // SAFETY: `Kernel::is_available` has found the processor's support for AVX2.
-        return unsafe {
-            run_batch_avx2::<_, _, _, _, COMFORT>(vehicle, road, car, sampler, config, bound, queue)
-        };
+    if kernel.is_available() {
+        // SAFETY (both calls): `Kernel::is_available` has found the processor's support for
+        // the kernel's instruction set.
+        match kernel {
+            Kernel::Avx512 => {
+                return unsafe {
+                    run_batch_avx512::<_, _, _, _, COMFORT>(
+                        vehicle, road, car, sampler, config, bound, queue,
+                    )
+                }
+            }
+            Kernel::Avx2 => {
+                return unsafe {
+                    run_batch_avx2::<_, _, _, _, COMFORT>(
+                        vehicle, road, car, sampler, config, bound, queue,
+                    )
+                }
+            }
+            Kernel::Baseline => {}
+        }
     }
     let _ = kernel;
     run_batch::<_, _, _, _, COMFORT>(vehicle, road, car, sampler, config, bound, queue)
 }
 
-#[cfg(target_arch = "x86_64")]
-#[allow(clippy::too_many_arguments)]
-#[target_feature(enable = "avx2")]
-unsafe fn run_batch_avx2<PT: Power, PS: Power, B: BumpProfile, R: RunBound, const COMFORT: bool>(
-    vehicle: &Vehicle,
-    road: &Road,
-    car: &mut BatchCar<PT, PS>,
-    sampler: &RoadSampler<B>,
-    config: &SimulationConfig,
-    bound: &R,
-    queue: &JobQueue,
-) -> Vec<(usize, Option<Metrics>)> {
-    run_batch::<_, _, _, _, COMFORT>(vehicle, road, car, sampler, config, bound, queue)
+/// Defines `$name`: [`run_batch`] compiled with the target features `$features`.
+macro_rules! kernel_with_features {
+    ($name:ident, $features:literal) => {
+        #[cfg(target_arch = "x86_64")]
+        #[allow(clippy::too_many_arguments)]
+        #[target_feature(enable = $features)]
+        unsafe fn $name<PT: Power, PS: Power, B: BumpProfile, R: RunBound, const COMFORT: bool>(
+            vehicle: &Vehicle,
+            road: &Road,
+            car: &mut BatchCar<PT, PS>,
+            sampler: &RoadSampler<B>,
+            config: &SimulationConfig,
+            bound: &R,
+            queue: &JobQueue,
+        ) -> Vec<(usize, Option<Metrics>)> {
+            run_batch::<_, _, _, _, COMFORT>(vehicle, road, car, sampler, config, bound, queue)
+        }
+    };
 }
 
-#[cfg(target_arch = "x86_64")]
-#[allow(clippy::too_many_arguments)]
-#[target_feature(enable = "avx512f,avx512vl,avx512dq")]
-unsafe fn run_batch_avx512<
-    PT: Power,
-    PS: Power,
-    B: BumpProfile,
-    R: RunBound,
-    const COMFORT: bool,
->(
-    vehicle: &Vehicle,
-    road: &Road,
-    car: &mut BatchCar<PT, PS>,
-    sampler: &RoadSampler<B>,
-    config: &SimulationConfig,
-    bound: &R,
-    queue: &JobQueue,
-) -> Vec<(usize, Option<Metrics>)> {
-    run_batch::<_, _, _, _, COMFORT>(vehicle, road, car, sampler, config, bound, queue)
-}
+kernel_with_features!(run_batch_avx2, "avx2");
+kernel_with_features!(run_batch_avx512, "avx512f,avx512vl,avx512dq");
 
 /// A lane of the batch: free, or running one job.
 // Eight of these live in one array for the batch's lifetime: boxing the large variant would
