@@ -289,7 +289,7 @@ pub enum Kernel {
     /// AVX2 (4 lanes per instruction).
     Avx2,
     /// AVX-512 F, VL and DQ (8 lanes, one register per quantity). On a Zen 5 (AMD EPYC, CPU
-    /// family 26) it takes 36-40 % less time than AVX2 (BENCHMARKS.md, session 14). On the
+    /// family 26) it takes 38-41 % less time than AVX2 (BENCHMARKS.md, session 14). On the
     /// Skylake-SP Xeon of sessions 9 and 12 an AVX-512 kernel was no faster than AVX2, but
     /// that was before the rms sums stopped vectorising across their six quantities
     /// ([`crate::model::metrics::RmsLanes::observe`]); it has not been measured there since.
