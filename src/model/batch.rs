@@ -541,6 +541,31 @@ enum Lane {
     },
 }
 
+/// Steps from now until the first step after which some running lane has bookkeeping to do:
+/// its run's end, a cutoff check (for a run that can be abandoned) or its steady-state watch's
+/// next block end, each lane at `taken` steps so far; `u64::MAX` when no lane runs. The
+/// per-lane pass after a step finds nothing to do before then, so [`run_batch`] skips it.
+fn steps_to_next_event(lanes: &[Lane; LANES], taken: &[u64; LANES]) -> u64 {
+    let mut next = u64::MAX;
+    for (lane, &taken) in lanes.iter().zip(taken) {
+        if let Lane::Running {
+            job,
+            stop_at,
+            watch,
+        } = lane
+        {
+            next = next.min(stop_at - taken);
+            if job.threshold < f64::INFINITY {
+                next = next.min(CUTOFF_CHECK_STEPS - taken % CUTOFF_CHECK_STEPS);
+            }
+            if let Some(w) = watch {
+                next = next.min(w.next_due().saturating_sub(taken));
+            }
+        }
+    }
+    next
+}
+
 /// The batch integration loop: each lane runs jobs from `queue`, one after another, every run
 /// from rest and sampled over its own window; returns each job's index and metrics (`None`
 /// for a run abandoned because `bound` proved it exceeds its threshold).
@@ -581,6 +606,9 @@ fn run_batch<PT: Power, PS: Power, B: BumpProfile, R: RunBound, const COMFORT: b
     let mut k1: BatchState = [[0.0; LANES]; 8];
     let mut out = Vec::new();
     let mut queue_empty = false;
+    let mut active = [false; LANES];
+    // Steps until the per-lane pass after a step has work (`steps_to_next_event`).
+    let mut steps_to_event = u64::MAX;
 
     let loses = |acc: &RmsLanes<LANES>, ride: &ComfortAccumulator<LANES>, l: usize, job: &Job| {
         job.threshold < f64::INFINITY
@@ -641,6 +669,10 @@ fn run_batch<PT: Power, PS: Power, B: BumpProfile, R: RunBound, const COMFORT: b
                 }
             }
             if started.contains(&true) {
+                steps_to_event = steps_to_next_event(&lanes_state, &taken);
+                for l in 0..LANES {
+                    active[l] = matches!(lanes_state[l], Lane::Running { .. });
+                }
                 let (k, _) = car.derivative(&x, &first);
                 for l in 0..LANES {
                     if started[l] {
@@ -650,10 +682,6 @@ fn run_batch<PT: Power, PS: Power, B: BumpProfile, R: RunBound, const COMFORT: b
                     }
                 }
             }
-        }
-        let mut active = [false; LANES];
-        for l in 0..LANES {
-            active[l] = matches!(lanes_state[l], Lane::Running { .. });
         }
         // Every lane free: done, or (runs still queued) until the next restart stage.
         if queue_empty && !active.contains(&true) {
@@ -714,6 +742,11 @@ fn run_batch<PT: Power, PS: Power, B: BumpProfile, R: RunBound, const COMFORT: b
             elapsed[l] += 1.0;
             taken[l] += 1;
         }
+        steps_to_event -= 1;
+        if steps_to_event > 0 {
+            k1 = derivative;
+            continue;
+        }
         for l in 0..LANES {
             let Lane::Running {
                 job,
@@ -749,8 +782,10 @@ fn run_batch<PT: Power, PS: Power, B: BumpProfile, R: RunBound, const COMFORT: b
             if let Some(metrics) = ended {
                 out.push((index, metrics));
                 lanes_state[l] = Lane::Free;
+                active[l] = false;
             }
         }
+        steps_to_event = steps_to_next_event(&lanes_state, &taken);
         k1 = derivative;
     }
     out

@@ -215,6 +215,12 @@ impl SteadyWatch {
         samples == self.next_check
     }
 
+    /// The sample count at which [`Self::is_due`] next holds (`u64::MAX`: never again).
+    #[inline(always)]
+    pub fn next_due(&self) -> u64 {
+        self.next_check
+    }
+
     /// Takes the sums at a block end (after [`Self::is_due`] said so); true when the run has
     /// settled, and from then on [`Self::settled`] says where it stops and how to extend it.
     pub fn check(&mut self, samples: u64, now: Tally) -> bool {
