@@ -401,6 +401,10 @@ pub struct ComfortAccumulator<const L: usize> {
     /// a lane's window is re-summed whenever `ring_pos` comes back to it.
     origin: [usize; L],
     window_sum: [Lanes<L>; MAX_SEATS],
+    /// Each lane's e summed from 0 over its samples since its window was last re-summed (or
+    /// since its start): when the window comes round, this is the window's re-sum, oldest
+    /// sample first, the same additions in the same order as summing the ring then.
+    fresh_sum: [Lanes<L>; MAX_SEATS],
     max_window_sum: [Lanes<L>; MAX_SEATS],
     sum_e: [Lanes<L>; MAX_SEATS],
     sum_awz2: [Lanes<L>; MAX_SEATS],
@@ -433,6 +437,7 @@ impl<const L: usize> ComfortAccumulator<L> {
             ring_pos: 0,
             origin: [0; L],
             window_sum: [[0.0; L]; MAX_SEATS],
+            fresh_sum: [[0.0; L]; MAX_SEATS],
             max_window_sum: [[0.0; L]; MAX_SEATS],
             sum_e: [[0.0; L]; MAX_SEATS],
             sum_awz2: [[0.0; L]; MAX_SEATS],
@@ -530,6 +535,7 @@ impl<const L: usize> ComfortAccumulator<L> {
             let mut max_abs_awz = self.max_abs_awz[seat];
             let mut sum_fourth = self.sum_fourth[seat];
             let mut window_sum = self.window_sum[seat];
+            let mut fresh_sum = self.fresh_sum[seat];
             let mut max_window_sum = self.max_window_sum[seat];
             let ring = &mut self.ring[seat * n..(seat + 1) * n];
             let mut pos = first_pos;
@@ -550,6 +556,7 @@ impl<const L: usize> ComfortAccumulator<L> {
                     sum_fourth[l] += awz2 * awz2 + a_wtheta4[t][l];
                     window_sum[l] = window_sum[l] - old[l] + e[l];
                     max_window_sum[l] = running_max(max_window_sum[l], window_sum[l]);
+                    fresh_sum[l] += e[l];
                 }
                 ring[pos] = e;
                 pos += 1;
@@ -557,25 +564,13 @@ impl<const L: usize> ComfortAccumulator<L> {
                     pos = 0;
                 }
                 // Re-sum a lane's window after each n of its samples, so that the running
-                // sum's rounding cannot drift: oldest sample first, from the lane's own first
-                // position.
-                let mut due = [false; L];
-                let mut any = false;
+                // sum's rounding cannot drift: the window's n samples, oldest first, summed
+                // as they came (`fresh_sum`; summing the ring here instead, 1000 dependent
+                // additions, cost a fifth of the comfort figures: BENCHMARKS.md, session 15).
                 for l in 0..L {
-                    due[l] = self.origin[l] == pos;
-                    any |= due[l];
-                }
-                if any {
-                    let mut sum = [0.0; L];
-                    for entry in ring[pos..].iter().chain(&ring[..pos]) {
-                        for l in 0..L {
-                            sum[l] += entry[l];
-                        }
-                    }
-                    for l in 0..L {
-                        if due[l] {
-                            window_sum[l] = sum[l];
-                        }
+                    if self.origin[l] == pos {
+                        window_sum[l] = fresh_sum[l];
+                        fresh_sum[l] = 0.0;
                     }
                 }
             }
@@ -586,6 +581,7 @@ impl<const L: usize> ComfortAccumulator<L> {
             self.max_abs_awz[seat] = max_abs_awz;
             self.sum_fourth[seat] = sum_fourth;
             self.window_sum[seat] = window_sum;
+            self.fresh_sum[seat] = fresh_sum;
             self.max_window_sum[seat] = max_window_sum;
         }
         self.ring_pos = (first_pos + block.len()) % n;
@@ -604,6 +600,7 @@ impl<const L: usize> ComfortAccumulator<L> {
         self.origin[l] = self.ring_pos;
         for seat in 0..MAX_SEATS {
             self.window_sum[seat][l] = 0.0;
+            self.fresh_sum[seat][l] = 0.0;
             self.max_window_sum[seat][l] = 0.0;
             self.sum_e[seat][l] = 0.0;
             self.sum_awz2[seat][l] = 0.0;
