@@ -803,9 +803,10 @@ fn unwritable_log_directory_is_reported_and_logging_resumes() {
 fn fallback_arrives_within_the_deadline_while_the_optimiser_runs() {
     // The node's arrangement: a worker runs the job unlocked, a 10 ms timer calls overdue().
     let mut c = small_config();
-    // A first job far beyond the first budget: a big initial population on a fine step.
+    // A first job far beyond the first budget: a big initial population on a fine step and
+    // a long horizon (with 5 s, session 15's kernels finished it as the fallback came due).
     c.simulation.dt_s = 0.0005;
-    c.simulation.horizon_s = 5.0;
+    c.simulation.horizon_s = 120.0;
     c.optimiser.population = 200;
     c.node.first_advice_budget_s = 0.05;
     let s = settings(&c);
