@@ -566,7 +566,7 @@ impl<const L: usize> ComfortAccumulator<L> {
                 // Re-sum a lane's window after each n of its samples, so that the running
                 // sum's rounding cannot drift: the window's n samples, oldest first, summed
                 // as they came (`fresh_sum`; summing the ring here instead, 1000 dependent
-                // additions, cost a fifth of the comfort figures: BENCHMARKS.md, session 15).
+                // additions, took 9 % of an optimiser run: BENCHMARKS.md, session 15).
                 for l in 0..L {
                     if self.origin[l] == pos {
                         window_sum[l] = fresh_sum[l];
