@@ -541,19 +541,22 @@ enum Lane {
     },
 }
 
-/// Steps from now until the first step after which some running lane has bookkeeping to do:
-/// its run's end, a cutoff check (for a run that can be abandoned) or its steady-state watch's
-/// next block end, each lane at `taken` steps so far; `u64::MAX` when no lane runs. The
-/// per-lane pass after a step finds nothing to do before then, so [`run_batch`] skips it.
-fn steps_to_next_event(lanes: &[Lane; LANES], taken: &[u64; LANES]) -> u64 {
+/// Which lanes run a job, and the steps from now until the first step after which some
+/// running lane has bookkeeping to do: its run's end, a cutoff check (for a run that can be
+/// abandoned) or its steady-state watch's next block end, each lane at `taken` steps so far
+/// (`u64::MAX` when no lane runs). The per-lane pass after a step finds nothing to do before
+/// then, so [`run_batch`] skips it. Both change only where a lane starts or ends.
+fn lane_schedule(lanes: &[Lane; LANES], taken: &[u64; LANES]) -> ([bool; LANES], u64) {
+    let mut running = [false; LANES];
     let mut next = u64::MAX;
-    for (lane, &taken) in lanes.iter().zip(taken) {
+    for ((lane, &taken), running) in lanes.iter().zip(taken).zip(&mut running) {
         if let Lane::Running {
             job,
             stop_at,
             watch,
         } = lane
         {
+            *running = true;
             next = next.min(stop_at - taken);
             if job.threshold < f64::INFINITY {
                 next = next.min(CUTOFF_CHECK_STEPS - taken % CUTOFF_CHECK_STEPS);
@@ -563,7 +566,7 @@ fn steps_to_next_event(lanes: &[Lane; LANES], taken: &[u64; LANES]) -> u64 {
             }
         }
     }
-    next
+    (running, next)
 }
 
 /// The batch integration loop: each lane runs jobs from `queue`, one after another, every run
@@ -606,9 +609,8 @@ fn run_batch<PT: Power, PS: Power, B: BumpProfile, R: RunBound, const COMFORT: b
     let mut k1: BatchState = [[0.0; LANES]; 8];
     let mut out = Vec::new();
     let mut queue_empty = false;
-    let mut active = [false; LANES];
-    // Steps until the per-lane pass after a step has work (`steps_to_next_event`).
-    let mut steps_to_event = u64::MAX;
+    // Which lanes run, and steps until the per-lane pass after a step has work.
+    let (mut active, mut steps_to_event) = lane_schedule(&lanes_state, &taken);
 
     let loses = |acc: &RmsLanes<LANES>, ride: &ComfortAccumulator<LANES>, l: usize, job: &Job| {
         job.threshold < f64::INFINITY
@@ -669,10 +671,7 @@ fn run_batch<PT: Power, PS: Power, B: BumpProfile, R: RunBound, const COMFORT: b
                 }
             }
             if started.contains(&true) {
-                steps_to_event = steps_to_next_event(&lanes_state, &taken);
-                for l in 0..LANES {
-                    active[l] = matches!(lanes_state[l], Lane::Running { .. });
-                }
+                (active, steps_to_event) = lane_schedule(&lanes_state, &taken);
                 let (k, _) = car.derivative(&x, &first);
                 for l in 0..LANES {
                     if started[l] {
@@ -782,10 +781,9 @@ fn run_batch<PT: Power, PS: Power, B: BumpProfile, R: RunBound, const COMFORT: b
             if let Some(metrics) = ended {
                 out.push((index, metrics));
                 lanes_state[l] = Lane::Free;
-                active[l] = false;
             }
         }
-        steps_to_event = steps_to_next_event(&lanes_state, &taken);
+        (active, steps_to_event) = lane_schedule(&lanes_state, &taken);
         k1 = derivative;
     }
     out
