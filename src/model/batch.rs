@@ -436,10 +436,16 @@ fn simulate_batch_with<R: RunBound, const COMFORT: bool>(
             with_powers!(only FiveQuarters => PowFiveQuarters, vehicle.front_tyre, vehicle.rear_tyre, |tyres| {
                 with_powers!(only ThreeHalves => PowThreeHalves, vehicle.front_spring, vehicle.rear_spring, |springs| {
                     let sampler = road.sampler_with(bump, jobs[0].point.speed_mps, vehicle.wheelbase_m);
-                    let mut car = BatchCar::new(vehicle, &jobs[0].point, tyres, springs);
-                    run_batch_on::<_, _, _, _, COMFORT>(
-                        kernel, vehicle, road, &mut car, &sampler, config, bound, &queue,
-                    )
+                    let batch = Batch {
+                        vehicle,
+                        road,
+                        car: BatchCar::new(vehicle, &jobs[0].point, tyres, springs),
+                        sampler,
+                        config,
+                        bound,
+                        queue: &queue,
+                    };
+                    run_batch_on::<_, _, _, _, COMFORT>(kernel, batch)
                 })
             })
         })
@@ -461,61 +467,47 @@ fn simulate_batch_with<R: RunBound, const COMFORT: bool>(
         .collect()
 }
 
+/// What one worker's batch loop runs on: the vehicle and road, its lanes' car, the road's
+/// sampler, the configuration, the cutoff rule and the queue its lanes take runs from.
+struct Batch<'a, PT: Power, PS: Power, B: BumpProfile, R: RunBound> {
+    vehicle: &'a Vehicle,
+    road: &'a Road,
+    car: BatchCar<PT, PS>,
+    sampler: RoadSampler<B>,
+    config: &'a SimulationConfig,
+    bound: &'a R,
+    queue: &'a JobQueue<'a>,
+}
+
 /// [`run_batch`] compiled for `kernel`'s instruction set. The arithmetic is the same in
 /// every kernel, so the results are too (no fused multiply-add is enabled).
-#[allow(clippy::too_many_arguments)]
 fn run_batch_on<PT: Power, PS: Power, B: BumpProfile, R: RunBound, const COMFORT: bool>(
     kernel: Kernel,
-    vehicle: &Vehicle,
-    road: &Road,
-    car: &mut BatchCar<PT, PS>,
-    sampler: &RoadSampler<B>,
-    config: &SimulationConfig,
-    bound: &R,
-    queue: &JobQueue,
+    batch: Batch<PT, PS, B, R>,
 ) -> Vec<(usize, Option<Metrics>)> {
     #[cfg(target_arch = "x86_64")]
     if kernel.is_available() {
         // SAFETY (both calls): `Kernel::is_available` has found the processor's support for
         // the kernel's instruction set.
         match kernel {
-            Kernel::Avx512 => {
-                return unsafe {
-                    run_batch_avx512::<_, _, _, _, COMFORT>(
-                        vehicle, road, car, sampler, config, bound, queue,
-                    )
-                }
-            }
-            Kernel::Avx2 => {
-                return unsafe {
-                    run_batch_avx2::<_, _, _, _, COMFORT>(
-                        vehicle, road, car, sampler, config, bound, queue,
-                    )
-                }
-            }
+            Kernel::Avx512 => return unsafe { run_batch_avx512::<_, _, _, _, COMFORT>(batch) },
+            Kernel::Avx2 => return unsafe { run_batch_avx2::<_, _, _, _, COMFORT>(batch) },
             Kernel::Baseline => {}
         }
     }
     let _ = kernel;
-    run_batch::<_, _, _, _, COMFORT>(vehicle, road, car, sampler, config, bound, queue)
+    run_batch::<_, _, _, _, COMFORT>(batch)
 }
 
 /// Defines `$name`: [`run_batch`] compiled with the target features `$features`.
 macro_rules! kernel_with_features {
     ($name:ident, $features:literal) => {
         #[cfg(target_arch = "x86_64")]
-        #[allow(clippy::too_many_arguments)]
         #[target_feature(enable = $features)]
         unsafe fn $name<PT: Power, PS: Power, B: BumpProfile, R: RunBound, const COMFORT: bool>(
-            vehicle: &Vehicle,
-            road: &Road,
-            car: &mut BatchCar<PT, PS>,
-            sampler: &RoadSampler<B>,
-            config: &SimulationConfig,
-            bound: &R,
-            queue: &JobQueue,
+            batch: Batch<PT, PS, B, R>,
         ) -> Vec<(usize, Option<Metrics>)> {
-            run_batch::<_, _, _, _, COMFORT>(vehicle, road, car, sampler, config, bound, queue)
+            run_batch::<_, _, _, _, COMFORT>(batch)
         }
     };
 }
@@ -578,22 +570,24 @@ fn lane_schedule(lanes: &[Lane; LANES], taken: &[u64; LANES]) -> ([bool; LANES],
 /// step, where a running lane ends or is abandoned. Restart points are where the road sampler
 /// can restart a lane, every [`LaneSampler::RESYNC`] stages (32 steps: a free lane waits 31
 /// steps at most).
-#[allow(clippy::too_many_arguments)]
 #[inline(always)]
 fn run_batch<PT: Power, PS: Power, B: BumpProfile, R: RunBound, const COMFORT: bool>(
-    vehicle: &Vehicle,
-    road_spec: &Road,
-    car: &mut BatchCar<PT, PS>,
-    sampler: &RoadSampler<B>,
-    config: &SimulationConfig,
-    bound: &R,
-    queue: &JobQueue,
+    batch: Batch<PT, PS, B, R>,
 ) -> Vec<(usize, Option<Metrics>)> {
+    let Batch {
+        vehicle,
+        road: road_spec,
+        mut car,
+        sampler,
+        config,
+        bound,
+        queue,
+    } = batch;
     let dt = config.dt_s;
     let half = 0.5 * dt;
     let static_front = vehicle.static_tyre_load_front_n;
     let static_rear = vehicle.static_tyre_load_rear_n;
-    let mut road = LaneSampler::new(sampler, [sampler.speed(); LANES], half);
+    let mut road = LaneSampler::new(&sampler, [sampler.speed(); LANES], half);
     let mut acc = RmsLanes::<LANES>::default();
     let mut ride = HeldRide::<LANES, HELD_SAMPLES>::new(
         ComfortAccumulator::<LANES>::new(config.seats, dt)
