@@ -24,6 +24,7 @@ speed_advisor:
       horizon_s: 120.0
       settle_s: 2.0
       steady_state_tolerance: 0.0
+      kernel: "auto"
     objective:
       mode: "comfort"
       weights: [0.2, 0.15, 0.15, 0.25, 0.25]

@@ -5,6 +5,7 @@
 //! description. The same table serves the params file, `--ros-args -p`, the ROS parameter
 //! services and docs/parameters.md's table (`speed-advisor params --markdown`).
 
+use crate::model::batch::{KernelChoice, UnknownKernel};
 use crate::model::{SeatPositions, SimulationConfig, Vehicle, VehicleParams};
 use crate::objective::{ObjectiveConfig, ObjectiveMode};
 use crate::optimiser::{Bounds, ImmuneConfig};
@@ -330,6 +331,27 @@ impl ParamType for ObjectiveMode {
     }
 }
 
+impl ParamType for KernelChoice {
+    const TYPE_NAME: &'static str = "string";
+    fn from_value(name: &str, value: &ParamValue) -> Result<Self, ParamError> {
+        match value {
+            ParamValue::String(v) => v
+                .parse()
+                .map_err(|e: UnknownKernel| ParamError::OutOfRange {
+                    name: name.to_string(),
+                    reason: e.to_string(),
+                }),
+            _ => Err(wrong_type(name, Self::TYPE_NAME, value)),
+        }
+    }
+    fn to_value(&self) -> ParamValue {
+        ParamValue::String(self.to_string())
+    }
+    fn numbers(&self) -> Vec<f64> {
+        Vec::new()
+    }
+}
+
 impl ParamType for SeatPositions {
     const TYPE_NAME: &'static str = "double_array";
     fn from_value(name: &str, value: &ParamValue) -> Result<Self, ParamError> {
@@ -638,6 +660,7 @@ parameters! {
     "simulation.horizon_s" => simulation.horizon_s: f64, Rule::Between(0.01, 3600.0), "evaluation window for an unbounded bump field (s)";
     "simulation.settle_s" => simulation.settle_s: f64, Rule::Between(0.0, 60.0), "time after the rear wheel leaves a counted field's last bump (s)";
     "simulation.steady_state_tolerance" => simulation.steady_state_tolerance: f64, Rule::Between(0.0, 0.1), "opt-in shortcut of an unbounded periodic field: stop once each rms sum grows by the same amount, to this relative tolerance, over two blocks of whole road periods, and extrapolate (0 = off, the exact path; an approximation, see docs/model.md)";
+    "simulation.kernel" => simulation.kernel: KernelChoice, Rule::Any, "batch kernel: auto (the widest this processor runs), baseline, avx2 or avx512; all give the same results bit for bit, so this sets only the speed (a kernel the processor cannot run is refused)";
     "objective.mode" => objective.mode: ObjectiveMode, Rule::Any, "objective the optimiser minimises: comfort (fastest crossing within the limits) or paper (Eq. 19)";
     "objective.weights" => objective.weights: [f64; 5], Rule::NonNegative, "weights of rms x_b, front/rear deflection, front/rear tyre load (-)";
     "objective.reference_speed_mps" => objective.reference.speed_mps: f64, Rule::Positive, "reference speed at which F = 1 (m/s)";
@@ -749,6 +772,7 @@ impl Config {
     fn validate(&self) -> Result<(), String> {
         Vehicle::new(self.vehicle.clone())
             .map_err(|e| format!("makes the vehicle invalid: {e}"))?;
+        self.simulation.kernel.check().map_err(|e| e.to_string())?;
         self.bounds
             .validate()
             .map_err(|e| format!("makes the bounds invalid: {e}"))?;

@@ -154,7 +154,8 @@ pub struct Replay {
 /// The configuration a run log was recorded with: `base` with every parameter recorded in
 /// the file's last `speed_advisor.parameters` metadata record. Names this build does not
 /// know are skipped and returned (a log of another version); a known name with a bad value is
-/// an error naming it.
+/// an error naming it. `simulation.kernel` is `base`'s: it belongs to the machine that
+/// replays (the recording's may not run here), and it changes no result.
 pub fn recorded_config(
     contents: &LogContents,
     base: &Config,
@@ -165,6 +166,9 @@ pub fn recorded_config(
         for (name, text) in recorded {
             if base.get(name).is_none() {
                 unknown.push(name.clone());
+                continue;
+            }
+            if name == "simulation.kernel" {
                 continue;
             }
             let value = ParamValue::parse(text)?;

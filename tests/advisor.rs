@@ -462,3 +462,19 @@ fn first_advice_lane_takes_only_new_bumps() {
     assert_eq!(start.id(), 2);
     assert_eq!(advisor.phase_of(2), Some("starting"));
 }
+
+#[test]
+fn only_a_change_that_moves_results_restarts_the_searches() {
+    use speed_advisor::advisor::search_settings_differ;
+    use speed_advisor::model::batch::{Kernel, KernelChoice};
+    let c = config();
+    let before = settings(&c);
+    // Another batch kernel: the same results bit for bit, so the searches go on.
+    let mut kernel = c.clone();
+    kernel.simulation.kernel = KernelChoice(Some(Kernel::Baseline));
+    assert!(!search_settings_differ(&before, &settings(&kernel)));
+    // Another step: other results, so every search starts again.
+    let mut step = c.clone();
+    step.simulation.dt_s = 0.0025;
+    assert!(search_settings_differ(&before, &settings(&step)));
+}

@@ -188,6 +188,66 @@ fn params_prints_the_bundled_default_file() {
 }
 
 #[test]
+fn the_batch_kernel_changes_only_the_speed() {
+    use speed_advisor::model::batch::{Kernel, KernelChoice};
+    use speed_advisor::params::{Config, ParamValue};
+    // The run's output without its elapsed time, for each kernel this processor can run.
+    let run = |kernel: &str| {
+        let mut json = run_json(&[
+            "optimize",
+            "--objective",
+            "comfort",
+            "--shape",
+            "trapezoid",
+            "--count",
+            "6",
+            "--generations",
+            "12",
+            "--json",
+            "--kernel",
+            kernel,
+        ]);
+        json.as_object_mut().unwrap().remove("elapsed_s");
+        json
+    };
+    let auto = run("auto");
+    for kernel in [Kernel::Baseline, Kernel::Avx2, Kernel::Avx512] {
+        let name = kernel.name();
+        let value = ParamValue::String(name.into());
+        let set = Config::default().set("simulation.kernel", &value);
+        if kernel.is_available() {
+            assert_eq!(run(name), auto, "--kernel {name}");
+            let mut config = Config::default();
+            config.set("simulation.kernel", &value).unwrap();
+            assert_eq!(config.simulation.kernel, KernelChoice(Some(kernel)));
+            assert_eq!(config.simulation.kernel.kernel(), kernel);
+        } else {
+            // A kernel this processor lacks: refused, by the parameter and by the flag.
+            let err = set.unwrap_err().to_string();
+            assert!(
+                err.contains("simulation.kernel") && err.contains("cannot run"),
+                "{err}"
+            );
+            let out = bin()
+                .args(["optimize", "--count", "6", "--kernel", name])
+                .output()
+                .unwrap();
+            assert!(!out.status.success(), "--kernel {name} succeeded");
+            let err = String::from_utf8_lossy(&out.stderr);
+            assert!(
+                err.contains("--kernel") && err.contains("cannot run"),
+                "{err}"
+            );
+        }
+    }
+    let unknown = ParamValue::String("sse9".into());
+    let err = Config::default()
+        .set("simulation.kernel", &unknown)
+        .unwrap_err();
+    assert!(err.to_string().contains("unknown batch kernel"), "{err}");
+}
+
+#[test]
 fn output_into_a_closed_pipe_is_not_an_error() {
     // `speed-advisor … | head`: the reader may go before the output is written. That is the
     // reader's choice; the command still exits 0, without a panic (println! panics).
@@ -259,6 +319,7 @@ fn bad_arguments_get_one_line_naming_them() {
         (vec!["optimize", "--width", "nan"], "--width"),
         (vec!["optimize", "--speed-min", "0"], "speed"),
         (vec!["paper", "--objective", "comfort"], "--objective"),
+        (vec!["optimize", "--kernel", "sse9"], "--kernel"),
     ] {
         let out = bin().args(&args).output().unwrap();
         assert!(!out.status.success(), "{args:?} succeeded");

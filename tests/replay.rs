@@ -47,18 +47,27 @@ fn every_bag_passes_the_check_with_its_recorded_parameters() {
     }
 }
 
-#[test]
-fn a_bag_made_by_replay_replays_identically() {
-    let bag = &bags()[0];
-    let contents = read_log(bag).unwrap();
+/// The first bag's recorded parameters, its SpeedBumps, and their replay with those.
+fn first_bag() -> (
+    Config,
+    Vec<(u64, speed_advisor::msgs::SpeedBump)>,
+    replay::Replay,
+) {
+    let contents = read_log(&bags()[0]).unwrap();
     let (config, _) = recorded_config(&contents, &Config::default()).unwrap();
     let bumps = contents.speed_bumps().unwrap();
-    let first = replay::replay(
+    let r = replay::replay(
         &bumps,
         settings_of(&config).unwrap(),
         ReplayOptions::default(),
     )
     .unwrap();
+    (config, bumps, r)
+}
+
+#[test]
+fn a_bag_made_by_replay_replays_identically() {
+    let (config, bumps, first) = first_bag();
     let tmp = tempfile::tempdir().unwrap();
     let files = replay::record(tmp.path(), &config, &bumps, &first).unwrap();
     assert_eq!(files.len(), 1);
@@ -90,20 +99,39 @@ fn a_bag_made_by_replay_replays_identically() {
     .is_empty());
 }
 
+#[test]
+fn a_recorded_batch_kernel_is_not_replayed() {
+    use speed_advisor::model::batch::{Kernel, KernelChoice};
+    let (mut config, bumps, first) = first_bag();
+    // Recorded on a machine that ran the baseline kernel; replayed with this one's choice.
+    config.simulation.kernel = KernelChoice(Some(Kernel::Baseline));
+    let tmp = tempfile::tempdir().unwrap();
+    let files = replay::record(tmp.path(), &config, &bumps, &first).unwrap();
+    let made = read_log(&files[0]).unwrap();
+    let text = made.parameters().unwrap();
+    assert_eq!(
+        text.get("simulation.kernel").map(String::as_str),
+        Some("\"baseline\""),
+        "the log records the kernel parameter: {text:?}"
+    );
+    let mut base = Config::default();
+    base.simulation.kernel = KernelChoice(Some(Kernel::best()));
+    let (replayed, unknown) = recorded_config(&made, &base).unwrap();
+    assert!(unknown.is_empty(), "{unknown:?}");
+    assert_eq!(replayed.simulation.kernel, base.simulation.kernel);
+    config.simulation.kernel = base.simulation.kernel;
+    assert_eq!(
+        replayed, config,
+        "every other parameter is the recorded one"
+    );
+}
+
 /// The replay of the first bag with its recorded parameters, with the SpeedBumps it read.
 fn first_bag_replay() -> (
     Vec<(u64, speed_advisor::msgs::SpeedBump)>,
     Vec<replay::TimedAdvisory>,
 ) {
-    let contents = read_log(&bags()[0]).unwrap();
-    let (config, _) = recorded_config(&contents, &Config::default()).unwrap();
-    let bumps = contents.speed_bumps().unwrap();
-    let r = replay::replay(
-        &bumps,
-        settings_of(&config).unwrap(),
-        ReplayOptions::default(),
-    )
-    .unwrap();
+    let (_, bumps, r) = first_bag();
     (bumps, r.advisories)
 }
 

@@ -44,6 +44,7 @@ pub use schedule::{objective_for, Job, JobResult, Lane};
 pub use track::{field_length_m, moved, Advised, Phase, Ticket, Track};
 pub use validation::{shape_of, validate, Rejection, MAX_EGO_SPEED_MPS, MAX_FRAME_ID_BYTES};
 
+use crate::model::batch::KernelChoice;
 use crate::model::{SimulationConfig, Vehicle, VehicleError};
 use crate::msgs::{Header, OptimiserTrace, SpeedAdvisory, SpeedBump};
 use crate::objective::ObjectiveConfig;
@@ -128,10 +129,15 @@ impl AdvisorSettings {
 
 /// Whether two settings differ in anything a search or its objective depends on (vehicle,
 /// simulation, objective, bounds, optimiser, the road's unevenness): if so, every search is
-/// rebuilt on the new settings.
+/// rebuilt on the new settings. The batch kernel is not among them: it changes no result,
+/// only the speed, so a running search goes on with the kernel it has.
 pub fn search_settings_differ(a: &AdvisorSettings, b: &AdvisorSettings) -> bool {
+    let any_kernel = |s: &SimulationConfig| SimulationConfig {
+        kernel: KernelChoice::default(),
+        ..*s
+    };
     a.vehicle != b.vehicle
-        || a.simulation != b.simulation
+        || any_kernel(&a.simulation) != any_kernel(&b.simulation)
         || a.objective != b.objective
         || a.bounds != b.bounds
         || a.immune != b.immune

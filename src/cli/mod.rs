@@ -117,6 +117,10 @@ pub struct SimArgs {
     /// (Eq. 19); default from the parameters (objective.mode: comfort).
     #[arg(long, value_name = "comfort|paper")]
     pub objective: Option<speed_advisor::objective::ObjectiveMode>,
+    /// Batch kernel: auto, baseline, avx2 or avx512 (the same results, only the speed
+    /// differs); default from the parameters (simulation.kernel: auto).
+    #[arg(long, value_name = "auto|baseline|avx2|avx512")]
+    pub kernel: Option<speed_advisor::model::batch::KernelChoice>,
 }
 
 impl SimArgs {
@@ -134,6 +138,12 @@ impl SimArgs {
         }
         if let Some(mode) = self.objective {
             config.objective.mode = mode;
+        }
+        if let Some(kernel) = self.kernel {
+            kernel
+                .check()
+                .map_err(|e| anyhow::anyhow!("--kernel: {e}"))?;
+            config.simulation.kernel = kernel;
         }
         Ok(config)
     }

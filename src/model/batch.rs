@@ -24,7 +24,9 @@ use super::simulation::{check_run, OperatingPoint, SimulationConfig, SimulationE
 use super::steady::{SteadyWatch, Tally};
 use super::vehicle::{with_powers, Power, Vehicle};
 use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
 use std::sync::atomic::{AtomicUsize, Ordering};
+use thiserror::Error;
 
 /// Points per batch. Eight f64 lanes fill two AVX2 registers and give enough independent work
 /// to hide the latency of the square roots.
@@ -269,7 +271,7 @@ pub fn simulate_batch_below<R: RunBound>(
         Figures::Paper => simulate_batch_with::<R, false>,
     };
     run(
-        Kernel::best(),
+        config.kernel.kernel(),
         vehicle,
         road,
         points,
@@ -326,6 +328,101 @@ impl Kernel {
     pub fn best() -> Kernel {
         // Detected once: the feature checks are cached by std, but the order is fixed here.
         *Kernel::available().last().unwrap_or(&Kernel::Baseline)
+    }
+
+    /// The kernel's name in parameters and on the command line.
+    pub fn name(self) -> &'static str {
+        match self {
+            Kernel::Baseline => "baseline",
+            Kernel::Avx2 => "avx2",
+            Kernel::Avx512 => "avx512",
+        }
+    }
+}
+
+impl std::fmt::Display for Kernel {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+/// Which kernel the batch path runs: `auto` (the default, [`Kernel::best`]) or one kernel by
+/// name. Every kernel gives the same results bit for bit, so the choice sets only the speed:
+/// it is there to compare them on one machine (where, say, 512-bit work lowers the clock).
+/// A kernel this processor cannot run is refused by the parameters
+/// ([`KernelChoice::check`]); where one reaches the batch path anyway, the best one runs.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(try_from = "String", into = "String")]
+pub struct KernelChoice(pub Option<Kernel>);
+
+/// A kernel name that is none of `auto`, `baseline`, `avx2` and `avx512`.
+#[derive(Debug, Clone, PartialEq, Eq, Error)]
+#[error("unknown batch kernel {0:?} (expected auto, baseline, avx2 or avx512)")]
+pub struct UnknownKernel(pub String);
+
+/// A kernel asked for that this processor cannot run.
+#[derive(Debug, Clone, PartialEq, Eq, Error)]
+#[error("the {kernel} batch kernel cannot run on this processor (it can run: auto, {available})")]
+pub struct KernelUnavailable {
+    /// The kernel asked for.
+    pub kernel: Kernel,
+    /// The kernels it can run, by name.
+    pub available: String,
+}
+
+impl KernelChoice {
+    /// The kernel that runs: the one chosen if this processor can run it, else the best.
+    pub fn kernel(self) -> Kernel {
+        self.0
+            .filter(|k| k.is_available())
+            .unwrap_or_else(Kernel::best)
+    }
+
+    /// Whether this processor can run the choice.
+    pub fn check(self) -> Result<(), KernelUnavailable> {
+        match self.0 {
+            Some(kernel) if !kernel.is_available() => Err(KernelUnavailable {
+                kernel,
+                available: Kernel::available()
+                    .iter()
+                    .map(|k| k.name())
+                    .collect::<Vec<_>>()
+                    .join(", "),
+            }),
+            _ => Ok(()),
+        }
+    }
+}
+
+impl std::str::FromStr for KernelChoice {
+    type Err = UnknownKernel;
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        match s {
+            "auto" => Ok(KernelChoice(None)),
+            "baseline" => Ok(KernelChoice(Some(Kernel::Baseline))),
+            "avx2" => Ok(KernelChoice(Some(Kernel::Avx2))),
+            "avx512" => Ok(KernelChoice(Some(Kernel::Avx512))),
+            other => Err(UnknownKernel(other.to_string())),
+        }
+    }
+}
+
+impl std::fmt::Display for KernelChoice {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.0.map_or("auto", Kernel::name))
+    }
+}
+
+impl TryFrom<String> for KernelChoice {
+    type Error = UnknownKernel;
+    fn try_from(s: String) -> Result<Self, Self::Error> {
+        s.parse()
+    }
+}
+
+impl From<KernelChoice> for String {
+    fn from(choice: KernelChoice) -> String {
+        choice.to_string()
     }
 }
 

@@ -1,6 +1,7 @@
 //! One simulated run: the half-car driven over the road at constant speed, integrated by RK4
 //! over the evaluation window, with every sample handed to an [`Observer`].
 
+use super::batch::KernelChoice;
 use super::comfort::SeatPositions;
 use super::dynamics::{HalfCar, LibmTrig, PitchTrig, SmallAngleTrig, State, BODY, PITCH};
 use super::integrator::rk4_step;
@@ -28,6 +29,10 @@ pub struct SimulationConfig {
     /// 0 (the default) is off, the exact path (see [`super::steady`]).
     #[serde(default)]
     pub steady_state_tolerance: f64,
+    /// The batch path's kernel: `auto` (the default) or one by name; all give the same
+    /// results bit for bit (see [`KernelChoice`]).
+    #[serde(default)]
+    pub kernel: KernelChoice,
 }
 
 impl Default for SimulationConfig {
@@ -38,6 +43,7 @@ impl Default for SimulationConfig {
             settle_s: 2.0,
             seats: SeatPositions::default(),
             steady_state_tolerance: 0.0,
+            kernel: KernelChoice::default(),
         }
     }
 }
