@@ -5,12 +5,14 @@
 pub use crate::bag::diagnostics::{DiagnosticArray, DiagnosticStatus, KeyValue};
 
 /// The node's status from the advisor's counters now and at the previous report: WARN when
-/// deadlines were missed or an optimisation failed since then, OK otherwise.
+/// deadlines were missed or an optimisation failed since then, OK otherwise. `kernel` is the
+/// batch kernel the simulations run on.
 pub fn advisor_status(
     now: &crate::advisor::Stats,
     previous: &crate::advisor::Stats,
     tracks: usize,
     cache_entries: usize,
+    kernel: crate::model::batch::Kernel,
 ) -> DiagnosticStatus {
     let misses = now.deadline_misses - previous.deadline_misses.min(now.deadline_misses);
     let failures = now.optimiser_failures - previous.optimiser_failures.min(now.optimiser_failures);
@@ -64,6 +66,7 @@ pub fn advisor_status(
             kv("passed_fields", now.passed.to_string()),
             kv("non_finite_results", now.non_finite.to_string()),
             kv("compute_time_s", format!("{:.3}", now.compute_s)),
+            kv("batch_kernel", kernel.name().to_string()),
         ],
     }
 }

@@ -671,7 +671,13 @@ pub async fn run(config: Config, args: RosArgs) -> Result<(), NodeError> {
                     let fallbacks = advisor.overdue(now_s);
                     let diag = if tokio::time::Instant::now() >= next_diagnostics {
                         let stats = advisor.stats().clone();
-                        let status = advisor_status(&stats, &previous_stats, advisor.tracks(), advisor.cache().len());
+                        let status = advisor_status(
+                            &stats,
+                            &previous_stats,
+                            advisor.tracks(),
+                            advisor.cache().len(),
+                            advisor.settings().simulation.kernel.kernel(),
+                        );
                         previous_stats = stats;
                         Some(status)
                     } else {

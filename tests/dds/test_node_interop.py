@@ -77,6 +77,16 @@ def test_diagnostics_published(run):
     assert "speed_advisor: optimiser" in names, names
     last = [d for d in run["diagnostics"] if d["name"] == "speed_advisor: optimiser"][-1]
     assert int(last["values"]["rejected_inputs"]) >= 4, last
+    # The kernel the node runs with simulation.kernel: auto, the widest this processor has.
+    flags = set()
+    with open("/proc/cpuinfo") as f:
+        for line in f:
+            if line.startswith("flags"):
+                flags = set(line.split(":", 1)[1].split())
+                break
+    widest = ("avx512" if {"avx512f", "avx512vl", "avx512dq"} <= flags
+              else "avx2" if "avx2" in flags else "baseline")
+    assert last["values"]["batch_kernel"] == widest, (last, widest)
 
 
 def test_clean_shutdown_on_sigterm(run):
