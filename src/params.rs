@@ -5,7 +5,7 @@
 //! description. The same table serves the params file, `--ros-args -p`, the ROS parameter
 //! services and docs/parameters.md's table (`speed-advisor params --markdown`).
 
-use crate::model::batch::{KernelChoice, UnknownKernel};
+use crate::model::batch::KernelChoice;
 use crate::model::{SeatPositions, SimulationConfig, Vehicle, VehicleParams};
 use crate::objective::{ObjectiveConfig, ObjectiveMode};
 use crate::optimiser::{Bounds, ImmuneConfig};
@@ -309,19 +309,25 @@ impl<const N: usize> ParamType for [f64; N] {
     }
 }
 
+/// The value of a string parameter that names one of `T`'s values, or why it names none.
+fn named<T>(name: &str, value: &ParamValue) -> Result<T, ParamError>
+where
+    T: std::str::FromStr,
+    T::Err: std::fmt::Display,
+{
+    match value {
+        ParamValue::String(v) => v.parse().map_err(|e: T::Err| ParamError::OutOfRange {
+            name: name.to_string(),
+            reason: e.to_string(),
+        }),
+        _ => Err(wrong_type(name, "string", value)),
+    }
+}
+
 impl ParamType for ObjectiveMode {
     const TYPE_NAME: &'static str = "string";
     fn from_value(name: &str, value: &ParamValue) -> Result<Self, ParamError> {
-        match value {
-            ParamValue::String(v) => {
-                v.parse()
-                    .map_err(|e: crate::objective::UnknownMode| ParamError::OutOfRange {
-                        name: name.to_string(),
-                        reason: e.to_string(),
-                    })
-            }
-            _ => Err(wrong_type(name, Self::TYPE_NAME, value)),
-        }
+        named(name, value)
     }
     fn to_value(&self) -> ParamValue {
         ParamValue::String(self.name().to_string())
@@ -334,15 +340,7 @@ impl ParamType for ObjectiveMode {
 impl ParamType for KernelChoice {
     const TYPE_NAME: &'static str = "string";
     fn from_value(name: &str, value: &ParamValue) -> Result<Self, ParamError> {
-        match value {
-            ParamValue::String(v) => v
-                .parse()
-                .map_err(|e: UnknownKernel| ParamError::OutOfRange {
-                    name: name.to_string(),
-                    reason: e.to_string(),
-                }),
-            _ => Err(wrong_type(name, Self::TYPE_NAME, value)),
-        }
+        named(name, value)
     }
     fn to_value(&self) -> ParamValue {
         ParamValue::String(self.to_string())
