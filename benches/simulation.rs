@@ -1,7 +1,7 @@
 //! Benchmark: one 120 s unbounded-field evaluation at dt = 1 ms, per shape.
 //! Run: `cargo bench --bench simulation` (prints ns per RK4 step and ms per evaluation,
 //! median of the repeats, in the thread's CPU time: see `now_s`; the row on every thread in
-//! wall time). The one-thread paths take turns within each repeat, so every ratio is to a
+//! wall time). Every path takes its turn within each repeat, so every ratio is to a
 //! baseline measured alongside it.
 
 use speed_advisor::model::batch::{simulate_batch_on, Kernel, LANES};
@@ -61,9 +61,31 @@ fn main() {
         };
         let kernels = Kernel::available();
         let best_index = kernels.iter().position(|&k| k == best).unwrap_or(0);
+        // Both cores: the runs of 4 batches on the global pool, in wall time (which counts a
+        // moment's wait for a core on the shared machine, so it can only read worse). They
+        // take their turn in each repeat too, and the speed-up is the median of the repeats'
+        // paired ratios: timed apart, after all the one-thread runs, a spell of the shared
+        // machine's slowness fell on a row of its own (BENCHMARKS.md, session 16).
+        let threads = rayon::current_num_threads();
+        let many: Vec<OperatingPoint> = (0..4 * LANES)
+            .map(|l| OperatingPoint {
+                damping_front_ns_per_m: 400.0 + 40.0 * l as f64,
+                ..point
+            })
+            .collect();
+        let on_every_thread = || {
+            let start = std::time::Instant::now();
+            let m = simulate_batch_on(best, true, &vehicle, &road, &many, &config);
+            let t = start.elapsed().as_secs_f64() / many.len() as f64;
+            std::hint::black_box(m);
+            t
+        };
+        // One untimed run first: a core that has been idle comes back slowly (measured here:
+        // the first two runs on a fresh pool took 1.3-1.4x as long).
+        on_every_thread();
         let (mut baseline, mut core) = (Vec::new(), Vec::new());
         let mut with: Vec<Vec<f64>> = vec![Vec::new(); kernels.len()];
-        let mut without = Vec::new();
+        let (mut without, mut walls) = (Vec::new(), Vec::new());
         for _ in 0..repeats {
             baseline.push(one_point(simulate_baseline));
             core.push(one_point(simulate));
@@ -71,7 +93,10 @@ fn main() {
                 with[k].push(batch(kernel, true));
             }
             without.push(batch(best, false));
+            walls.push(on_every_thread());
         }
+        // The core path's time over the two-thread wall time, repeat by repeat.
+        let speedups: Vec<f64> = core.iter().zip(&walls).map(|(c, w)| c / w).collect();
         // The best kernel's time with the comfort figures over its time without, repeat by
         // repeat (each pair ran one after the other).
         let ratios: Vec<f64> = with[best_index]
@@ -107,35 +132,6 @@ fn main() {
             ),
             median(without),
         ));
-        // Both cores: the runs of 4 batches on the global pool, in wall time (which counts a
-        // moment's wait for a core on the shared machine, so it can only read worse).
-        let threads = rayon::current_num_threads();
-        let many: Vec<OperatingPoint> = (0..4 * LANES)
-            .map(|l| OperatingPoint {
-                damping_front_ns_per_m: 400.0 + 40.0 * l as f64,
-                ..point
-            })
-            .collect();
-        // One untimed run first: a core that has been idle comes back slowly (measured here:
-        // the first two runs on a fresh pool took 1.3-1.4x as long), which would otherwise
-        // fall on the first shape's two-thread row only.
-        std::hint::black_box(simulate_batch_on(
-            best, true, &vehicle, &road, &many, &config,
-        ));
-        let walls = (0..repeats)
-            .map(|_| {
-                let start = std::time::Instant::now();
-                let m = simulate_batch_on(best, true, &vehicle, &road, &many, &config);
-                let t = start.elapsed().as_secs_f64() / many.len() as f64;
-                std::hint::black_box(m);
-                t
-            })
-            .collect();
-        rows.push((
-            best,
-            format!(", {} runs on {threads} threads, wall time", many.len()),
-            median(walls),
-        ));
         for (kernel, extra, t) in rows {
             row(
                 format!("core, {LANES} lanes, {kernel:?} (per antibody){extra}"),
@@ -143,5 +139,13 @@ fn main() {
                 format!("{:.2}x", core_s / t),
             );
         }
+        row(
+            format!(
+                "core, {LANES} lanes, {best:?} (per antibody), {} runs on {threads} threads, wall time (vs core: median of {repeats} paired runs)",
+                many.len()
+            ),
+            median(walls),
+            format!("{:.2}x", median(speedups)),
+        );
     }
 }
