@@ -4,7 +4,8 @@ and reply carrying rmw_cyclonedds's 16-byte header (client id, sequence number),
 parameter, sets it to a valid value, then to invalid ones; it reads /parameter_events and
 the advice for a field sent after the valid set. A second client, in a participant of its
 own, creates its response reader only after its request is out (the node must hold the
-response until it has matched that reader). Prints one JSON object with what it saw.
+response until it has matched that reader); a third writes 32 requests back to back, all of
+which must be answered. Prints one JSON object with what it saw.
 
     usage: scenario_params_cyclone.py NODE_BINARY LOG_PATH
 Every wait is bounded; the node is stopped with SIGTERM at the end (and dies with this
@@ -133,6 +134,37 @@ call("set_valid", set_w, set_r, set_request(ParameterValue_(type=PARAMETER_DOUBL
 call("set_negative", set_w, set_r, set_request(ParameterValue_(type=PARAMETER_DOUBLE, double_value=-1.0)))
 call("set_string", set_w, set_r, set_request(ParameterValue_(type=PARAMETER_STRING, string_value="fast")))
 call("get_after", get_w, get_r, GetParametersRequestCyclone_(names=[NAME]))
+
+# A burst: BURST requests written back to back, before any reply can have come (as clients
+# that ask for several things at once do, or several clients at the same moment); every one
+# must be answered. Its own client, whose writer and reader keep the whole burst, so that
+# any loss is the node's.
+BURST = 32
+BURST_CLIENT_ID = 0x0AAAAAAAAAAAAAAA
+deep = Qos(reliable, Policy.Durability.Volatile, Policy.History.KeepLast(2 * BURST))
+burst_dp = DomainParticipant(0)
+burst_w = DataWriter(burst_dp, Topic(burst_dp, "rq/speed_advisor/get_parametersRequest",
+                                     GetParametersRequestCyclone_), qos=deep)
+burst_r = DataReader(burst_dp, Topic(burst_dp, "rr/speed_advisor/get_parametersReply",
+                                     GetParametersReplyCyclone_), qos=deep)
+burst = {"seqs": list(range(1, BURST + 1)), "answered": [], "other_replies": []}
+result["burst"] = burst
+try:
+    wait_for_discovery(node, [burst_w], [burst_r], what="the burst client's endpoints")
+except DiscoveryError as e:
+    result["errors"].append(str(e))
+    stop()
+    emit(2)
+for s in burst["seqs"]:
+    burst_w.write(GetParametersRequestCyclone_(guid=BURST_CLIENT_ID, seq=s, names=[NAME]))
+until = time.monotonic() + 5.0
+while time.monotonic() < until and len(burst["answered"]) < BURST:
+    for r in burst_r.take(BURST):
+        if r.guid == BURST_CLIENT_ID and r.seq in burst["seqs"]:
+            burst["answered"].append(r.seq)
+        elif r.guid != CLIENT_ID:
+            burst["other_replies"].append({"guid": r.guid, "seq": r.seq})
+    time.sleep(0.01)
 
 # The late client. Its participant is not the first client's, so the node cannot take the
 # first client's response reader for its own.

@@ -10,7 +10,8 @@ private network namespace (loopback only; vendor/ros2-client/PATCH.md):
   /speed_bump and reads its advice on /speed_advisory (UDP only).
 Each gets a parameter, sets it to a valid value, to a negative one and to a string (both
 refused with the reason), and gets it again. A second rmw_cyclonedds client creates its
-response reader only after its request is out, and still gets the response."""
+response reader only after its request is out, and still gets the response; a third writes 32
+requests back to back and gets every reply."""
 
 import os
 import subprocess
@@ -72,6 +73,16 @@ def reply(run, kind):
     assert call["reply"] is not None, f"{kind}: no reply matching the request; other replies {call['other_replies']}; node log:\n{run['node_log'][-2000:]}"
     assert not call["other_replies"], call
     return call["reply"]
+
+
+def test_a_burst_of_requests_is_answered_in_full(runs):
+    # 32 gets written back to back by one rmw_cyclonedds client whose writer and reader keep
+    # them all: a node whose request reader or reply writer kept fewer than were in flight
+    # would lose the older ones (a client keeping only 10, as in the other calls, loses them
+    # on its own side: seen with 64).
+    burst = runs("rmw_cyclonedds")["burst"]
+    assert sorted(burst["answered"]) == burst["seqs"], burst
+    assert not burst["other_replies"], burst
 
 
 @pytest.mark.parametrize("form", FORMS)
