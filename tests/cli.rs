@@ -320,6 +320,20 @@ fn bad_arguments_get_one_line_naming_them() {
         (vec!["optimize", "--speed-min", "0"], "speed"),
         (vec!["paper", "--objective", "comfort"], "--objective"),
         (vec!["optimize", "--kernel", "sse9"], "--kernel"),
+        (
+            vec![
+                "evaluate",
+                "--speed",
+                "5",
+                "--damping-front",
+                "500",
+                "--damping-rear",
+                "500",
+                "--kernel",
+                "avx2",
+            ],
+            "--kernel",
+        ),
     ] {
         let out = bin().args(&args).output().unwrap();
         assert!(!out.status.success(), "{args:?} succeeded");

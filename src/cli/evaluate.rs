@@ -2,7 +2,7 @@
 
 use super::report::EvaluationReport;
 use super::{flag_of, point_from, speed_mps, RoadArgs, SimArgs, SpeedRangeArgs};
-use anyhow::{anyhow, Result};
+use anyhow::{anyhow, bail, Result};
 use clap::{ArgGroup, Args};
 use speed_advisor::model::{SimulationError, Vehicle};
 use speed_advisor::objective::{Objective, ObjectiveError};
@@ -53,6 +53,13 @@ pub fn explain(e: ObjectiveError) -> anyhow::Error {
 }
 
 pub fn run(args: EvaluateArgs) -> Result<ExitCode> {
+    if args.sim.kernel.is_some() {
+        // Refused rather than ignored, as `paper --objective comfort` is.
+        bail!(
+            "--kernel: evaluate runs its one point on the scalar path, which has no batch \
+             kernel; the flag applies to optimize, tradeoff and paper"
+        );
+    }
     let speed = speed_mps("--speed-kmh", args.speed, args.speed_kmh)?
         .ok_or_else(|| anyhow!("--speed or --speed-kmh: the vehicle speed is required"))?;
     let mut config = args.sim.config()?;
