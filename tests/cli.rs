@@ -275,65 +275,26 @@ fn output_into_a_closed_pipe_is_not_an_error() {
 
 #[test]
 fn bad_arguments_get_one_line_naming_them() {
+    let evaluate = |extra: &[&'static str]| {
+        [
+            &["evaluate"][..],
+            extra,
+            &["--damping-front", "500", "--damping-rear", "500"],
+        ]
+        .concat()
+    };
     for (args, name) in [
+        (evaluate(&["--height", "-0.1", "--speed", "5"]), "--height"),
+        (evaluate(&["--speed", "0"]), "--speed"),
         (
-            vec![
-                "evaluate",
-                "--height",
-                "-0.1",
-                "--speed",
-                "5",
-                "--damping-front",
-                "500",
-                "--damping-rear",
-                "500",
-            ],
-            "--height",
-        ),
-        (
-            vec![
-                "evaluate",
-                "--speed",
-                "0",
-                "--damping-front",
-                "500",
-                "--damping-rear",
-                "500",
-            ],
-            "--speed",
-        ),
-        (
-            vec![
-                "evaluate",
-                "--shape",
-                "triangle",
-                "--speed",
-                "5",
-                "--damping-front",
-                "500",
-                "--damping-rear",
-                "500",
-            ],
+            evaluate(&["--shape", "triangle", "--speed", "5"]),
             "--shape",
         ),
         (vec!["optimize", "--width", "nan"], "--width"),
         (vec!["optimize", "--speed-min", "0"], "speed"),
         (vec!["paper", "--objective", "comfort"], "--objective"),
         (vec!["optimize", "--kernel", "sse9"], "--kernel"),
-        (
-            vec![
-                "evaluate",
-                "--speed",
-                "5",
-                "--damping-front",
-                "500",
-                "--damping-rear",
-                "500",
-                "--kernel",
-                "avx2",
-            ],
-            "--kernel",
-        ),
+        (evaluate(&["--speed", "5", "--kernel", "avx2"]), "--kernel"),
     ] {
         let out = bin().args(&args).output().unwrap();
         assert!(!out.status.success(), "{args:?} succeeded");
