@@ -312,7 +312,7 @@ impl<const N: usize> ParamType for [f64; N] {
 /// The value of a string parameter that names one of `T`'s values, or why it names none.
 fn named<T>(name: &str, value: &ParamValue) -> Result<T, ParamError>
 where
-    T: std::str::FromStr,
+    T: ParamType + std::str::FromStr,
     T::Err: std::fmt::Display,
 {
     match value {
@@ -320,7 +320,7 @@ where
             name: name.to_string(),
             reason: e.to_string(),
         }),
-        _ => Err(wrong_type(name, "string", value)),
+        _ => Err(wrong_type(name, T::TYPE_NAME, value)),
     }
 }
 

@@ -211,14 +211,13 @@ fn the_batch_kernel_changes_only_the_speed() {
         json
     };
     let auto = run("auto");
-    for kernel in [Kernel::Baseline, Kernel::Avx2, Kernel::Avx512] {
+    for kernel in Kernel::ALL {
         let name = kernel.name();
-        let value = ParamValue::String(name.into());
-        let set = Config::default().set("simulation.kernel", &value);
+        let mut config = Config::default();
+        let set = config.set("simulation.kernel", &ParamValue::String(name.into()));
         if kernel.is_available() {
             assert_eq!(run(name), auto, "--kernel {name}");
-            let mut config = Config::default();
-            config.set("simulation.kernel", &value).unwrap();
+            set.unwrap();
             assert_eq!(config.simulation.kernel, KernelChoice(Some(kernel)));
             assert_eq!(config.simulation.kernel.kernel(), kernel);
         } else {

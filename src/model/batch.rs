@@ -299,9 +299,12 @@ pub enum Kernel {
 }
 
 impl Kernel {
+    /// Every kernel compiled in, baseline first.
+    pub const ALL: [Kernel; 3] = [Kernel::Baseline, Kernel::Avx2, Kernel::Avx512];
+
     /// Every kernel this processor can run, baseline first.
     pub fn available() -> Vec<Kernel> {
-        [Kernel::Baseline, Kernel::Avx2, Kernel::Avx512]
+        Kernel::ALL
             .into_iter()
             .filter(|k| k.is_available())
             .collect()
@@ -397,13 +400,14 @@ impl KernelChoice {
 impl std::str::FromStr for KernelChoice {
     type Err = UnknownKernel;
     fn from_str(s: &str) -> Result<Self, Self::Err> {
-        match s {
-            "auto" => Ok(KernelChoice(None)),
-            "baseline" => Ok(KernelChoice(Some(Kernel::Baseline))),
-            "avx2" => Ok(KernelChoice(Some(Kernel::Avx2))),
-            "avx512" => Ok(KernelChoice(Some(Kernel::Avx512))),
-            other => Err(UnknownKernel(other.to_string())),
+        if s == "auto" {
+            return Ok(KernelChoice(None));
         }
+        Kernel::ALL
+            .into_iter()
+            .find(|k| k.name() == s)
+            .map(|k| KernelChoice(Some(k)))
+            .ok_or_else(|| UnknownKernel(s.to_string()))
     }
 }
 
