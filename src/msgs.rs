@@ -215,3 +215,37 @@ message! {
         evaluations: u32 = "uint32",
     }
 }
+
+/// Whether a reader that joins late gets what was written before it (DDS durability).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Durability {
+    /// Only samples written after the reader matched.
+    Volatile,
+    /// The writer keeps its last `depth` samples for readers that join later.
+    TransientLocal,
+}
+
+/// The QoS a topic of this interface is written and read with: always reliable, history keep
+/// last `depth`. One definition for the node's DDS endpoints (`node`) and for the QoS that
+/// its run logs record as offered (`bag`), so that `ros2 bag play` offers the same.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct TopicQos {
+    /// Durability.
+    pub durability: Durability,
+    /// History depth (samples kept).
+    pub depth: usize,
+}
+
+/// SpeedBump input, diagnostics and trace: reliable, volatile, keep last 10, the ROS
+/// default, so that default publishers and subscribers match.
+pub const VOLATILE_QOS: TopicQos = TopicQos {
+    durability: Durability::Volatile,
+    depth: 10,
+};
+
+/// SpeedAdvisory output: reliable, transient local (a late reader still gets the last
+/// advice), keep last 10.
+pub const ADVISORY_QOS: TopicQos = TopicQos {
+    durability: Durability::TransientLocal,
+    depth: 10,
+};

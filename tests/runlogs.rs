@@ -107,7 +107,15 @@ fn rotation_and_retention_hold_on_a_long_synthetic_run() {
         biggest_seen <= retention + max_file + 16 * 1024,
         "directory reached {biggest_seen} bytes"
     );
-    assert!(dir_size(tmp.path()) - 100_000 <= retention + 16 * 1024);
+    // At the last rotation the directory was within the limit; since then only the open file
+    // grew (to its final size, summary included) and metadata.yaml was rewritten.
+    let size = |p: &Path| std::fs::metadata(p).unwrap().len();
+    let grown = size(files.last().unwrap()) + size(&run_dir.join(METADATA_FILE));
+    let end = dir_size(tmp.path()) - 100_000;
+    assert!(
+        end <= retention + grown,
+        "directory ended at {end} bytes, over {retention} + {grown}"
+    );
     // The old runs went first, oldest first, then the oldest files of this run.
     assert_eq!(
         &removed[..3],
@@ -240,7 +248,6 @@ fn metadata_yaml_text_is_rosbag2s_layout() {
         "        name: \"/speed_bump\"",
         "        type: \"speed_advisor_msgs/msg/SpeedBump\"",
         "        serialization_format: \"cdr\"",
-        "        offered_qos_profiles: \"\"",
         "      message_count: 3",
         "      message_count: 0",
         "  relative_file_paths:",
@@ -251,6 +258,22 @@ fn metadata_yaml_text_is_rosbag2s_layout() {
             "no line {line:?} in\n{text}"
         );
     }
+    // Each topic's QoS, as rosbag2's version 5 writes it (rmw's enums as integers): volatile
+    // (2) for the input, transient local (1) for the advisories, volatile for the rest.
+    let qos = |durability: u8| {
+        format!(
+            "        offered_qos_profiles: \"- history: 1\\n  depth: 10\\n  reliability: 1\\n  \
+             durability: {durability}\\n  deadline:\\n    sec: 9223372036\\n    nsec: 854775807\\n  \
+             lifespan:\\n    sec: 9223372036\\n    nsec: 854775807\\n  liveliness: 1\\n  \
+             liveliness_lease_duration:\\n    sec: 9223372036\\n    nsec: 854775807\\n  \
+             avoid_ros_namespace_conventions: false\""
+        )
+    };
+    let recorded: Vec<&str> = text
+        .lines()
+        .filter(|l| l.contains("offered_qos_profiles"))
+        .collect();
+    assert_eq!(recorded, [qos(2), qos(1), qos(2), qos(2)], "{text}");
     // Bad metadata is an error that names the problem, not a panic.
     for (bad, want) in [
         ("", "rosbag2_bagfile_information"),

@@ -10,6 +10,7 @@
 
 use super::reader::{scan_log, Item};
 use super::BagError;
+use crate::msgs::{Durability, TopicQos};
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
@@ -229,6 +230,38 @@ impl BagMetadata {
 }
 
 /// A YAML double-quoted scalar.
+/// rmw's infinite duration (`RMW_DURATION_INFINITE`) as rosbag2 writes it: seconds, then
+/// nanoseconds.
+const INFINITE_DURATION: (i64, u32) = (9_223_372_036, 854_775_807);
+
+/// `offered_qos_profiles` of a topic written with `qos`, as rosbag2 records it (a YAML list
+/// of one profile; the metadata version written, 5, has rmw's enum values as integers:
+/// history keep last 1, reliability reliable 1, durability transient local 1 or volatile 2,
+/// liveliness automatic 1; no deadline, lifespan or lease). `ros2 bag play` offers this
+/// profile, so that the node's transient-local readers still match a replay.
+pub fn offered_qos_profiles(qos: TopicQos) -> String {
+    let durability = match qos.durability {
+        Durability::TransientLocal => 1,
+        Durability::Volatile => 2,
+    };
+    let (sec, nsec) = INFINITE_DURATION;
+    let mut y = String::new();
+    let _ = writeln!(y, "- history: 1");
+    let _ = writeln!(y, "  depth: {}", qos.depth);
+    let _ = writeln!(y, "  reliability: 1");
+    let _ = writeln!(y, "  durability: {durability}");
+    for name in ["deadline", "lifespan"] {
+        let _ = writeln!(y, "  {name}:\n    sec: {sec}\n    nsec: {nsec}");
+    }
+    let _ = writeln!(y, "  liveliness: 1");
+    let _ = writeln!(
+        y,
+        "  liveliness_lease_duration:\n    sec: {sec}\n    nsec: {nsec}"
+    );
+    let _ = write!(y, "  avoid_ros_namespace_conventions: false");
+    y
+}
+
 fn quote(s: &str) -> String {
     let mut q = String::with_capacity(s.len() + 2);
     q.push('"');
@@ -236,6 +269,8 @@ fn quote(s: &str) -> String {
         match c {
             '"' => q.push_str("\\\""),
             '\\' => q.push_str("\\\\"),
+            // Escaped as rosbag2 writes the newlines of a topic's QoS profiles.
+            '\n' => q.push_str("\\n"),
             c if c.is_control() => {
                 let _ = write!(q, "\\u{:04x}", c as u32);
             }

@@ -15,13 +15,13 @@
 //! library puts them) and the parameters are written and handed to the kernel when the file
 //! is created, so they survive whatever happens later.
 
-use super::metadata::{BagMetadata, FileStats, TopicStats};
+use super::metadata::{offered_qos_profiles, BagMetadata, FileStats, TopicStats};
 use super::retention;
 use super::schema::{
     self, DIAGNOSTIC_ARRAY, TOPIC_DIAGNOSTICS, TOPIC_SPEED_ADVISORY, TOPIC_SPEED_BUMP, TOPIC_TRACE,
 };
 use super::{cdr, datetime::UtcTime, BagError, PARAMETERS_METADATA};
-use crate::msgs::{OptimiserTrace, SpeedAdvisory, SpeedBump};
+use crate::msgs::{OptimiserTrace, SpeedAdvisory, SpeedBump, TopicQos, ADVISORY_QOS, VOLATILE_QOS};
 use crate::params::Config;
 use mcap::records::{MessageHeader, Metadata};
 use mcap::{WriteOptions, Writer};
@@ -66,13 +66,15 @@ impl Default for LogTopics {
 }
 
 impl LogTopics {
-    /// (topic, type name) of every channel, in channel-id order.
-    pub fn channels(&self) -> [(&str, &'static str); 4] {
+    /// (topic, type name, QoS) of every channel, in channel-id order. The QoS is the one
+    /// the node writes the topic with, or for its input the one it reads it with, so that a
+    /// bag player offering it reaches the node.
+    pub fn channels(&self) -> [(&str, &'static str, TopicQos); 4] {
         [
-            (&self.speed_bump, SpeedBump::TYPE_NAME),
-            (&self.speed_advisory, SpeedAdvisory::TYPE_NAME),
-            (&self.diagnostics, DIAGNOSTIC_ARRAY),
-            (&self.trace, OptimiserTrace::TYPE_NAME),
+            (&self.speed_bump, SpeedBump::TYPE_NAME, VOLATILE_QOS),
+            (&self.speed_advisory, SpeedAdvisory::TYPE_NAME, ADVISORY_QOS),
+            (&self.diagnostics, DIAGNOSTIC_ARRAY, VOLATILE_QOS),
+            (&self.trace, OptimiserTrace::TYPE_NAME, VOLATILE_QOS),
         ]
     }
 }
@@ -152,13 +154,13 @@ impl RunLogOptions {
             )));
         }
         let channels = self.topics.channels();
-        for (k, (topic, _)) in channels.iter().enumerate() {
+        for (k, (topic, _, _)) in channels.iter().enumerate() {
             if !topic.starts_with('/') || topic.len() < 2 {
                 return Err(BagError::InvalidOption(format!(
                     "topic {topic:?} must be an absolute ROS name"
                 )));
             }
-            if channels[..k].iter().any(|(t, _)| t == topic) {
+            if channels[..k].iter().any(|(t, _, _)| t == topic) {
                 return Err(BagError::InvalidOption(format!(
                     "topic {topic} is given for two message types"
                 )));
@@ -275,12 +277,14 @@ impl OpenFile {
             .disable_seeking(true);
         let mut writer = mcap_options.create(sink)?;
         let mut channels = BTreeMap::new();
-        for (topic, type_name) in options.topics.channels() {
+        for (topic, type_name, qos) in options.topics.channels() {
             let text = schema::definition(type_name).unwrap_or_default();
             let schema_id = writer.add_schema(type_name, "ros2msg", text.as_bytes())?;
-            // rosbag2 records each topic's QoS here; `ros2 bag play` takes an empty string as
-            // "use the default QoS".
-            let metadata = BTreeMap::from([("offered_qos_profiles".to_string(), String::new())]);
+            // rosbag2 records each topic's QoS here, and `ros2 bag play` offers it.
+            let metadata = BTreeMap::from([(
+                "offered_qos_profiles".to_string(),
+                offered_qos_profiles(qos),
+            )]);
             let id = writer.add_channel(schema_id, topic, "cdr", &metadata)?;
             channels.insert(topic.to_string(), id);
         }
@@ -493,11 +497,11 @@ impl RunLog {
             .topics
             .channels()
             .iter()
-            .map(|(topic, type_name)| TopicStats {
+            .map(|(topic, type_name, qos)| TopicStats {
                 name: topic.to_string(),
                 type_name: type_name.to_string(),
                 serialization_format: "cdr".to_string(),
-                offered_qos_profiles: String::new(),
+                offered_qos_profiles: offered_qos_profiles(*qos),
                 message_count: done
                     .iter()
                     .map(|d| d.counts.get(*topic).copied().unwrap_or_default())
@@ -654,7 +658,7 @@ impl RunLog {
             .topics
             .channels()
             .iter()
-            .any(|(t, _)| *t == topic)
+            .any(|(t, _, _)| *t == topic)
         {
             return Err(BagError::UnknownTopic(topic.to_string()));
         }

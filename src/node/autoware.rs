@@ -8,15 +8,14 @@
 //! min_acceleration, max_jerk, min_jerk. Autoware's own senders publish on
 //! `/planning/scenario_planning/max_velocity_candidates` and
 //! `/planning/scenario_planning/clear_velocity_limit` with `QoS{1}.transient_local()`
-//! (reliable, transient local, keep last 1), which [`limit_qos`] copies.
+//! (reliable, transient local, keep last 1), which [`LIMIT_QOS`] copies.
 
-use super::{ros_now, topic_name, Log, NodeError};
+use super::{qos_profile, ros_now, topic_name, Log, NodeError};
 use crate::advisor::{FieldApproach, LimitCommand, VelocityLimiter};
-use crate::msgs::{SpeedAdvisory, Time};
+use crate::msgs::{Durability, SpeedAdvisory, Time, TopicQos};
 use crate::params::NodeConfig;
 use ros2_client::log::LogLevel;
-use ros2_client::qos::{Durability, History, WhenFull};
-use ros2_client::{MessageTypeName, Node, Publisher, QosProfile};
+use ros2_client::{MessageTypeName, Node, Publisher};
 use serde::{Deserialize, Serialize};
 
 use super::ros_args::RosArgs;
@@ -68,12 +67,10 @@ pub struct VelocityLimitClearCommand {
 }
 
 /// QoS of both outputs, as Autoware's senders have it: reliable, transient local, keep last 1.
-pub fn limit_qos() -> QosProfile {
-    QosProfile::publisher_default()
-        .reliability_reliable(WhenFull::DEFAULT)
-        .durability(Durability::TransientLocal)
-        .history(History::KeepLast { depth: 1 })
-}
+pub const LIMIT_QOS: TopicQos = TopicQos {
+    durability: Durability::TransientLocal,
+    depth: 1,
+};
 
 /// The limit message of a speed (m/s) under the configuration's constraints.
 pub fn velocity_limit_of(max_velocity_mps: f64, node: &NodeConfig, stamp: Time) -> VelocityLimit {
@@ -125,7 +122,7 @@ impl VelocityLimitOutput {
             ));
         }
         let dds = |e: ros2_client::CreateError| NodeError::Dds(format!("{e:?}"));
-        let qos = limit_qos();
+        let qos = qos_profile(LIMIT_QOS);
         let limit_name = topic_name(&config.velocity_limit_topic, args, namespace)?;
         let clear_name = topic_name(&config.velocity_limit_clear_topic, args, namespace)?;
         let limit_topic = node

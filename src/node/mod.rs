@@ -21,7 +21,7 @@ pub mod wire;
 
 use crate::advisor::{Advisor, AdvisorSettings, Lane, SettingsError, Stats};
 use crate::bag::{parameters_of, LogTopics};
-use crate::msgs::{OptimiserTrace, SpeedAdvisory, SpeedBump, Time};
+use crate::msgs::{self, OptimiserTrace, SpeedAdvisory, SpeedBump, Time, TopicQos};
 use crate::params::{Config, ParamValue};
 use diagnostics::{advisor_status, DiagnosticArray};
 use futures::StreamExt;
@@ -366,22 +366,26 @@ fn worker(
     }
 }
 
-/// QoS of the SpeedBump input (and of the diagnostics output): reliable, volatile, keep
-/// last 10, the ROS default, so that default publishers and subscribers match.
-pub fn input_qos() -> QosProfile {
+/// The ros2-client profile of one of the interface's QoS (reliable, keep last `depth`).
+pub fn qos_profile(qos: TopicQos) -> QosProfile {
     QosProfile::publisher_default()
         .reliability_reliable(WhenFull::DEFAULT)
-        .durability(Durability::Volatile)
-        .history(History::KeepLast { depth: 10 })
+        .durability(match qos.durability {
+            msgs::Durability::Volatile => Durability::Volatile,
+            msgs::Durability::TransientLocal => Durability::TransientLocal,
+        })
+        .history(History::KeepLast { depth: qos.depth })
 }
 
-/// QoS of the SpeedAdvisory output: reliable, transient local (a late reader still gets the
-/// last advice), keep last 10.
+/// QoS of the SpeedBump input (and of the diagnostics and trace outputs):
+/// [`msgs::VOLATILE_QOS`].
+pub fn input_qos() -> QosProfile {
+    qos_profile(msgs::VOLATILE_QOS)
+}
+
+/// QoS of the SpeedAdvisory output: [`msgs::ADVISORY_QOS`].
 pub fn output_qos() -> QosProfile {
-    QosProfile::publisher_default()
-        .reliability_reliable(WhenFull::DEFAULT)
-        .durability(Durability::TransientLocal)
-        .history(History::KeepLast { depth: 10 })
+    qos_profile(msgs::ADVISORY_QOS)
 }
 
 /// The ros2-client context on the domain `ROS_DOMAIN_ID` names (unset = 0).

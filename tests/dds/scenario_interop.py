@@ -20,6 +20,7 @@ from rosdds import (stop_node, DiscoveryError, wait_for_discovery, CYCLONE_CONFI
 assert_in_private_netns()
 os.environ["CYCLONEDDS_URI"] = CYCLONE_CONFIG
 
+from cyclonedds.builtin import BuiltinDataReader, BuiltinTopicDcpsPublication, BuiltinTopicDcpsSubscription  # noqa: E402
 from cyclonedds.core import Policy, Qos  # noqa: E402
 from cyclonedds.domain import DomainParticipant  # noqa: E402
 from cyclonedds.pub import DataWriter  # noqa: E402
@@ -28,7 +29,7 @@ from cyclonedds.topic import Topic  # noqa: E402
 from cyclonedds.util import duration  # noqa: E402
 
 binary, log_path, run_log_dir = sys.argv[1], sys.argv[2], sys.argv[3]
-result = {"advisories": [], "late": [], "diagnostics": [], "errors": []}
+result = {"advisories": [], "late": [], "diagnostics": [], "errors": [], "endpoints": {}}
 
 
 def emit(code=0):
@@ -68,6 +69,20 @@ writer = DataWriter(dp, bump_topic, qos=Qos(reliable, Policy.Durability.Volatile
 advice_qos = Qos(reliable, Policy.Durability.TransientLocal, Policy.History.KeepLast(50))
 reader = DataReader(dp, advice_topic, qos=advice_qos)
 diag_reader = DataReader(dp, diag_topic, qos=Qos(reliable, Policy.Durability.Volatile, Policy.History.KeepLast(10)))
+# What the node's endpoints announce in discovery (SEDP), read by Cyclone: the QoS its run log
+# must record. History is not announced, so only reliability and durability are kept.
+endpoint_readers = {kind: BuiltinDataReader(dp, topic) for kind, topic in
+                    (("writer", BuiltinTopicDcpsPublication), ("reader", BuiltinTopicDcpsSubscription))}
+
+
+def take_endpoints():
+    for kind, r in endpoint_readers.items():
+        for e in r.take(50):
+            if e.participant_key != dp.guid and e.topic_name.startswith("rt/"):
+                result["endpoints"][f"{kind} {e.topic_name}"] = {
+                    "reliability": type(e.qos[Policy.Reliability]).__name__.rsplit(".", 1)[-1],
+                    "durability": str(e.qos[Policy.Durability]).rsplit(".", 1)[-1],
+                }
 
 try:
     result["discovery_s"] = wait_for_discovery(node, [writer], [reader],
@@ -80,6 +95,7 @@ except DiscoveryError as e:
 
 def pump(until, stop=lambda: False):
     while time.monotonic() < until and not stop():
+        take_endpoints()
         for s in reader.take(50):
             result["advisories"].append(as_dict(s))
         for d in diag_reader.take(10):

@@ -108,6 +108,29 @@ def test_run_log_finished_on_sigterm(run):
     assert count and int(count.group(1)) >= 10, info.stdout
 
 
+def test_run_log_records_the_qos_the_node_uses(run):
+    # rosbags (an independent rosbag2 reader) reads the recorded QoS from the run's
+    # metadata.yaml; `ros2 bag play` offers it. It must be what the node's writers announce in
+    # discovery (for its SpeedBump input, what its reader requests), or a replay would not
+    # match the node's readers and subscribers (a transient-local /speed_advisory reader
+    # matches no volatile writer).
+    from rosbags.highlevel import AnyReader
+    from rosbags.typesys import Stores, get_typestore
+    (run_dir,) = run["run_logs"].glob("speed_advisor_*/")
+    with AnyReader([run_dir], default_typestore=get_typestore(Stores.EMPTY)) as reader:
+        recorded = {c.topic: c.ext.offered_qos_profiles for c in reader.connections}
+    endpoint = {"/speed_bump": "reader", "/speed_advisory": "writer", "/diagnostics": "writer",
+                "/speed_advisor/trace": "writer"}
+    assert set(recorded) == set(endpoint), recorded
+    for topic, kind in endpoint.items():
+        (qos,) = recorded[topic]
+        announced = run["endpoints"].get(f"{kind} rt{topic}")
+        assert announced, f"the node's {kind} of {topic} was not seen: {run['endpoints']}"
+        assert qos.reliability.name.lower() == announced["reliability"].lower(), (topic, qos, announced)
+        assert qos.durability.name.replace("_", "").lower() == announced["durability"].lower(), (topic, qos, announced)
+        assert qos.history.name == "KEEP_LAST" and qos.depth == 10, (topic, qos)
+
+
 def test_comfort_mode_advice_carries_the_comfort_fields(run):
     """The default objective is comfort: every optimised advisory carries its comfort and safety
     figures, and its objective is J with v_hi the road limit (8 m/s) and v_lo the speed floor."""

@@ -17,6 +17,14 @@ BIN = os.environ.get("SPEED_ADVISOR_BIN", str(ROOT / "target" / "release" / "spe
 BAGS = sorted((ROOT / "bags").glob("*.mcap"))
 
 
+def recorded_qos(path):
+    """{topic: [(reliability, durability, history, depth), ...]} as rosbags reads a bag's
+    offered_qos_profiles (from metadata.yaml for a directory, channel metadata for a file)."""
+    with AnyReader([Path(path)], default_typestore=get_typestore(Stores.EMPTY)) as reader:
+        return {c.topic: [(q.reliability.name, q.durability.name, q.history.name, q.depth)
+                          for q in c.ext.offered_qos_profiles] for c in reader.connections}
+
+
 def decode_all(path):
     """(topic, log time, message) of every message of a bag directory or file."""
     out = []
@@ -65,14 +73,28 @@ def test_every_single_file_of_a_run_opens_and_decodes(run_dir):
     assert total["/speed_bump"] == 200 and total["/diagnostics"] == 20
 
 
+def test_every_topic_records_the_qos_the_node_uses(run_dir):
+    # What `ros2 bag play` offers on replay: the advisories transient local, so that the
+    # node's late-joining readers still match; the rest volatile. tests/dds checks that these
+    # are what the node announces over DDS.
+    volatile = [("RELIABLE", "VOLATILE", "KEEP_LAST", 10)]
+    want = {"/speed_bump": volatile, "/speed_advisory": [("RELIABLE", "TRANSIENT_LOCAL", "KEEP_LAST", 10)],
+            "/diagnostics": volatile, "/speed_advisor/trace": volatile}
+    assert recorded_qos(run_dir) == want
+    for f in sorted(run_dir.glob("*.mcap")):
+        assert recorded_qos(f) == want, f
+
+
 def test_reindexed_metadata_is_read_the_same(run_dir, tmp_path):
     before = decode_all(run_dir)
+    qos_before = recorded_qos(run_dir)
     (run_dir / "metadata.yaml").unlink()
     out = subprocess.run([BIN, "bag", "reindex", str(run_dir)], capture_output=True, text=True, timeout=60)
     assert out.returncode == 0, out.stderr
     assert "620 messages" in out.stdout, out.stdout
     after = decode_all(run_dir)
     assert [(t, s) for t, s, _ in before] == [(t, s) for t, s, _ in after]
+    assert recorded_qos(run_dir) == qos_before
 
 
 @pytest.mark.parametrize("bag", BAGS, ids=[b.name for b in BAGS])
