@@ -102,3 +102,5 @@ def test_every_bundled_bag_opens_and_decodes(bag):
     messages = decode_all(bag)
     counts = Counter(topic for topic, _, _ in messages)
     assert counts["/speed_bump"] > 0 and counts["/speed_advisory"] > 0, counts
+    # Recorded by the node, with the QoS its endpoints use (scripts/make_bags.sh).
+    assert recorded_qos(bag)["/speed_advisory"] == [("RELIABLE", "TRANSIENT_LOCAL", "KEEP_LAST", 10)]
