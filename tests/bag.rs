@@ -5,7 +5,7 @@ use speed_advisor::bag::diagnostics::{DiagnosticArray, DiagnosticStatus, KeyValu
 use speed_advisor::bag::schema::{self, DELIMITER, TOPICS};
 use speed_advisor::bag::{
     cdr, info, parameters_of, read_log, recover, BagError, RunLog, RunLogOptions,
-    PARAMETERS_METADATA,
+    PARAMETERS_METADATA, ROSBAG2_METADATA,
 };
 use speed_advisor::msgs::{Header, OptimiserTrace, SpeedAdvisory, SpeedBump, Time};
 use speed_advisor::params::Config;
@@ -575,14 +575,21 @@ fn changed_parameters_are_recorded_and_carried_into_later_files() {
         .unwrap();
     let files = log.finish().unwrap();
     assert_eq!(files.len(), 2);
+    // Per file: the rosbag2 record once, then each set of parameters in force.
+    let names = |c: &speed_advisor::bag::LogContents| -> Vec<String> {
+        c.metadata.iter().map(|m| m.name.clone()).collect()
+    };
     let first = read_log(&files[0]).unwrap();
-    assert_eq!(first.metadata.len(), 2);
+    assert_eq!(
+        names(&first),
+        [ROSBAG2_METADATA, PARAMETERS_METADATA, PARAMETERS_METADATA]
+    );
     assert_eq!(
         first.parameters().unwrap().get(&changed[0].0),
         Some(&"changed".to_string())
     );
     let second = read_log(&files[1]).unwrap();
-    assert_eq!(second.metadata.len(), 1);
+    assert_eq!(names(&second), [ROSBAG2_METADATA, PARAMETERS_METADATA]);
     assert_eq!(
         second.parameters().unwrap().get(&changed[0].0),
         Some(&"changed".to_string())

@@ -55,6 +55,12 @@ use thiserror::Error;
 /// The MCAP metadata record that holds the parameters in force (name -> value as text).
 pub const PARAMETERS_METADATA: &str = "speed_advisor.parameters";
 
+/// The MCAP metadata record rosbag2 reads for the distribution that recorded a file
+/// (`ROS_DISTRO`). Written with no `serialized_metadata`, it tells rosbag2 (Iron and later)
+/// that the channels' `offered_qos_profiles` are in the integer form of metadata version 8
+/// and before, as written here; without it, those versions read them as version 9's names.
+pub const ROSBAG2_METADATA: &str = "rosbag2";
+
 /// What can go wrong reading or writing a run log.
 #[derive(Debug, Error)]
 pub enum BagError {

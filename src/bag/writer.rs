@@ -20,7 +20,7 @@ use super::retention;
 use super::schema::{
     self, DIAGNOSTIC_ARRAY, TOPIC_DIAGNOSTICS, TOPIC_SPEED_ADVISORY, TOPIC_SPEED_BUMP, TOPIC_TRACE,
 };
-use super::{cdr, datetime::UtcTime, BagError, PARAMETERS_METADATA};
+use super::{cdr, datetime::UtcTime, BagError, PARAMETERS_METADATA, ROSBAG2_METADATA};
 use crate::msgs::{OptimiserTrace, SpeedAdvisory, SpeedBump, TopicQos, ADVISORY_QOS, VOLATILE_QOS};
 use crate::params::Config;
 use mcap::records::{MessageHeader, Metadata};
@@ -288,6 +288,7 @@ impl OpenFile {
             let id = writer.add_channel(schema_id, topic, "cdr", &metadata)?;
             channels.insert(topic.to_string(), id);
         }
+        writer.write_metadata(&rosbag2_metadata())?;
         writer.write_metadata(&parameters_metadata(parameters))?;
         writer.flush()?;
         Ok(Self {
@@ -379,6 +380,16 @@ fn parameters_metadata(parameters: &[(String, String)]) -> Metadata {
     Metadata {
         name: PARAMETERS_METADATA.to_string(),
         metadata: parameters.iter().cloned().collect(),
+    }
+}
+
+/// The [`ROSBAG2_METADATA`] record: `ROS_DISTRO` from the environment, as rosbag2 records it
+/// (empty where it is unset).
+fn rosbag2_metadata() -> Metadata {
+    let distro = std::env::var("ROS_DISTRO").unwrap_or_default();
+    Metadata {
+        name: ROSBAG2_METADATA.to_string(),
+        metadata: BTreeMap::from([("ROS_DISTRO".to_string(), distro)]),
     }
 }
 

@@ -162,6 +162,10 @@ def test_every_message_decodes_with_the_independent_reader(tmp_path):
         for c in summary.channels.values():
             assert "offered_qos_profiles" in c.metadata
         metadata = {m.name: m.metadata for m in reader.iter_metadata()}
+    # rosbag2 (Iron and later) reads the channels' offered_qos_profiles in their integer form
+    # (metadata version 8 and before, as written) only in a file whose rosbag2 record has no
+    # serialized_metadata; without the record it would read them as version 9's names.
+    assert set(metadata["rosbag2"]) == {"ROS_DISTRO"}, metadata["rosbag2"]
     params = metadata["speed_advisor.parameters"]
     assert len(params) > 10 and all(isinstance(v, str) for v in params.values())
     # bag info agrees.
