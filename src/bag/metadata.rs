@@ -229,7 +229,6 @@ impl BagMetadata {
     }
 }
 
-/// A YAML double-quoted scalar.
 /// rmw's infinite duration (`RMW_DURATION_INFINITE`) as rosbag2 writes it: seconds, then
 /// nanoseconds.
 const INFINITE_DURATION: (i64, u32) = (9_223_372_036, 854_775_807);
@@ -262,6 +261,7 @@ pub fn offered_qos_profiles(qos: TopicQos) -> String {
     y
 }
 
+/// A YAML double-quoted scalar.
 fn quote(s: &str) -> String {
     let mut q = String::with_capacity(s.len() + 2);
     q.push('"');
