@@ -14,7 +14,7 @@ use anyhow::{Context, Result};
 use clap::{Args, Parser, Subcommand};
 use speed_advisor::model::road::{defaults, BumpShape};
 use speed_advisor::model::{OperatingPoint, Road};
-use speed_advisor::optimiser::Range;
+use speed_advisor::optimiser::{ImmuneConfig, Range};
 use speed_advisor::params::Config;
 use speed_advisor::units::kmh_to_mps;
 use std::io::Write;
@@ -146,6 +146,30 @@ impl SimArgs {
             config.simulation.kernel = kernel;
         }
         Ok(config)
+    }
+}
+
+/// The immune algorithm's run flags shared by `optimize` and `tradeoff`; each unset one
+/// keeps the parameters' value.
+#[derive(Debug, Args)]
+pub struct SearchArgs {
+    /// RNG seed (default from the parameters).
+    #[arg(long)]
+    seed: Option<u64>,
+    /// Population size N.
+    #[arg(long)]
+    population: Option<usize>,
+    /// Generations G of each run.
+    #[arg(long)]
+    generations: Option<usize>,
+}
+
+impl SearchArgs {
+    /// `optimiser` with these flags' values where given.
+    pub fn apply(&self, optimiser: &mut ImmuneConfig) {
+        optimiser.seed = self.seed.unwrap_or(optimiser.seed);
+        optimiser.population = self.population.unwrap_or(optimiser.population);
+        optimiser.generations = self.generations.unwrap_or(optimiser.generations);
     }
 }
 

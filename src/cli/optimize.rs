@@ -3,7 +3,7 @@
 use super::evaluate::explain;
 use super::plot;
 use super::report::EvaluationReport;
-use super::{RoadArgs, SimArgs, SpeedRangeArgs};
+use super::{RoadArgs, SearchArgs, SimArgs, SpeedRangeArgs};
 use anyhow::{Context, Result};
 use clap::Args;
 use serde::Serialize;
@@ -23,15 +23,8 @@ use std::time::Instant;
 pub struct OptimizeArgs {
     #[command(flatten)]
     road: RoadArgs,
-    /// RNG seed (default from the parameters).
-    #[arg(long)]
-    seed: Option<u64>,
-    /// Population size N.
-    #[arg(long)]
-    population: Option<usize>,
-    /// Generations G.
-    #[arg(long)]
-    generations: Option<usize>,
+    #[command(flatten)]
+    search: SearchArgs,
     #[command(flatten)]
     speed_range: SpeedRangeArgs,
     /// Lowest damping, front and rear (N s/m).
@@ -70,10 +63,7 @@ struct OptimizeReport {
 impl OptimizeArgs {
     fn config(&self) -> Result<Config> {
         let mut c = self.sim.config()?;
-        let o = &mut c.optimiser;
-        o.seed = self.seed.unwrap_or(o.seed);
-        o.population = self.population.unwrap_or(o.population);
-        o.generations = self.generations.unwrap_or(o.generations);
+        self.search.apply(&mut c.optimiser);
         let b = &mut c.bounds;
         self.speed_range.apply(&mut b.speed_mps)?;
         for r in [&mut b.damping_front_ns_per_m, &mut b.damping_rear_ns_per_m] {

@@ -5,7 +5,7 @@
 use super::evaluate::explain;
 use super::optimize::optimise_seeded;
 use super::plot::{self, Band, BandedChart, Series};
-use super::{RoadArgs, SimArgs};
+use super::{RoadArgs, SearchArgs, SimArgs};
 use anyhow::{bail, Result};
 use clap::Args;
 use plotters::style::RGBColor;
@@ -45,15 +45,8 @@ pub struct TradeoffArgs {
     /// Damping of the passive dampers, front and rear (N s/m); inside the damping bounds.
     #[arg(long, default_value_t = 1200.0, allow_negative_numbers = true)]
     passive_damping: f64,
-    /// RNG seed (default from the parameters).
-    #[arg(long)]
-    seed: Option<u64>,
-    /// Population size N.
-    #[arg(long)]
-    population: Option<usize>,
-    /// Generations G of each limit's run.
-    #[arg(long)]
-    generations: Option<usize>,
+    #[command(flatten)]
+    search: SearchArgs,
     #[command(flatten)]
     sim: SimArgs,
     /// Print a JSON array of rows instead of a table.
@@ -120,10 +113,7 @@ impl TradeoffArgs {
         let mut c = self.sim.config()?;
         // The sweep is over the comfort objective's limit, whatever the parameter file says.
         c.objective.mode = ObjectiveMode::Comfort;
-        let o = &mut c.optimiser;
-        o.seed = self.seed.unwrap_or(o.seed);
-        o.population = self.population.unwrap_or(o.population);
-        o.generations = self.generations.unwrap_or(o.generations);
+        self.search.apply(&mut c.optimiser);
         let d = self.passive_damping;
         for (axle, r) in [
             ("front", c.bounds.damping_front_ns_per_m),
