@@ -229,9 +229,9 @@ impl BagMetadata {
     }
 }
 
-/// rmw's infinite duration (`RMW_DURATION_INFINITE`) as rosbag2 writes it: seconds, then
-/// nanoseconds.
-const INFINITE_DURATION: (i64, u32) = (9_223_372_036, 854_775_807);
+/// rmw's infinite duration (`RMW_DURATION_INFINITE`) as rosbag2 writes a duration of a QoS
+/// profile: seconds, then nanoseconds.
+const INFINITE_DURATION: &str = "    sec: 9223372036\n    nsec: 854775807\n";
 
 /// `offered_qos_profiles` of a topic written with `qos`, as rosbag2 records it (a YAML list
 /// of one profile; the metadata version written, 5, has rmw's enum values as integers:
@@ -243,22 +243,12 @@ pub fn offered_qos_profiles(qos: TopicQos) -> String {
         Durability::TransientLocal => 1,
         Durability::Volatile => 2,
     };
-    let (sec, nsec) = INFINITE_DURATION;
-    let mut y = String::new();
-    let _ = writeln!(y, "- history: 1");
-    let _ = writeln!(y, "  depth: {}", qos.depth);
-    let _ = writeln!(y, "  reliability: 1");
-    let _ = writeln!(y, "  durability: {durability}");
-    for name in ["deadline", "lifespan"] {
-        let _ = writeln!(y, "  {name}:\n    sec: {sec}\n    nsec: {nsec}");
-    }
-    let _ = writeln!(y, "  liveliness: 1");
-    let _ = writeln!(
-        y,
-        "  liveliness_lease_duration:\n    sec: {sec}\n    nsec: {nsec}"
-    );
-    let _ = write!(y, "  avoid_ros_namespace_conventions: false");
-    y
+    let (depth, inf) = (qos.depth, INFINITE_DURATION);
+    format!(
+        "- history: 1\n  depth: {depth}\n  reliability: 1\n  durability: {durability}\n  \
+         deadline:\n{inf}  lifespan:\n{inf}  liveliness: 1\n  liveliness_lease_duration:\n{inf}  \
+         avoid_ros_namespace_conventions: false"
+    )
 }
 
 /// A YAML double-quoted scalar.
