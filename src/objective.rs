@@ -512,10 +512,10 @@ impl Objective {
     }
 
     /// What stops a faster crossing than `best` (an optimiser's result on this objective):
-    /// `SpeedLimit` at v_hi; `Infeasible` when it breaks a limit; else the limit closest to
-    /// binding (largest share of its limit used) when the speed is raised by
-    /// [`LIMIT_PROBE_SPEEDUP`] with the same dampers (one more simulation). In paper mode:
-    /// `SpeedLimit` at v_hi, else `PaperObjective`.
+    /// `Infeasible` when it breaks a limit (at v_hi too); `SpeedLimit` at v_hi; else the limit
+    /// closest to binding (largest share of its limit used) when the speed is raised by
+    /// [`LIMIT_PROBE_SPEEDUP`] with the same dampers (one more simulation). In paper mode,
+    /// feasible or not: `SpeedLimit` at v_hi, else `PaperObjective`.
     pub fn limited_by(&self, best: &Evaluation) -> Result<LimitedBy, ObjectiveError> {
         match self.config.limit_probe(&best.point, best.feasible) {
             LimitProbe::Decided(limit) => Ok(limit),
@@ -538,14 +538,16 @@ impl ObjectiveConfig {
     /// The first half of [`Objective::limited_by`] for an advised `point`, feasible or not.
     fn limit_probe(&self, point: &OperatingPoint, feasible: bool) -> LimitProbe {
         let v_hi = self.speed_range.high_mps;
+        // A broken limit outranks the cap: at v_hi an infeasible advice is still infeasible,
+        // not held by the speed limit.
+        if self.mode == ObjectiveMode::Comfort && !feasible {
+            return LimitProbe::Decided(LimitedBy::Infeasible);
+        }
         if point.speed_mps >= v_hi * (1.0 - 1e-6) {
             return LimitProbe::Decided(LimitedBy::SpeedLimit);
         }
         if self.mode == ObjectiveMode::Paper {
             return LimitProbe::Decided(LimitedBy::PaperObjective);
-        }
-        if !feasible {
-            return LimitProbe::Decided(LimitedBy::Infeasible);
         }
         LimitProbe::Simulate(OperatingPoint {
             speed_mps: (point.speed_mps * (1.0 + LIMIT_PROBE_SPEEDUP)).min(v_hi),
@@ -727,11 +729,23 @@ mod tests {
             side_by_side_matches_one_by_one(comfort, point(fast)),
             (false, LimitedBy::Infeasible)
         );
-        // At v_hi and in paper mode: decided without a probe.
+        // At v_hi and in paper mode: decided without a probe. At v_hi the cap holds a point
+        // that meets the limits; one that breaks them is infeasible, not held by the cap.
         let top = comfort.speed_range.high_mps;
         assert_eq!(
-            side_by_side_matches_one_by_one(comfort, point(top)).1,
-            LimitedBy::SpeedLimit
+            side_by_side_matches_one_by_one(comfort, point(top)),
+            (true, LimitedBy::SpeedLimit)
+        );
+        let strict = ObjectiveConfig {
+            limits: ComfortLimits {
+                mtvv_limit_mps2: 0.01,
+                ..comfort.limits
+            },
+            ..comfort
+        };
+        assert_eq!(
+            side_by_side_matches_one_by_one(strict, point(top)),
+            (false, LimitedBy::Infeasible)
         );
         let paper = ObjectiveConfig {
             mode: ObjectiveMode::Paper,
@@ -740,6 +754,15 @@ mod tests {
         assert_eq!(
             side_by_side_matches_one_by_one(paper, point(8.0)).1,
             LimitedBy::PaperObjective
+        );
+        // Paper mode names the cap whether or not the limits are met.
+        let strict_paper = ObjectiveConfig {
+            mode: ObjectiveMode::Paper,
+            ..strict
+        };
+        assert_eq!(
+            side_by_side_matches_one_by_one(strict_paper, point(top)),
+            (false, LimitedBy::SpeedLimit)
         );
     }
 

@@ -11,7 +11,7 @@ use clap::Args;
 use plotters::style::RGBColor;
 use serde::Serialize;
 use speed_advisor::model::OperatingPoint;
-use speed_advisor::objective::{LimitedBy, ObjectiveMode};
+use speed_advisor::objective::ObjectiveMode;
 use speed_advisor::optimiser::{ImmuneOptimiser, Range};
 use speed_advisor::params::Config;
 use speed_advisor::units::mps_to_kmh;
@@ -134,11 +134,7 @@ impl TradeoffArgs {
 
 fn advice(optimiser: &ImmuneOptimiser) -> Result<Advice> {
     let best = optimiser.best();
-    let limited_by = if best.feasible {
-        optimiser.objective().limited_by(best).map_err(explain)?
-    } else {
-        LimitedBy::Infeasible
-    };
+    let limited_by = optimiser.objective().limited_by(best).map_err(explain)?;
     Ok(Advice {
         speed_mps: best.point.speed_mps,
         damping_front_ns_per_m: best.point.damping_front_ns_per_m,
