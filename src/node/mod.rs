@@ -377,14 +377,14 @@ pub fn qos_profile(qos: TopicQos) -> QosProfile {
         .history(History::KeepLast { depth: qos.depth })
 }
 
-/// QoS of the SpeedBump input (and of the diagnostics and trace outputs):
+/// QoS of the SpeedBump input and of the diagnostics and trace outputs:
 /// [`msgs::VOLATILE_QOS`].
-pub fn input_qos() -> QosProfile {
+pub fn volatile_qos() -> QosProfile {
     qos_profile(msgs::VOLATILE_QOS)
 }
 
 /// QoS of the SpeedAdvisory output: [`msgs::ADVISORY_QOS`].
-pub fn output_qos() -> QosProfile {
+pub fn advisory_qos() -> QosProfile {
     qos_profile(msgs::ADVISORY_QOS)
 }
 
@@ -470,8 +470,8 @@ pub async fn run(config: Config, args: RosArgs) -> Result<(), NodeError> {
     logging::attach_rosout(node.logging_handle(), &node_name);
     let log = Log;
 
-    let input_qos = input_qos();
-    let output_qos = output_qos();
+    let volatile_qos = volatile_qos();
+    let advisory_qos = advisory_qos();
     let dds = |e: ros2_client::CreateError| NodeError::Dds(format!("{e:?}"));
     let input_name = topic_name(&config.node.input_topic, &args, &namespace)?;
     let output_name = topic_name(&config.node.output_topic, &args, &namespace)?;
@@ -515,21 +515,21 @@ pub async fn run(config: Config, args: RosArgs) -> Result<(), NodeError> {
         .create_topic(
             &input_name,
             MessageTypeName::new("speed_advisor_msgs", "SpeedBump"),
-            &input_qos,
+            &volatile_qos,
         )
         .map_err(dds)?;
     let output_topic = node
         .create_topic(
             &output_name,
             MessageTypeName::new("speed_advisor_msgs", "SpeedAdvisory"),
-            &output_qos,
+            &advisory_qos,
         )
         .map_err(dds)?;
     let diagnostics_topic = node
         .create_topic(
             &diagnostics_name,
             MessageTypeName::new("diagnostic_msgs", "DiagnosticArray"),
-            &input_qos,
+            &volatile_qos,
         )
         .map_err(dds)?;
     let subscription = node
@@ -545,7 +545,7 @@ pub async fn run(config: Config, args: RosArgs) -> Result<(), NodeError> {
         .create_topic(
             &trace_name,
             MessageTypeName::new("speed_advisor_msgs", "OptimiserTrace"),
-            &input_qos,
+            &volatile_qos,
         )
         .map_err(dds)?;
     let trace_pub = node

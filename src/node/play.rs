@@ -1,11 +1,11 @@
 //! Playing recorded SpeedBump messages onto DDS at their recorded rate, as `ros2 bag play`
 //! does, to drive a live node (`speed-advisor replay FILE --publish`).
 //!
-//! Same DDS names, QoS and domain as the node ([`super::input_qos`], [`super::topic_name`],
+//! Same DDS names, QoS and domain as the node ([`super::volatile_qos`], [`super::topic_name`],
 //! [`super::context_from_env`]), so a node started with the same ROS arguments hears it.
 
 use super::ros_args::RosArgs;
-use super::{context_from_env, input_qos, topic_name, NodeError};
+use super::{context_from_env, topic_name, volatile_qos, NodeError};
 use crate::msgs::SpeedBump;
 use ros2_client::{MessageTypeName, NodeName, NodeOptions};
 use std::time::Duration;
@@ -86,7 +86,7 @@ pub async fn play(
         .create_topic(
             &topic_name,
             MessageTypeName::new("speed_advisor_msgs", "SpeedBump"),
-            &input_qos(),
+            &volatile_qos(),
         )
         .map_err(dds)?;
     let publisher = node
