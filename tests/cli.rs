@@ -292,6 +292,11 @@ fn bad_arguments_get_one_line_naming_them() {
         (vec!["optimize", "--width", "nan"], "--width"),
         (vec!["optimize", "--speed-min", "0"], "speed"),
         (vec!["paper", "--objective", "comfort"], "--objective"),
+        // An --out that cannot be made: a run that took the value would fail at once.
+        (
+            vec!["paper", "--format", "jpg", "--out", "/proc/none"],
+            "--format",
+        ),
         (vec!["optimize", "--kernel", "sse9"], "--kernel"),
         (evaluate(&["--speed", "5", "--kernel", "avx2"]), "--kernel"),
     ] {

@@ -31,7 +31,7 @@ pub struct Cli {
 
 #[derive(Debug, Subcommand)]
 enum Command {
-    /// MCAP run logs: `info`, `recover`.
+    /// MCAP run logs: `info`, `recover`, `reindex`.
     Bag(bag::BagArgs),
     /// Simulate one operating point over a bump field and print its metrics and objective.
     Evaluate(evaluate::EvaluateArgs),
@@ -114,11 +114,13 @@ pub struct SimArgs {
     #[arg(long)]
     pub params_file: Option<PathBuf>,
     /// Objective: comfort (fastest crossing within the comfort and safety limits) or paper
-    /// (Eq. 19); default from the parameters (objective.mode: comfort).
+    /// (Eq. 19); default from the parameters (objective.mode: comfort). `tradeoff` takes only
+    /// comfort, `paper` only paper.
     #[arg(long, value_name = "comfort|paper")]
     pub objective: Option<speed_advisor::objective::ObjectiveMode>,
     /// Batch kernel: auto, baseline, avx2 or avx512 (the same results, only the speed
-    /// differs); default from the parameters (simulation.kernel: auto).
+    /// differs); default from the parameters (simulation.kernel: auto). Not for `evaluate`,
+    /// whose one point runs on the scalar path.
     #[arg(long, value_name = "auto|baseline|avx2|avx512")]
     pub kernel: Option<speed_advisor::model::batch::KernelChoice>,
 }

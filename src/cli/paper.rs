@@ -28,9 +28,9 @@ pub struct PaperArgs {
     /// RNG seed (default from the parameters).
     #[arg(long)]
     seed: Option<u64>,
-    /// Picture format: svg or png.
-    #[arg(long, default_value = "png")]
-    format: String,
+    /// Picture format.
+    #[arg(long, default_value = "png", value_name = "png|svg")]
+    format: PictureFormat,
     /// Seconds of response shown in the before/after pictures.
     #[arg(long, default_value_t = 10.0)]
     response_s: f64,
@@ -42,6 +42,38 @@ pub struct PaperArgs {
     comfort_from_traces: bool,
     #[command(flatten)]
     sim: SimArgs,
+}
+
+/// The format of `paper`'s pictures.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum PictureFormat {
+    Png,
+    Svg,
+}
+
+// By hand rather than clap's ValueEnum: a bad value gets one line, as every other flag's.
+impl std::str::FromStr for PictureFormat {
+    type Err = String;
+
+    fn from_str(s: &str) -> Result<Self, String> {
+        match s.to_ascii_lowercase().as_str() {
+            "png" => Ok(PictureFormat::Png),
+            "svg" => Ok(PictureFormat::Svg),
+            _ => Err(format!(
+                "unknown picture format '{s}' (expected png or svg)"
+            )),
+        }
+    }
+}
+
+impl PictureFormat {
+    /// The file name extension, without the dot.
+    fn extension(self) -> &'static str {
+        match self {
+            PictureFormat::Png => "png",
+            PictureFormat::Svg => "svg",
+        }
+    }
 }
 
 /// One shape's outcome.
@@ -458,11 +490,7 @@ pub fn run(args: PaperArgs) -> Result<ExitCode> {
     }
     std::fs::create_dir_all(&args.out)
         .with_context(|| format!("creating {}", args.out.display()))?;
-    let ext = if args.format.eq_ignore_ascii_case("svg") {
-        "svg"
-    } else {
-        "png"
-    };
+    let ext = args.format.extension();
     let mut results = Vec::new();
     let mut timing = String::new();
     let mut last_objective = None;
