@@ -1,9 +1,10 @@
 # One generation of the immune optimiser working on one bump field.
 
+# stamp: when the node published the generation; frame_id: the detection's.
 std_msgs/Header header
 uint32 bump_id
 uint32 generation
-# Best affinity 1/F so far and its antibody.
+# Best affinity so far (1/objective: 1/J in comfort mode, 1/F in paper mode) and its antibody.
 float64 best_affinity
 float64 best_speed
 float64 best_damping_front

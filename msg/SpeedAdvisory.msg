@@ -19,6 +19,7 @@ uint8 LIMITED_BY_DEFLECTION=4
 uint8 LIMITED_BY_INFEASIBLE=5
 uint8 LIMITED_BY_PAPER_OBJECTIVE=6
 
+# stamp: when the node issued the advice; frame_id: the detection's.
 std_msgs/Header header
 # The SpeedBump id this advice is for.
 uint32 bump_id
@@ -67,8 +68,9 @@ float64 max_deflection_m
 # safety.min_tyre_load_ratio, safety.max_deflection_m), in both modes.
 bool feasible
 # One of LIMITED_BY_*: SPEED_LIMIT (the advice is at the speed cap), COMFORT, TYRE_LOAD or
-# DEFLECTION (the limit closest to binding 2 % faster), INFEASIBLE (no point meets the limits:
-# the least-violating one is advised), PAPER_OBJECTIVE (paper mode: F's optimum), NOT_COMPUTED.
+# DEFLECTION (the limit closest to binding 2 % faster), INFEASIBLE (comfort mode: no point meets
+# the limits, the least-violating one is advised, at the speed cap too), PAPER_OBJECTIVE (paper
+# mode: F's optimum), NOT_COMPUTED.
 uint8 limited_by
 # Distance from the front axle to the first bump when the advice was made (m).
 float64 distance_to_bump
@@ -82,5 +84,5 @@ uint32 evaluations
 float64 compute_time
 # Whether the optimisation started from earlier solutions.
 bool warm_started
-# Why rejected or fallback; empty otherwise.
+# Why rejected or fallback, or why refinement stopped (a final PROVISIONAL); empty otherwise.
 string reason

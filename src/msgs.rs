@@ -98,7 +98,7 @@ impl SpeedBump {
 message! {
     /// Advice for one bump field (`speed_advisor_msgs/msg/SpeedAdvisory`), SI units.
     SpeedAdvisory, "speed_advisor_msgs/msg/SpeedAdvisory" {
-        /// Stamp of the advice.
+        /// Stamp: when the node issued the advice; frame: the detection's.
         header: Header = "std_msgs/Header",
         /// The SpeedBump id it answers.
         bump_id: u32 = "uint32",
@@ -158,7 +158,8 @@ message! {
         compute_time: f64 = "float64",
         /// Whether the optimisation was warm-started.
         warm_started: bool = "bool",
-        /// Why rejected or fallback; empty otherwise.
+        /// Why rejected or fallback, or why refinement stopped (a final PROVISIONAL); empty
+        /// otherwise.
         reason: String = "string",
     }
 }
@@ -195,13 +196,13 @@ impl SpeedAdvisory {
 message! {
     /// One optimiser generation (`speed_advisor_msgs/msg/OptimiserTrace`).
     OptimiserTrace, "speed_advisor_msgs/msg/OptimiserTrace" {
-        /// Stamp.
+        /// Stamp: when the node published it; frame: the detection's.
         header: Header = "std_msgs/Header",
         /// Bump field being optimised.
         bump_id: u32 = "uint32",
-        /// Generation number (1-based).
+        /// Generation number (0 = the initial population).
         generation: u32 = "uint32",
-        /// Best affinity 1/F so far.
+        /// Best affinity 1/objective so far (1/J in comfort mode, 1/F in paper mode).
         best_affinity: f64 = "float64",
         /// Its speed (m/s).
         best_speed: f64 = "float64",

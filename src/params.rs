@@ -691,11 +691,11 @@ parameters! {
     "node.diagnostics_topic" => node.diagnostics_topic: String, Rule::Any, "topic of the diagnostic_msgs/DiagnosticArray output";
     "node.road_speed_limit_mps" => node.road_speed_limit_mps: f64, Rule::Positive, "road speed limit: no advice above it (m/s)";
     "node.first_advice_budget_s" => node.first_advice_budget_s: f64, Rule::Between(0.001, 60.0), "time from a new bump's detection to its first advice; past it a FALLBACK is sent (s)";
-    "node.optimisation_budget_s" => node.optimisation_budget_s: f64, Rule::Between(0.001, 3600.0), "wall time one bump field may be refined for in total (s)";
+    "node.optimisation_budget_s" => node.optimisation_budget_s: f64, Rule::Between(0.001, 3600.0), "wall time a search may refine one estimate of a bump field, from the detection that gave it or the last parameter change (s)";
     "node.provisional_period_s" => node.provisional_period_s: f64, Rule::NonNegative, "least time between two PROVISIONAL advisories of one bump (s)";
     "node.warm_start_cache_size" => node.warm_start_cache_size: usize, Rule::Between(0.0, 100_000.0), "solved bump fields kept for warm starts (entries)";
     "node.warm_start_seeds" => node.warm_start_seeds: usize, Rule::Between(0.0, 10_000.0), "earlier solutions seeded into a new optimisation (points)";
-    "node.retarget_tolerance" => node.retarget_tolerance: f64, Rule::Between(0.0, 10.0), "relative change of h, w or d that re-targets a running optimisation (-)";
+    "node.retarget_tolerance" => node.retarget_tolerance: f64, Rule::Between(0.0, 10.0), "relative change of h, w, d or ramp that re-targets a running optimisation; a new shape or count always does (-)";
     "node.comfortable_deceleration_mps2" => node.comfortable_deceleration_mps2: f64, Rule::Positive, "deceleration above which an advice is reported as uncomfortable (m/s^2)";
     "node.fallback_speed_mps" => node.fallback_speed_mps: f64, Rule::Positive, "FALLBACK speed when no earlier optimum is known (m/s)";
     "node.fallback_damping_ns_per_m" => node.fallback_damping_ns_per_m: f64, Rule::Positive, "FALLBACK damping when no earlier optimum is known (N s/m)";
