@@ -323,9 +323,21 @@ fn parameters_page_documents_every_parameter() {
     }
     let out = succeeded(bin().args(["params", "--markdown"]));
     let table = String::from_utf8(out.stdout).unwrap();
-    assert!(
-        page.contains(table.trim()),
+    // The page's table is its one run of `|` lines: no row more, none less, none edited.
+    let page_table: Vec<&str> = page
+        .lines()
+        .skip_while(|l| !l.starts_with('|'))
+        .take_while(|l| l.starts_with('|'))
+        .collect();
+    assert_eq!(
+        page_table,
+        table.trim().lines().collect::<Vec<_>>(),
         "docs/parameters.md's table differs from `speed-advisor params --markdown`: paste it"
+    );
+    assert_eq!(
+        page.lines().filter(|l| l.starts_with('|')).count(),
+        page_table.len(),
+        "docs/parameters.md has a second table: the test reads the first as the parameters'"
     );
     let readme = std::fs::read_to_string(root.join("README.md")).unwrap();
     assert!(

@@ -848,9 +848,13 @@ fn fallback_arrives_within_the_deadline_while_the_optimiser_runs() {
     assert_safe(&a, &c).unwrap();
     let result = worker.join().unwrap();
     let out = advisor.lock().unwrap().complete(result, now(), 0.0);
+    // The optimised advice follows the FALLBACK.
     assert!(
-        out.iter()
-            .all(|a| a.status != SpeedAdvisory::STATUS_FALLBACK),
+        !out.is_empty()
+            && out.iter().all(|a| matches!(
+                a.status,
+                SpeedAdvisory::STATUS_PROVISIONAL | SpeedAdvisory::STATUS_OPTIMAL
+            )),
         "{out:?}"
     );
     assert!(advisor.lock().unwrap().stats().deadline_misses >= 1);
@@ -928,6 +932,19 @@ fn warm_start_cache_survives_a_restart_even_after_kill_9() {
         t + 1,
     )
     .unwrap();
+    // A FALLBACK is no solution either, whatever its point.
+    log.write_advisory(
+        &SpeedAdvisory {
+            bump_id: 1,
+            status: SpeedAdvisory::STATUS_FALLBACK,
+            speed: last.speed * 0.5,
+            damping_front: last.damping_front,
+            damping_rear: last.damping_rear,
+            ..SpeedAdvisory::default()
+        },
+        t + 2,
+    )
+    .unwrap();
     log.flush().unwrap();
     // kill -9: the process vanishes without finishing the file (no summary, no footer).
     std::mem::forget(log);
@@ -939,7 +956,7 @@ fn warm_start_cache_survives_a_restart_even_after_kill_9() {
     assert_eq!(entries[0].road, validate(&bump(1), &c.node).unwrap());
     assert_eq!(
         entries[0].points[0].speed_mps, last.speed,
-        "the last optimised advice, not the REJECTED one"
+        "the last optimised advice, not the REJECTED or FALLBACK one"
     );
     // The restarted node: a similar bump is warm-started at once.
     let mut restarted = Advisor::new(settings(&c));
