@@ -151,7 +151,7 @@ impl SimArgs {
     }
 }
 
-/// The immune algorithm's run flags shared by `optimize` and `tradeoff`; each unset one
+/// The immune algorithm's run flags shared by `optimize`, `tradeoff` and `paper`; each unset one
 /// keeps the parameters' value.
 #[derive(Debug, Args)]
 pub struct SearchArgs {

@@ -4,7 +4,7 @@
 
 use super::optimize::{optimise, write_trace_csv};
 use super::plot::{self, Panel, Series};
-use super::SimArgs;
+use super::{SearchArgs, SimArgs};
 use anyhow::{bail, Context, Result};
 use clap::Args;
 use plotters::style::RGBColor;
@@ -22,12 +22,8 @@ pub struct PaperArgs {
     /// Folder for the table (table.md), traces (CSV) and pictures.
     #[arg(long, default_value = "docs/paper")]
     out: PathBuf,
-    /// Generations G (default from the parameters: the paper's 200).
-    #[arg(long)]
-    generations: Option<usize>,
-    /// RNG seed (default from the parameters).
-    #[arg(long)]
-    seed: Option<u64>,
+    #[command(flatten)]
+    search: SearchArgs,
     /// Picture format.
     #[arg(long, default_value = "png", value_name = "png|svg")]
     format: PictureFormat,
@@ -482,12 +478,7 @@ pub fn run(args: PaperArgs) -> Result<ExitCode> {
     }
     let mut config = args.sim.config()?;
     config.objective.mode = ObjectiveMode::Paper;
-    if let Some(g) = args.generations {
-        config.optimiser.generations = g;
-    }
-    if let Some(seed) = args.seed {
-        config.optimiser.seed = seed;
-    }
+    args.search.apply(&mut config.optimiser);
     std::fs::create_dir_all(&args.out)
         .with_context(|| format!("creating {}", args.out.display()))?;
     let ext = args.format.extension();
