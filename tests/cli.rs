@@ -963,3 +963,57 @@ fn replay_times_are_the_issue_times_in_the_bag_from_its_first_message() {
     );
     assert!(text.contains("  0.500      4"), "{text}");
 }
+
+#[test]
+fn comfort_page_tables_are_what_their_commands_print() {
+    // docs/comfort.md shows each sweep as an indented command writing docs/comfort/NAME.png,
+    // with NAME.txt its standard output: rerun each (the picture into a temporary folder) and
+    // compare, so the page's numbers are what anyone gets from its commands.
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let page = std::fs::read_to_string(root.join("docs/comfort.md")).unwrap();
+    let mut commands = Vec::new();
+    let mut current: Option<String> = None;
+    for line in page.lines() {
+        let line_body = line.trim();
+        match current.as_mut() {
+            Some(command) => command.push_str(line_body.trim_end_matches('\\')),
+            None if line.starts_with("    speed-advisor tradeoff ") => {
+                current = Some(line_body.trim_end_matches('\\').to_string())
+            }
+            None => continue,
+        }
+        if !line_body.ends_with('\\') {
+            commands.extend(current.take());
+        }
+    }
+    assert!(commands.len() >= 4, "{commands:?}");
+    let dir = tempfile::tempdir().unwrap();
+    for command in &commands {
+        let mut args: Vec<String> = command
+            .split_whitespace()
+            .skip(1)
+            .map(String::from)
+            .collect();
+        let plot = args
+            .iter()
+            .position(|a| a == "--plot")
+            .unwrap_or_else(|| panic!("`{command}` draws no picture"));
+        let picture = Path::new(&args[plot + 1]).to_path_buf();
+        let name = picture.file_stem().unwrap().to_string_lossy().into_owned();
+        args[plot + 1] = dir
+            .path()
+            .join(picture.file_name().unwrap())
+            .display()
+            .to_string();
+        let out = succeeded(bin().args(&args));
+        let table = std::fs::read_to_string(root.join(format!("docs/comfort/{name}.txt")))
+            .unwrap_or_else(|e| panic!("docs/comfort/{name}.txt: {e}"));
+        assert_eq!(
+            String::from_utf8(out.stdout).unwrap(),
+            table,
+            "docs/comfort/{name}.txt is not what `{command}` prints: rerun it (> the .txt) and \
+             update the page's text"
+        );
+        assert!(dir.path().join(picture.file_name().unwrap()).exists());
+    }
+}
