@@ -4,27 +4,73 @@
     ros2 launch launch/speed_advisor.launch.py \
         bump_topic:=/perception/speed_bumps road_speed_limit_mps:=8.33
 
-The node is a plain executable (not installed in an ament package), so it is started by path:
-`executable` defaults to target/release/speed-advisor of this repository (build it first with
-`cargo build --release`), or give `executable:=/path/to/speed-advisor`. Parameters come from
-params/default.yaml (or `params_file:=...`); the road speed limit given here overrides the
-file's value. The interface package `speed_advisor_msgs` (msg/) must be built and sourced for
-the ros2 tools to decode the messages (docs/ros2.md, "For ROS users")."""
+Arguments (all optional):
+- `executable`: the speed-advisor binary; default target/release/speed-advisor of this
+  repository (build it first with `cargo build --release`). The node is a plain executable,
+  not installed in an ament package, so it is started by path.
+- `params_file`: ROS 2 parameters file; default params/default.yaml.
+- `bump_topic`, `advisory_topic`: remaps of the SpeedBump input (`/speed_bump`) and the
+  SpeedAdvisory output (`/speed_advisory`).
+- `road_speed_limit_mps`: `node.road_speed_limit_mps` (m/s), over the file's value when given;
+  unset, the file's value holds.
+- `log_level`: debug, info, warn, error or fatal; default info.
+
+The interface package `speed_advisor_msgs` (msg/) must be built and sourced for the ros2 tools
+to decode the messages (docs/ros2.md, "For ROS users")."""
 
 from pathlib import Path
 
 from launch import LaunchDescription
-from launch.actions import DeclareLaunchArgument
+from launch.actions import DeclareLaunchArgument, OpaqueFunction
 from launch.substitutions import LaunchConfiguration
 from launch_ros.actions import Node
-from launch_ros.parameter_descriptions import ParameterValue
 
 # The repository root: this file is launch/speed_advisor.launch.py.
 REPO = Path(__file__).resolve().parents[1]
 
 
+def node_parameters(params_file, road_speed_limit_mps):
+    """The node's parameters: the file, then the road speed limit if one was given (m/s).
+
+    An empty limit adds nothing, so the file's `node.road_speed_limit_mps` holds."""
+    parameters = [params_file]
+    text = road_speed_limit_mps.strip()
+    if text:
+        try:
+            limit = float(text)
+        except ValueError:
+            raise ValueError(f"road_speed_limit_mps:={text}: not a number (m/s)") from None
+        parameters.append({"node.road_speed_limit_mps": limit})
+    return parameters
+
+
+def launch_node(context):
+    """The node `speed_advisor`, built once the launch arguments are known."""
+
+    def value(name):
+        return LaunchConfiguration(name).perform(context)
+
+    return [
+        Node(
+            # No package: the node is started by path (launch_ros runs `executable` as given).
+            executable=value("executable"),
+            name="speed_advisor",
+            # `run` is the node's subcommand; launch_ros appends --ros-args and what follows.
+            arguments=["run"],
+            parameters=node_parameters(value("params_file"), value("road_speed_limit_mps")),
+            remappings=[
+                ("speed_bump", value("bump_topic")),
+                ("speed_advisory", value("advisory_topic")),
+            ],
+            ros_arguments=["--log-level", value("log_level")],
+            output="screen",
+            emulate_tty=True,
+        )
+    ]
+
+
 def generate_launch_description():
-    """The node `speed_advisor` with its parameters file and topic remaps."""
+    """The launch arguments and the node."""
     args = [
         DeclareLaunchArgument(
             "executable",
@@ -48,33 +94,12 @@ def generate_launch_description():
         ),
         DeclareLaunchArgument(
             "road_speed_limit_mps",
-            default_value="13.88888888888889",
-            description="node.road_speed_limit_mps: the legal speed limit of the road (m/s; 50 km/h)",
+            default_value="",
+            description="node.road_speed_limit_mps: the legal speed limit of the road (m/s); "
+            "empty: the parameters file's value",
         ),
         DeclareLaunchArgument(
             "log_level", default_value="info", description="debug|info|warn|error|fatal"
         ),
     ]
-    node = Node(
-        # No package: the node is started by path (launch_ros runs `executable` as given).
-        executable=LaunchConfiguration("executable"),
-        name="speed_advisor",
-        # `run` is the node's subcommand; launch_ros appends --ros-args and what follows.
-        arguments=["run"],
-        parameters=[
-            LaunchConfiguration("params_file"),
-            {
-                "node.road_speed_limit_mps": ParameterValue(
-                    LaunchConfiguration("road_speed_limit_mps"), value_type=float
-                )
-            },
-        ],
-        remappings=[
-            ("speed_bump", LaunchConfiguration("bump_topic")),
-            ("speed_advisory", LaunchConfiguration("advisory_topic")),
-        ],
-        ros_arguments=["--log-level", LaunchConfiguration("log_level")],
-        output="screen",
-        emulate_tty=True,
-    )
-    return LaunchDescription(args + [node])
+    return LaunchDescription(args + [OpaqueFunction(function=launch_node)])
