@@ -241,9 +241,16 @@ fn step_size_converges() {
             };
             for p in &points {
                 let worst = step_size_sensitivity(&road, p);
+                // The figure docs/model.md quotes (`-- --nocapture` prints it).
+                eprintln!(
+                    "step size: {shape} count {count} at {:.2} m/s: worst metric moves {:.3} % \
+                     between dt 1 ms and 0.25 ms",
+                    p.speed_mps,
+                    100.0 * worst
+                );
                 // A rectangular block is a jump in the road height and so in the tyre force,
                 // which docs/model.md's fixed-step RK4 integrates to first order only: its tyre
-                // loads move by up to ~1.3 % between 1 ms and 0.25 ms (docs/model.md, "Accuracy").
+                // loads move by up to ~0.9 % between 1 ms and 0.25 ms (docs/model.md, "Accuracy").
                 let tolerance = if shape == BumpShape::Rectangular {
                     0.02
                 } else {
