@@ -22,10 +22,11 @@ pub mod wire;
 use crate::advisor::{Advisor, AdvisorSettings, Lane, SettingsError, Stats};
 use crate::bag::{parameters_of, LogTopics};
 use crate::msgs::{self, OptimiserTrace, SpeedAdvisory, SpeedBump, Time, TopicQos};
-use crate::params::{Config, ParamValue};
+use crate::params::{Config, ParamSpec, ParamValue, Rule};
 use diagnostics::{advisor_status, DiagnosticArray};
 use futures::StreamExt;
 use ros2_client::log::LogLevel;
+use ros2_client::parameters::{NumericRange, ParameterDescriptor, ParameterType};
 use ros2_client::qos::{Durability, History, WhenFull};
 use ros2_client::{
     Context, ContextOptions, MessageTypeName, Name, NodeName, NodeOptions, ParameterValue,
@@ -366,6 +367,42 @@ fn worker(
     }
 }
 
+/// What `ros2 param describe` answers for the parameter of `spec`: its description (with its
+/// unit), its rule in words, a closed rule as the ROS range too, and read-only for a start-up
+/// parameter ([`STARTUP_ONLY`]: a set is refused).
+pub fn descriptor_of(spec: &ParamSpec) -> ParameterDescriptor {
+    let range = match (spec.rule, spec.type_name) {
+        // ROS ranges are closed; a step of 0 means any value between.
+        (Rule::Between(lo, hi), "double") => NumericRange::FloatingPointRange {
+            from_value: lo,
+            to_value: hi,
+            step: 0.0,
+        },
+        (Rule::Between(lo, hi), "integer") => NumericRange::IntegerRange {
+            from_value: lo as i64,
+            to_value: hi as i64,
+            step: 0,
+        },
+        _ => NumericRange::NotSpecified,
+    };
+    let read_only = STARTUP_ONLY.contains(&spec.name);
+    ParameterDescriptor {
+        name: spec.name.to_string(),
+        // The store answers with the value's type.
+        param_type: ParameterType::NotSet,
+        description: spec.description.to_string(),
+        additional_constraints: match (spec.rule, read_only) {
+            (Rule::Any, false) => String::new(),
+            (Rule::Any, true) => "read at start-up only".to_string(),
+            (rule, false) => format!("{rule}"),
+            (rule, true) => format!("{rule}; read at start-up only"),
+        },
+        read_only,
+        dynamic_typing: false,
+        range,
+    }
+}
+
 /// The ros2-client profile of one of the interface's QoS (reliable, keep last `depth`).
 pub fn qos_profile(qos: TopicQos) -> QosProfile {
     QosProfile::publisher_default()
@@ -443,6 +480,9 @@ pub async fn run(config: Config, args: RosArgs) -> Result<(), NodeError> {
         .start_parameter_services(true);
     for (pname, value) in config.to_params() {
         options = options.declare_parameter(pname, to_ros(&value));
+    }
+    for spec in crate::params::PARAMETERS {
+        options = options.describe_parameter(descriptor_of(spec));
     }
     let validator_shared = Arc::clone(&shared);
     let action_shared = Arc::clone(&shared);

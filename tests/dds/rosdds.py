@@ -136,6 +136,32 @@ class Parameter_(IdlStruct, typename="rcl_interfaces::msg::dds_::Parameter_"):
 
 
 @dataclass
+class FloatingPointRange_(IdlStruct, typename="rcl_interfaces::msg::dds_::FloatingPointRange_"):
+    from_value: float64 = 0.0
+    to_value: float64 = 0.0
+    step: float64 = 0.0
+
+
+@dataclass
+class IntegerRange_(IdlStruct, typename="rcl_interfaces::msg::dds_::IntegerRange_"):
+    from_value: int64 = 0
+    to_value: int64 = 0
+    step: uint64 = 0
+
+
+@dataclass
+class ParameterDescriptor_(IdlStruct, typename="rcl_interfaces::msg::dds_::ParameterDescriptor_"):
+    name: str = ""
+    type: uint8 = 0
+    description: str = ""
+    additional_constraints: str = ""
+    read_only: bool = False
+    dynamic_typing: bool = False
+    floating_point_range: sequence[FloatingPointRange_, 1] = field(default_factory=list)
+    integer_range: sequence[IntegerRange_, 1] = field(default_factory=list)
+
+
+@dataclass
 class SetParametersResult_(IdlStruct, typename="rcl_interfaces::msg::dds_::SetParametersResult_"):
     successful: bool = False
     reason: str = ""
@@ -165,6 +191,20 @@ class GetParametersReplyCyclone_(IdlStruct, typename="rcl_interfaces::srv::dds_:
     guid: uint64 = 0
     seq: int64 = 0
     values: sequence[ParameterValue_] = field(default_factory=list)
+
+
+@dataclass
+class DescribeParametersRequestCyclone_(IdlStruct, typename="rcl_interfaces::srv::dds_::DescribeParameters_Request_"):
+    guid: uint64 = 0
+    seq: int64 = 0
+    names: sequence[str] = field(default_factory=list)
+
+
+@dataclass
+class DescribeParametersReplyCyclone_(IdlStruct, typename="rcl_interfaces::srv::dds_::DescribeParameters_Response_"):
+    guid: uint64 = 0
+    seq: int64 = 0
+    descriptors: sequence[ParameterDescriptor_] = field(default_factory=list)
 
 
 @dataclass

@@ -1,7 +1,8 @@
 """Parameter services the rmw_cyclonedds way, run inside a private network namespace by
 test_param_services.py: a Cyclone DDS client on the raw rq/.../rr/ topics, each request
 and reply carrying rmw_cyclonedds's 16-byte header (client id, sequence number), gets a
-parameter, sets it to a valid value, then to invalid ones; it reads /parameter_events and
+parameter, sets it to a valid value, then to invalid ones, describes five names (four
+parameters and an unknown one); it reads /parameter_events and
 the advice for a field sent after the valid set. A second client, in a participant of its
 own, creates its response reader only after its request is out (the node must hold the
 response until it has matched that reader); a third writes 32 requests back to back, all of
@@ -19,7 +20,7 @@ import time
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 from rosdds import (stop_node, DiscoveryError, wait_for_discovery, CYCLONE_CONFIG, PARAMETER_DOUBLE, PARAMETER_STRING, STATUS,  # noqa: E402
-                    GetParametersReplyCyclone_, GetParametersRequestCyclone_, Parameter_,
+                    DescribeParametersReplyCyclone_, DescribeParametersRequestCyclone_, GetParametersReplyCyclone_, GetParametersRequestCyclone_, Parameter_,
                     ParameterEvent_, ParameterValue_, SetParametersReplyCyclone_,
                     SetParametersRequestCyclone_, SpeedAdvisory_, SpeedBump_,
                     assert_in_private_netns, start_node)
@@ -38,6 +39,10 @@ binary, log_path = sys.argv[1], sys.argv[2]
 NAME = "node.road_speed_limit_mps"
 START_LIMIT_MPS = 8.0
 NEW_LIMIT_MPS = 5.0
+# Described: a double with an open rule, a double and an integer with closed ones, a
+# start-up-only string, and no parameter.
+DESCRIBED = [NAME, "node.first_advice_budget_s", "node.warm_start_cache_size", "node.input_topic",
+             "no.such_parameter"]
 # The client's 64-bit id in every request header (rmw_cyclonedds uses its writer's instance
 # handle); a reply must echo it with the request's sequence number.
 CLIENT_ID = 0x0123456789ABCDEF
@@ -79,13 +84,15 @@ def service(name, request_type, reply_type):
 
 get_w, get_r = service("get_parameters", GetParametersRequestCyclone_, GetParametersReplyCyclone_)
 set_w, set_r = service("set_parameters", SetParametersRequestCyclone_, SetParametersReplyCyclone_)
+describe_w, describe_r = service("describe_parameters", DescribeParametersRequestCyclone_,
+                                 DescribeParametersReplyCyclone_)
 events_r = DataReader(dp, Topic(dp, "rt/parameter_events", ParameterEvent_), qos=volatile)
 bump_w = DataWriter(dp, Topic(dp, "rt/speed_bump", SpeedBump_), qos=volatile)
 advice_r = DataReader(dp, Topic(dp, "rt/speed_advisory", SpeedAdvisory_),
                       qos=Qos(reliable, Policy.Durability.TransientLocal, Policy.History.KeepLast(50)))
 
 try:
-    wait_for_discovery(node, [get_w, set_w, bump_w], [get_r, set_r, events_r, advice_r],
+    wait_for_discovery(node, [get_w, set_w, describe_w, bump_w], [get_r, set_r, describe_r, events_r, advice_r],
                        what="the node's parameter services, parameter_events, speed_bump or speed_advisory")
 except DiscoveryError as e:
     result["errors"].append(str(e))
@@ -122,6 +129,14 @@ def call(kind, writer, reader, request, timeout_s=5.0):
         entry["reply"] = [value_of(v) for v in reply.values]
     elif kind.startswith("set") and reply is not None:
         entry["reply"] = [{"successful": x.successful, "reason": x.reason} for x in reply.results]
+    elif kind.startswith("describe") and reply is not None:
+        entry["reply"] = [{
+            "name": d.name, "type": d.type, "description": d.description,
+            "additional_constraints": d.additional_constraints, "read_only": d.read_only,
+            "dynamic_typing": d.dynamic_typing,
+            "floating_point_range": [[r.from_value, r.to_value, r.step] for r in d.floating_point_range],
+            "integer_range": [[r.from_value, r.to_value, r.step] for r in d.integer_range],
+        } for d in reply.descriptors]
     return entry["reply"]
 
 
@@ -134,6 +149,7 @@ call("set_valid", set_w, set_r, set_request(ParameterValue_(type=PARAMETER_DOUBL
 call("set_negative", set_w, set_r, set_request(ParameterValue_(type=PARAMETER_DOUBLE, double_value=-1.0)))
 call("set_string", set_w, set_r, set_request(ParameterValue_(type=PARAMETER_STRING, string_value="fast")))
 call("get_after", get_w, get_r, GetParametersRequestCyclone_(names=[NAME]))
+call("describe", describe_w, describe_r, DescribeParametersRequestCyclone_(names=DESCRIBED))
 
 # A burst: BURST requests written back to back, before any reply can have come (as clients
 # that ask for several things at once do, or several clients at the same moment); every one

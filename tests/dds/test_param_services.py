@@ -120,6 +120,39 @@ def test_response_waits_for_the_clients_response_reader(runs):
     assert "did not match" not in run["node_log"], run["node_log"][-2000:]
 
 
+def parameter_table():
+    """docs/parameters.md's rows (`speed-advisor params --markdown`) by name: type, range,
+    description."""
+    rows = {}
+    for line in (ROOT / "docs" / "parameters.md").read_text().splitlines():
+        cells = [c.strip() for c in line.strip().strip("|").split("|")]
+        if len(cells) == 5 and cells[0].startswith("`"):
+            rows[cells[0].strip("`")] = {"type": cells[1], "range": cells[3], "description": cells[4]}
+    return rows
+
+
+def test_describe_gives_each_parameters_description_range_and_read_only(runs):
+    # `ros2 param describe`, the rmw_cyclonedds way: what the parameters page says of each.
+    described = {d["name"]: d for d in reply(runs("rmw_cyclonedds"), "describe")}
+    table = parameter_table()
+    types = {"double": 3, "integer": 2, "string": 4}
+    for name in (NAME, "node.first_advice_budget_s", "node.warm_start_cache_size", "node.input_topic"):
+        d, row = described[name], table[name]
+        assert d["description"] == row["description"], d
+        assert d["type"] == types[row["type"]], d
+        assert not d["dynamic_typing"], d
+    # An open rule in words only; closed ones as the ROS range too (any value between).
+    limit = described[NAME]
+    assert (limit["additional_constraints"], limit["read_only"]) == (table[NAME]["range"], False), limit
+    assert limit["floating_point_range"] == [] and limit["integer_range"] == [], limit
+    assert described["node.first_advice_budget_s"]["floating_point_range"] == [[0.001, 60.0, 0.0]]
+    assert described["node.warm_start_cache_size"]["integer_range"] == [[0, 100000, 0]]
+    # A start-up parameter is read-only (a set is refused).
+    topic = described["node.input_topic"]
+    assert topic["read_only"] and "start-up" in topic["additional_constraints"], topic
+    assert described["no.such_parameter"]["type"] == 0
+
+
 def test_valid_set_is_announced_on_parameter_events(runs):
     run = runs("rmw_cyclonedds")
     changes = [p for e in run["events"] if e["node"] == "/speed_advisor" for p in e["changed"] + e["new"]]
