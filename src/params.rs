@@ -907,9 +907,12 @@ pub struct ParamSet {
 }
 
 impl ParamSet {
-    /// Reads the parameters of `node` from a ROS 2 parameter file's text: the sections
-    /// `node:`, `/node:` and the wildcard `/**:`, each with `ros__parameters:` holding nested
-    /// maps that flatten to dotted names.
+    /// Reads the parameters of `node` from a ROS 2 parameter file's text, each section with
+    /// `ros__parameters:` holding nested maps that flatten to dotted names. `node` is the
+    /// node's name, or its fully qualified name (`/car/speed_advisor`). Read, in file order:
+    /// the sections `NAME:` and `/NAME:` (in any namespace), and every section whose key
+    /// matches the fully qualified name as rcl matches them ([`node_key_matches`]: `/**`,
+    /// `/car/speed_advisor`, `/**/speed_advisor`, `/*/speed_advisor`).
     pub fn from_yaml_str(text: &str, node: &str) -> Result<ParamSet, ParamError> {
         let docs = YamlLoader::load_from_str(text).map_err(|e| ParamError::Syntax {
             what: e.to_string(),
@@ -923,14 +926,20 @@ impl ParamSet {
                 what: "top level must be a map of node names".into(),
             });
         };
-        let slash = format!("/{node}");
+        let fqn = if node.starts_with('/') {
+            node.to_string()
+        } else {
+            format!("/{node}")
+        };
+        let name = fqn.rsplit('/').next().unwrap_or_default();
+        let slash = format!("/{name}");
         for (key, section) in top {
             let Some(key) = key.as_str() else {
                 return Err(ParamError::Syntax {
                     what: "node names must be strings".into(),
                 });
             };
-            if key != node && key != slash && key != "/**" {
+            if key != name && key != slash && !node_key_matches(key, &fqn) {
                 continue;
             }
             let params = section
@@ -954,6 +963,25 @@ impl ParamSet {
         })?;
         Self::from_yaml_str(&text, node)
     }
+}
+
+/// Whether a parameter file's node key names the node of fully qualified name `fqn`, as rcl
+/// reads the keys: a missing leading `/` is implied, `*` stands for one name token and `**`
+/// for any number of them (none included).
+pub fn node_key_matches(key: &str, fqn: &str) -> bool {
+    fn tokens(s: &str) -> Vec<&str> {
+        s.split('/').filter(|t| !t.is_empty()).collect()
+    }
+    fn matches(pattern: &[&str], name: &[&str]) -> bool {
+        match pattern.split_first() {
+            None => name.is_empty(),
+            Some((&"**", rest)) => (0..=name.len()).any(|i| matches(rest, &name[i..])),
+            Some((&token, rest)) => name
+                .split_first()
+                .is_some_and(|(&n, tail)| (token == "*" || token == n) && matches(rest, tail)),
+        }
+    }
+    matches(&tokens(key), &tokens(fqn))
 }
 
 fn flatten(
@@ -1052,6 +1080,63 @@ mod tests {
         let set = ParamSet::from_yaml_str(text, NODE_NAME).unwrap();
         assert_eq!(set.values.len(), 1);
         assert_eq!(set.values["simulation.dt_s"], ParamValue::Double(0.0005));
+    }
+
+    #[test]
+    fn sections_are_read_for_the_fully_qualified_name_as_rcl_reads_them() {
+        let section = |key: &str, dt: &str| {
+            format!("{key}:\n  ros__parameters:\n    simulation:\n      dt_s: {dt}\n")
+        };
+        let dt = |text: &str, node: &str| {
+            ParamSet::from_yaml_str(text, node)
+                .unwrap()
+                .values
+                .get("simulation.dt_s")
+                .cloned()
+        };
+        for key in [
+            "/car/speed_advisor",
+            "car/speed_advisor",
+            "/**/speed_advisor",
+            "/*/speed_advisor",
+            "/car/*",
+            "/**",
+            "speed_advisor",
+            "/speed_advisor",
+        ] {
+            assert_eq!(
+                dt(&section(key, "0.0005"), "/car/speed_advisor"),
+                Some(ParamValue::Double(0.0005)),
+                "{key}"
+            );
+        }
+        for key in [
+            "/bus/speed_advisor",
+            "/car/other",
+            "/*",
+            "/car/speed_advisor/x",
+        ] {
+            assert_eq!(
+                dt(&section(key, "0.0005"), "/car/speed_advisor"),
+                None,
+                "{key}"
+            );
+        }
+        // In the root namespace, `/*/speed_advisor` needs a namespace token; `/**/...` not.
+        assert_eq!(
+            dt(&section("/*/speed_advisor", "0.0005"), "speed_advisor"),
+            None
+        );
+        assert_eq!(
+            dt(&section("/**/speed_advisor", "0.0005"), "speed_advisor"),
+            Some(ParamValue::Double(0.0005))
+        );
+        // Several sections: in file order, the later wins.
+        let text = section("/**", "0.0005") + &section("/car/speed_advisor", "0.00025");
+        assert_eq!(
+            dt(&text, "/car/speed_advisor"),
+            Some(ParamValue::Double(0.00025))
+        );
     }
 
     #[test]

@@ -199,15 +199,18 @@ impl RosArgs {
     }
 
     /// `config` with every parameter source applied in order. A parameter file is read for
-    /// `node_name` (sections `node_name`, `/node_name`, `/**`). Any unknown or invalid
-    /// parameter is an error naming it; nothing is applied then.
+    /// the node `node_name` in the namespace `__ns` gives (root if none): see
+    /// [`ParamSet::from_yaml_str`]. Any unknown or invalid parameter is an error naming it;
+    /// nothing is applied then.
     pub fn apply(&self, config: &Config, node_name: &str) -> Result<Config, ParamError> {
+        let namespace = self.namespace.as_deref().unwrap_or("/");
+        let fqn = resolve_name(node_name, namespace);
         let mut set = ParamSet::default();
         for source in &self.params {
             match source {
-                ParamSource::File(path) => set
-                    .values
-                    .extend(ParamSet::from_file(path, node_name)?.values),
+                ParamSource::File(path) => {
+                    set.values.extend(ParamSet::from_file(path, &fqn)?.values)
+                }
                 ParamSource::Value(name, value) => {
                     set.values.insert(name.clone(), value.clone());
                 }
@@ -351,6 +354,42 @@ mod tests {
             e.to_string().contains("node.road_speed_limit_mps") && e.to_string().contains("double"),
             "{e}"
         );
+    }
+
+    #[test]
+    fn a_params_file_section_for_the_namespaced_node_is_read() {
+        let dir = std::env::temp_dir().join(format!("ros_args_ns_test_{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let file = dir.join("p.yaml");
+        std::fs::write(
+            &file,
+            "/car/speed_advisor:\n  ros__parameters:\n    node:\n      max_count: 11\n\
+             /bus/speed_advisor:\n  ros__parameters:\n    node:\n      max_count: 13\n",
+        )
+        .unwrap();
+        let f = file.to_str().unwrap();
+        let count = |args: &[&str]| {
+            parse(args)
+                .unwrap()
+                .apply(&Config::default(), "speed_advisor")
+                .unwrap()
+                .node
+                .max_count
+        };
+        assert_eq!(
+            count(&["--ros-args", "-r", "__ns:=/car", "--params-file", f]),
+            11
+        );
+        assert_eq!(
+            count(&["--ros-args", "-r", "__ns:=/bus", "--params-file", f]),
+            13
+        );
+        // In the root namespace neither section names the node.
+        assert_eq!(
+            count(&["--ros-args", "--params-file", f]),
+            Config::default().node.max_count
+        );
+        std::fs::remove_dir_all(&dir).ok();
     }
 
     #[test]
