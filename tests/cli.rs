@@ -131,6 +131,10 @@ fn paper_writes_its_table_and_figures() {
                 "paper",
                 "--generations",
                 "1",
+                "--population",
+                "6",
+                "--seed",
+                "7",
                 "--horizon",
                 "3",
                 "--response-s",
@@ -140,6 +144,8 @@ fn paper_writes_its_table_and_figures() {
             .arg(dir.path()),
     );
     let table = std::fs::read_to_string(dir.path().join("table.md")).unwrap();
+    // The search flags (shared with optimize and tradeoff) reach the runs.
+    assert!(table.contains("Run: N 6, G 1, seed 7,"), "{table}");
     for row in [
         "v (km/h)",
         "C_f2",

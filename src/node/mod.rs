@@ -22,7 +22,7 @@ pub mod wire;
 use crate::advisor::{Advisor, AdvisorSettings, Lane, SettingsError, Stats};
 use crate::bag::{parameters_of, LogTopics};
 use crate::msgs::{self, OptimiserTrace, SpeedAdvisory, SpeedBump, Time, TopicQos};
-use crate::params::{Config, ParamSpec, ParamValue, Rule};
+use crate::params::{Config, ParamSpec, ParamType, ParamValue, Rule};
 use diagnostics::{advisor_status, DiagnosticArray};
 use futures::StreamExt;
 use ros2_client::log::LogLevel;
@@ -371,18 +371,22 @@ fn worker(
 /// unit), its rule in words, a closed rule as the ROS range too, and read-only for a start-up
 /// parameter ([`STARTUP_ONLY`]: a set is refused).
 pub fn descriptor_of(spec: &ParamSpec) -> ParameterDescriptor {
-    let range = match (spec.rule, spec.type_name) {
-        // ROS ranges are closed; a step of 0 means any value between.
-        (Rule::Between(lo, hi), "double") => NumericRange::FloatingPointRange {
-            from_value: lo,
-            to_value: hi,
-            step: 0.0,
-        },
-        (Rule::Between(lo, hi), "integer") => NumericRange::IntegerRange {
-            from_value: lo as i64,
-            to_value: hi as i64,
-            step: 0,
-        },
+    // ROS ranges are closed; a step of 0 means any value between.
+    let range = match spec.rule {
+        Rule::Between(lo, hi) if spec.type_name == <f64 as ParamType>::TYPE_NAME => {
+            NumericRange::FloatingPointRange {
+                from_value: lo,
+                to_value: hi,
+                step: 0.0,
+            }
+        }
+        Rule::Between(lo, hi) if spec.type_name == <u64 as ParamType>::TYPE_NAME => {
+            NumericRange::IntegerRange {
+                from_value: lo as i64,
+                to_value: hi as i64,
+                step: 0,
+            }
+        }
         _ => NumericRange::NotSpecified,
     };
     let read_only = STARTUP_ONLY.contains(&spec.name);
