@@ -13,6 +13,9 @@ Arguments (all optional):
   SpeedAdvisory output (`/speed_advisory`).
 - `road_speed_limit_mps`: `node.road_speed_limit_mps` (m/s), over the file's value when given;
   unset, the file's value holds.
+- `use_sim_time`: true or false: ROS 2's built-in `use_sim_time` (the simulated clock of
+  `/clock`, docs/ros2.md "Simulated time"), over the file's value when given; unset, the
+  file's value holds (false if it has none).
 - `log_level`: debug, info, warn, error or fatal; default info.
 
 The interface package `speed_advisor_msgs` (msg/) must be built and sourced for the ros2 tools
@@ -29,10 +32,11 @@ from launch_ros.actions import Node
 REPO = Path(__file__).resolve().parents[1]
 
 
-def node_parameters(params_file, road_speed_limit_mps):
-    """The node's parameters: the file, then the road speed limit if one was given (m/s).
+def node_parameters(params_file, road_speed_limit_mps, use_sim_time=""):
+    """The node's parameters: the file, then the road speed limit (m/s) and `use_sim_time`
+    where they were given.
 
-    An empty limit adds nothing, so the file's `node.road_speed_limit_mps` holds."""
+    An empty argument adds nothing, so the file's value holds."""
     parameters = [params_file]
     text = road_speed_limit_mps.strip()
     if text:
@@ -41,6 +45,11 @@ def node_parameters(params_file, road_speed_limit_mps):
         except ValueError:
             raise ValueError(f"road_speed_limit_mps:={text}: not a number (m/s)") from None
         parameters.append({"node.road_speed_limit_mps": limit})
+    text = use_sim_time.strip().lower()
+    if text:
+        if text not in ("true", "false"):
+            raise ValueError(f"use_sim_time:={use_sim_time}: not true or false")
+        parameters.append({"use_sim_time": text == "true"})
     return parameters
 
 
@@ -57,7 +66,9 @@ def launch_node(context):
             name="speed_advisor",
             # `run` is the node's subcommand; launch_ros appends --ros-args and what follows.
             arguments=["run"],
-            parameters=node_parameters(value("params_file"), value("road_speed_limit_mps")),
+            parameters=node_parameters(
+                value("params_file"), value("road_speed_limit_mps"), value("use_sim_time")
+            ),
             remappings=[
                 ("speed_bump", value("bump_topic")),
                 ("speed_advisory", value("advisory_topic")),
@@ -96,6 +107,12 @@ def generate_launch_description():
             "road_speed_limit_mps",
             default_value="",
             description="node.road_speed_limit_mps: the legal speed limit of the road (m/s); "
+            "empty: the parameters file's value",
+        ),
+        DeclareLaunchArgument(
+            "use_sim_time",
+            default_value="",
+            description="true: the simulated clock of /clock (ros2 bag play --clock); "
             "empty: the parameters file's value",
         ),
         DeclareLaunchArgument(

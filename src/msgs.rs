@@ -25,6 +25,17 @@ impl Time {
         }
     }
 
+    /// The time `nanos` (ns) after the epoch, exactly; seconds beyond `i32` saturate (2038).
+    pub fn from_nanos(nanos: i64) -> Self {
+        const NS_PER_S: i64 = 1_000_000_000;
+        let sec = nanos.div_euclid(NS_PER_S);
+        Self {
+            sec: i32::try_from(sec).unwrap_or(if sec < 0 { i32::MIN } else { i32::MAX }),
+            // In [0, 1e9): fits.
+            nanosec: nanos.rem_euclid(NS_PER_S) as u32,
+        }
+    }
+
     /// Seconds since the epoch.
     pub fn as_secs_f64(&self) -> f64 {
         f64::from(self.sec) + f64::from(self.nanosec) * 1e-9

@@ -691,7 +691,7 @@ parameters! {
     "node.diagnostics_topic" => node.diagnostics_topic: String, Rule::Any, "topic of the diagnostic_msgs/DiagnosticArray output";
     "node.road_speed_limit_mps" => node.road_speed_limit_mps: f64, Rule::Positive, "road speed limit: no advice above it (m/s)";
     "node.first_advice_budget_s" => node.first_advice_budget_s: f64, Rule::Between(0.001, 60.0), "time from a new bump's detection to its first advice; past it a FALLBACK is sent (s)";
-    "node.optimisation_budget_s" => node.optimisation_budget_s: f64, Rule::Between(0.001, 3600.0), "wall time a search may refine one estimate of a bump field, from the detection that gave it or the last parameter change (s)";
+    "node.optimisation_budget_s" => node.optimisation_budget_s: f64, Rule::Between(0.001, 3600.0), "time (the simulated one with use_sim_time) a search may refine one estimate of a bump field, from the detection that gave it or the last parameter change (s)";
     "node.provisional_period_s" => node.provisional_period_s: f64, Rule::NonNegative, "least time between two PROVISIONAL advisories of one bump (s)";
     "node.warm_start_cache_size" => node.warm_start_cache_size: usize, Rule::Between(0.0, 100_000.0), "solved bump fields kept for warm starts (entries)";
     "node.warm_start_seeds" => node.warm_start_seeds: usize, Rule::Between(0.0, 10_000.0), "earlier solutions seeded into a new optimisation (points)";
@@ -739,24 +739,31 @@ impl Config {
     }
 
     /// Applies a set of values in order; stops at the first error (nothing is applied then).
+    /// ROS 2's built-in `use_sim_time` is checked (a bool) and left to the ROS layer
+    /// ([`ParamSet::use_sim_time`]).
     pub fn apply(&mut self, values: &ParamSet) -> Result<(), ParamError> {
+        values.use_sim_time()?;
+        let own: Vec<(&String, &ParamValue)> = values
+            .values
+            .iter()
+            .filter(|(name, _)| name.as_str() != USE_SIM_TIME)
+            .collect();
         let mut next = self.clone();
-        for (name, value) in &values.values {
+        for (name, value) in &own {
             next.set_field(name, value)?;
         }
         if let Err(reason) = next.validate() {
             // Name the value at fault: the first one that is refused on its own, else (a pair
             // such as a bound's min above its max) all of them.
-            let alone = values.values.iter().find(|(name, value)| {
+            let alone = own.iter().find(|(name, value)| {
                 let mut one = self.clone();
                 one.set(name, value).is_err()
             });
             let name = match alone {
-                Some((name, _)) => name.clone(),
-                None => values
-                    .values
-                    .keys()
-                    .map(String::as_str)
+                Some((name, _)) => name.to_string(),
+                None => own
+                    .iter()
+                    .map(|(name, _)| name.as_str())
                     .collect::<Vec<_>>()
                     .join("', '"),
             };
@@ -906,7 +913,22 @@ pub struct ParamSet {
     pub values: BTreeMap<String, ParamValue>,
 }
 
+/// ROS 2's built-in parameter that puts a node on the simulated clock of `/clock` (bool).
+/// Every ROS 2 node has it and a launch may give it to all of them (Autoware's does), so a
+/// parameter file or `-p` may set it; it is not part of [`Config`]: the node hands it to the
+/// ROS layer, which owns it at run time.
+pub const USE_SIM_TIME: &str = "use_sim_time";
+
 impl ParamSet {
+    /// The value of [`USE_SIM_TIME`] in the set (None if not given); an error if it is not a
+    /// bool.
+    pub fn use_sim_time(&self) -> Result<Option<bool>, ParamError> {
+        self.values
+            .get(USE_SIM_TIME)
+            .map(|v| bool::from_value(USE_SIM_TIME, v))
+            .transpose()
+    }
+
     /// Reads the parameters of `node` from a ROS 2 parameter file's text, each section with
     /// `ros__parameters:` holding nested maps that flatten to dotted names. `node` is the
     /// node's name, or its fully qualified name (`/car/speed_advisor`). Read, in file order:
@@ -1072,6 +1094,34 @@ mod tests {
         c.set("vehicle.body_mass_kg", &ParamValue::Integer(1200))
             .unwrap();
         assert_eq!(c.vehicle.body_mass_kg, 1200.0);
+    }
+
+    #[test]
+    fn use_sim_time_is_checked_and_left_to_the_ros_layer() {
+        let text = |extra: &str| {
+            format!("speed_advisor:\n  ros__parameters:\n    use_sim_time: true\n{extra}")
+        };
+        let set = ParamSet::from_yaml_str(&text(""), NODE_NAME).unwrap();
+        assert_eq!(set.use_sim_time().unwrap(), Some(true));
+        let mut c = Config::default();
+        c.apply(&set).unwrap();
+        assert_eq!(c, Config::default());
+        // A pair at fault is still named, not the built-in beside it.
+        let set = ParamSet::from_yaml_str(
+            &text("    bounds:\n      speed_min_mps: 9.0\n      speed_max_mps: 8.0\n"),
+            NODE_NAME,
+        )
+        .unwrap();
+        let e = c.apply(&set).unwrap_err().to_string();
+        assert!(
+            e.starts_with("parameter 'bounds.speed_max_mps', 'bounds.speed_min_mps' "),
+            "{e}"
+        );
+        let mut set = ParamSet::default();
+        set.values
+            .insert(USE_SIM_TIME.into(), ParamValue::String("yes".into()));
+        assert!(matches!(c.apply(&set), Err(ParamError::WrongType { .. })));
+        assert_eq!(ParamSet::default().use_sim_time().unwrap(), None);
     }
 
     #[test]

@@ -185,10 +185,7 @@ fn secs_to_ns(seconds: f64) -> u64 {
 }
 
 fn stamp_of(log_time_ns: u64) -> Time {
-    Time {
-        sec: i32::try_from(log_time_ns / 1_000_000_000).unwrap_or(i32::MAX),
-        nanosec: (log_time_ns % 1_000_000_000) as u32,
-    }
+    Time::from_nanos(i64::try_from(log_time_ns).unwrap_or(i64::MAX))
 }
 
 /// The simulation's state: the advisor, the clock and what it issued.

@@ -112,3 +112,15 @@ fn serde_order_is_field_order() {
         last = at;
     }
 }
+
+#[test]
+fn time_from_nanos_splits_exactly_and_saturates() {
+    use speed_advisor::msgs::Time;
+    let t = Time::from_nanos(1_000_000_000_123);
+    assert_eq!((t.sec, t.nanosec), (1000, 123));
+    // Negative times as builtin_interfaces has them: -1.7 s is {sec: -2, nanosec: 3e8}.
+    let t = Time::from_nanos(-1_700_000_000);
+    assert_eq!((t.sec, t.nanosec), (-2, 300_000_000));
+    let t = Time::from_nanos(i64::MAX);
+    assert_eq!((t.sec, t.nanosec), (i32::MAX, 854_775_807));
+}

@@ -236,10 +236,7 @@ fn demo_round(
     Option<DiagnosticArray>,
 ) {
     // Exact split of the log time, so that a reader can compare stamp and log time.
-    let stamp = Time {
-        sec: (t_ns / 1_000_000_000) as i32,
-        nanosec: (t_ns % 1_000_000_000) as u32,
-    };
+    let stamp = Time::from_nanos(i64::try_from(t_ns).unwrap_or(i64::MAX));
     let header = Header {
         stamp,
         frame_id: "base_link".to_string(),

@@ -10,7 +10,7 @@
 //! `/planning/scenario_planning/clear_velocity_limit` with `QoS{1}.transient_local()`
 //! (reliable, transient local, keep last 1), which [`LIMIT_QOS`] copies.
 
-use super::{qos_profile, ros_now, topic_name, Log, NodeError};
+use super::{qos_profile, topic_name, Log, NodeError};
 use crate::advisor::{FieldApproach, LimitCommand, VelocityLimiter};
 use crate::msgs::{Durability, SpeedAdvisory, Time, TopicQos};
 use crate::params::NodeConfig;
@@ -155,11 +155,13 @@ impl VelocityLimitOutput {
         }
     }
 
-    /// Publishes what the limiter decides for the fields' `approaches` now.
+    /// Publishes what the limiter decides for the fields' `approaches` now, stamped `stamp`
+    /// (ROS time).
     pub(super) async fn update(
         &mut self,
         approaches: &[FieldApproach],
         config: &NodeConfig,
+        stamp: Time,
         log: &Log,
     ) {
         let Some(publishers) = &self.publishers else {
@@ -174,13 +176,13 @@ impl VelocityLimitOutput {
             None => return,
             Some(LimitCommand::Set { max_velocity_mps }) => publishers
                 .limit
-                .async_publish(velocity_limit_of(max_velocity_mps, config, ros_now()))
+                .async_publish(velocity_limit_of(max_velocity_mps, config, stamp))
                 .await
                 .map_err(|e| format!("{e:?}")),
             Some(LimitCommand::Clear) => publishers
                 .clear
                 .async_publish(VelocityLimitClearCommand {
-                    stamp: ros_now(),
+                    stamp,
                     command: true,
                     sender: SENDER.to_string(),
                 })

@@ -11,6 +11,7 @@
 //! never during a job.
 
 pub mod autoware;
+pub mod clock;
 pub mod diagnostics;
 pub mod logging;
 pub mod play;
@@ -89,6 +90,9 @@ pub enum NodeError {
     /// A ROS argument asks for something this node cannot do.
     #[error("{0}")]
     Unsupported(String),
+    /// A parameter the ROS layer reads (use_sim_time) is invalid.
+    #[error(transparent)]
+    Params(#[from] crate::params::ParamError),
 }
 
 /// The domain id from `ROS_DOMAIN_ID` (unset or empty = 0), as rcl reads it.
@@ -170,17 +174,6 @@ impl Log {
     }
 }
 
-/// Wall-clock time for message stamps (ROS time without simulation).
-fn ros_now() -> Time {
-    let since = std::time::SystemTime::now()
-        .duration_since(std::time::UNIX_EPOCH)
-        .unwrap_or_default();
-    Time {
-        sec: i32::try_from(since.as_secs()).unwrap_or(i32::MAX),
-        nanosec: since.subsec_nanos(),
-    }
-}
-
 /// Wall-clock time for the run log (ns since the Unix epoch).
 fn unix_ns() -> u64 {
     let since = std::time::SystemTime::now()
@@ -209,9 +202,10 @@ async fn send_advisory(
     publisher: &ros2_client::Publisher<SpeedAdvisory>,
     recorder: &mut recorder::Recorder,
     log: &Log,
+    stamp: Time,
     mut advisory: SpeedAdvisory,
 ) {
-    advisory.header.stamp = ros_now();
+    advisory.header.stamp = stamp;
     let now_ns = unix_ns();
     let event = recorder.record(now_ns, "record an advisory", |l| {
         l.write_advisory(&advisory, now_ns)
@@ -232,15 +226,15 @@ struct Shared {
     config: Mutex<Config>,
     /// Bumped on each accepted parameter change.
     config_version: AtomicU64,
-    /// Monotonic origin of the advisor's clock.
-    origin: Instant,
+    /// ROS time for stamps, and the advisor's time.
+    clock: clock::Clock,
     /// Outputs (traces) dropped because the channel to the DDS side was full.
     dropped_outputs: AtomicU64,
 }
 
 impl Shared {
     fn now_s(&self) -> f64 {
-        self.origin.elapsed().as_secs_f64()
+        self.clock.now_s()
     }
 
     fn notify(&self) {
@@ -475,7 +469,7 @@ pub async fn run(config: Config, args: RosArgs) -> Result<(), NodeError> {
         stop: AtomicBool::new(false),
         config: Mutex::new(config.clone()),
         config_version: AtomicU64::new(0),
-        origin: Instant::now(),
+        clock: clock::Clock::new(),
         dropped_outputs: AtomicU64::new(0),
     });
 
@@ -485,6 +479,11 @@ pub async fn run(config: Config, args: RosArgs) -> Result<(), NodeError> {
     for (pname, value) in config.to_params() {
         options = options.declare_parameter(pname, to_ros(&value));
     }
+    // ros2-client owns the built-in: `ros2 param set` may switch the clock at run time.
+    options = options.declare_parameter(
+        crate::params::USE_SIM_TIME,
+        ros2_client::ParameterValue::Boolean(args.use_sim_time(&node_name)?),
+    );
     for spec in crate::params::PARAMETERS {
         options = options.describe_parameter(descriptor_of(spec));
     }
@@ -512,6 +511,7 @@ pub async fn run(config: Config, args: RosArgs) -> Result<(), NodeError> {
         .new_node(name, options)
         .map_err(|e| NodeError::Dds(format!("{e:?}")))?;
     logging::attach_rosout(node.logging_handle(), &node_name);
+    shared.clock.attach(node.clock());
     let log = Log;
 
     let volatile_qos = volatile_qos();
@@ -666,7 +666,7 @@ pub async fn run(config: Config, args: RosArgs) -> Result<(), NodeError> {
                     match rejected {
                         Some(a) => {
                             log.log(LogLevel::Warn, &format!("rejected bump {}: {}", bump.id, a.reason));
-                            send_advisory(&advisory_pub, &mut recorder, &log, a).await;
+                            send_advisory(&advisory_pub, &mut recorder, &log, shared.clock.stamp(), a).await;
                         }
                         None => shared.notify(),
                     }
@@ -683,10 +683,10 @@ pub async fn run(config: Config, args: RosArgs) -> Result<(), NodeError> {
                         log.log(LogLevel::Warn, &format!("bump {}: FALLBACK: {}", a.bump_id, a.reason));
                     }
                     velocity_limit.on_advisory(&a);
-                    send_advisory(&advisory_pub, &mut recorder, &log, a).await;
+                    send_advisory(&advisory_pub, &mut recorder, &log, shared.clock.stamp(), a).await;
                 }
                 Output::Trace(mut trace) => {
-                    trace.header.stamp = ros_now();
+                    trace.header.stamp = shared.clock.stamp();
                     let now_ns = unix_ns();
                     report(&log, recorder.record(now_ns, "record a trace", |l| l.write_trace(&trace, now_ns)));
                     if let Err(e) = trace_pub.async_publish(trace).await {
@@ -736,9 +736,9 @@ pub async fn run(config: Config, args: RosArgs) -> Result<(), NodeError> {
                 for a in fallbacks {
                     log.log(LogLevel::Warn, &format!("bump {}: FALLBACK: {}", a.bump_id, a.reason));
                     velocity_limit.on_advisory(&a);
-                    send_advisory(&advisory_pub, &mut recorder, &log, a).await;
+                    send_advisory(&advisory_pub, &mut recorder, &log, shared.clock.stamp(), a).await;
                 }
-                velocity_limit.update(&approaches, &limit_config, &log).await;
+                velocity_limit.update(&approaches, &limit_config, shared.clock.stamp(), &log).await;
                 if let Some(mut status) = diag {
                     status.values.push(diagnostics::KeyValue {
                         key: "dropped_traces".to_string(),
@@ -751,7 +751,7 @@ pub async fn run(config: Config, args: RosArgs) -> Result<(), NodeError> {
                         next_diagnostics = now + diagnostics_period;
                     }
                     let mut array = DiagnosticArray { status: vec![status, recorder.status()], ..DiagnosticArray::default() };
-                    array.header.stamp = ros_now();
+                    array.header.stamp = shared.clock.stamp();
                     let now_ns = unix_ns();
                     report(&log, recorder.record(now_ns, "record diagnostics", |l| l.write_diagnostics(&array, now_ns)));
                     if let Err(e) = diagnostics_pub.async_publish(array).await {

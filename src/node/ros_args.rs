@@ -203,6 +203,21 @@ impl RosArgs {
     /// [`ParamSet::from_yaml_str`]. Any unknown or invalid parameter is an error naming it;
     /// nothing is applied then.
     pub fn apply(&self, config: &Config, node_name: &str) -> Result<Config, ParamError> {
+        // All at once, so that a pair of related values (a bound's min and max) is checked
+        // as a whole; an error still names the parameter at fault.
+        let mut next = config.clone();
+        next.apply(&self.param_set(node_name)?)?;
+        Ok(next)
+    }
+
+    /// ROS 2's built-in `use_sim_time` from the same sources as [`RosArgs::apply`] (false if
+    /// none gives it).
+    pub fn use_sim_time(&self, node_name: &str) -> Result<bool, ParamError> {
+        Ok(self.param_set(node_name)?.use_sim_time()?.unwrap_or(false))
+    }
+
+    /// Every parameter source's values, later ones over earlier ones.
+    fn param_set(&self, node_name: &str) -> Result<ParamSet, ParamError> {
         let namespace = self.namespace.as_deref().unwrap_or("/");
         let fqn = resolve_name(node_name, namespace);
         let mut set = ParamSet::default();
@@ -216,11 +231,7 @@ impl RosArgs {
                 }
             }
         }
-        // All at once, so that a pair of related values (a bound's min and max) is checked
-        // as a whole; an error still names the parameter at fault.
-        let mut next = config.clone();
-        next.apply(&set)?;
-        Ok(next)
+        Ok(set)
     }
 
     /// The topic name after remapping: the first rule whose `from` names the same topic
@@ -389,6 +400,48 @@ mod tests {
             count(&["--ros-args", "--params-file", f]),
             Config::default().node.max_count
         );
+        std::fs::remove_dir_all(&dir).ok();
+    }
+
+    #[test]
+    fn use_sim_time_is_read_as_rcl_reads_it_and_left_out_of_the_config() {
+        let dir = std::env::temp_dir().join(format!("ros_args_sim_{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let file = dir.join("p.yaml");
+        // As launch_ros writes a launch's use_sim_time for every node.
+        std::fs::write(
+            &file,
+            "/**:\n  ros__parameters:\n    use_sim_time: true\n    node:\n      max_count: 11\n",
+        )
+        .unwrap();
+        let f = file.to_str().unwrap();
+        let sim = |args: &[&str]| parse(args).unwrap().use_sim_time("speed_advisor");
+        assert!(!sim(&[]).unwrap());
+        assert!(sim(&["--ros-args", "-p", "use_sim_time:=true"]).unwrap());
+        assert!(sim(&["--ros-args", "--params-file", f]).unwrap());
+        assert!(!sim(&[
+            "--ros-args",
+            "--params-file",
+            f,
+            "-p",
+            "use_sim_time:=false"
+        ])
+        .unwrap());
+        // The file's own parameters still apply around it.
+        let a = parse(&["--ros-args", "--params-file", f]).unwrap();
+        let c = a.apply(&Config::default(), "speed_advisor").unwrap();
+        assert_eq!(c.node.max_count, 11);
+        // Not a bool: refused by both, naming it (rclcpp refuses it too).
+        let a = parse(&["--ros-args", "-p", "use_sim_time:=1"]).unwrap();
+        for e in [
+            a.use_sim_time("speed_advisor").unwrap_err(),
+            a.apply(&Config::default(), "speed_advisor").unwrap_err(),
+        ] {
+            assert_eq!(
+                e.to_string(),
+                "parameter 'use_sim_time' must be bool, got integer 1"
+            );
+        }
         std::fs::remove_dir_all(&dir).ok();
     }
 

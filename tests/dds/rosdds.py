@@ -221,6 +221,36 @@ class SetParametersReplyCyclone_(IdlStruct, typename="rcl_interfaces::srv::dds_:
     results: sequence[SetParametersResult_] = field(default_factory=list)
 
 
+# Autoware's topics for an external velocity limit and its clear command.
+LIMIT_TOPIC = "/planning/scenario_planning/max_velocity_candidates"
+CLEAR_TOPIC = "/planning/scenario_planning/clear_velocity_limit"
+
+
+# autoware_internal_planning_msgs, as in autowarefoundation/autoware_internal_msgs.
+@dataclass
+class VelocityLimitConstraints_(IdlStruct, typename="autoware_internal_planning_msgs::msg::dds_::VelocityLimitConstraints_"):
+    max_acceleration: float32 = 0.0
+    min_acceleration: float32 = 0.0
+    max_jerk: float32 = 0.0
+    min_jerk: float32 = 0.0
+
+
+@dataclass
+class VelocityLimit_(IdlStruct, typename="autoware_internal_planning_msgs::msg::dds_::VelocityLimit_"):
+    stamp: Time_ = field(default_factory=Time_)
+    max_velocity: float32 = 0.0
+    use_constraints: bool = False
+    constraints: VelocityLimitConstraints_ = field(default_factory=VelocityLimitConstraints_)
+    sender: str = ""
+
+
+@dataclass
+class VelocityLimitClearCommand_(IdlStruct, typename="autoware_internal_planning_msgs::msg::dds_::VelocityLimitClearCommand_"):
+    stamp: Time_ = field(default_factory=Time_)
+    command: bool = False
+    sender: str = ""
+
+
 STATUS = {0: "OPTIMAL", 1: "PROVISIONAL", 2: "FALLBACK", 3: "REJECTED"}
 
 

@@ -13,47 +13,19 @@ import os
 import signal
 import sys
 import time
-from dataclasses import dataclass, field
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-from rosdds import stop_node, DiscoveryError, wait_for_discovery, CYCLONE_CONFIG, STATUS, SpeedAdvisory_, SpeedBump_, Time_, assert_in_private_netns, start_node
+from rosdds import stop_node, DiscoveryError, wait_for_discovery, CYCLONE_CONFIG, STATUS, SpeedAdvisory_, SpeedBump_, VelocityLimit_, VelocityLimitClearCommand_, LIMIT_TOPIC, CLEAR_TOPIC, assert_in_private_netns, start_node  # noqa: E402
 
 assert_in_private_netns()
 os.environ["CYCLONEDDS_URI"] = CYCLONE_CONFIG
 
 from cyclonedds.core import Policy, Qos  # noqa: E402
 from cyclonedds.domain import DomainParticipant  # noqa: E402
-from cyclonedds.idl import IdlStruct  # noqa: E402
-from cyclonedds.idl.types import float32  # noqa: E402
 from cyclonedds.pub import DataWriter  # noqa: E402
 from cyclonedds.sub import DataReader  # noqa: E402
 from cyclonedds.topic import Topic  # noqa: E402
 from cyclonedds.util import duration  # noqa: E402
-
-
-# autoware_internal_planning_msgs, as in autowarefoundation/autoware_internal_msgs.
-@dataclass
-class VelocityLimitConstraints_(IdlStruct, typename="autoware_internal_planning_msgs::msg::dds_::VelocityLimitConstraints_"):
-    max_acceleration: float32 = 0.0
-    min_acceleration: float32 = 0.0
-    max_jerk: float32 = 0.0
-    min_jerk: float32 = 0.0
-
-
-@dataclass
-class VelocityLimit_(IdlStruct, typename="autoware_internal_planning_msgs::msg::dds_::VelocityLimit_"):
-    stamp: Time_ = field(default_factory=Time_)
-    max_velocity: float32 = 0.0
-    use_constraints: bool = False
-    constraints: VelocityLimitConstraints_ = field(default_factory=VelocityLimitConstraints_)
-    sender: str = ""
-
-
-@dataclass
-class VelocityLimitClearCommand_(IdlStruct, typename="autoware_internal_planning_msgs::msg::dds_::VelocityLimitClearCommand_"):
-    stamp: Time_ = field(default_factory=Time_)
-    command: bool = False
-    sender: str = ""
 
 
 binary, log_path, mode = sys.argv[1], sys.argv[2], sys.argv[3]
@@ -61,8 +33,6 @@ result = {"advisories": [], "limits": [], "clears": [], "errors": [], "events": 
 ROAD = dict(shape=0, height=0.015, width=0.5, spacing=0.5, ramp=0.0, count=3)
 EGO_MPS = 5.0
 MARGIN_M = 15.0
-LIMIT_TOPIC = "/planning/scenario_planning/max_velocity_candidates"
-CLEAR_TOPIC = "/planning/scenario_planning/clear_velocity_limit"
 
 
 def emit(code=0):

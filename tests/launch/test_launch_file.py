@@ -113,6 +113,18 @@ def test_an_unset_road_limit_leaves_the_parameters_files_value(launch_file, tmp_
         launch(launch_file, road_speed_limit_mps="fast")
 
 
+def test_use_sim_time_is_given_as_a_bool_only_when_set(launch_file, tmp_path):
+    params = str(tmp_path / "mine.yaml")
+    _, node = launch(launch_file, params_file=params)
+    assert node["parameters"] == [params]
+    for given, value in (("true", True), ("False", False)):
+        _, node = launch(launch_file, params_file=params, use_sim_time=given)
+        # A bool, not the string: the node refuses a use_sim_time that is not one.
+        assert node["parameters"] == [params, {"use_sim_time": value}]
+    with pytest.raises(ValueError, match="use_sim_time:=yes"):
+        launch(launch_file, use_sim_time="yes")
+
+
 def test_launch_file_uses_no_name_it_does_not_import():
     # The stand-ins cover exactly what the file imports from launch and launch_ros.
     tree = ast.parse(LAUNCH.read_text(), filename=str(LAUNCH))

@@ -1,0 +1,51 @@
+"""`use_sim_time` over real DDS against Cyclone, in a private network namespace: the node
+takes the simulated clock of `/clock` (`rosgraph_msgs/msg/Clock`, as `ros2 bag play --clock`
+publishes it), stamps every message with it, and dead-reckons the car on it: a held clock
+holds the car, a clock moved on moves it past the field."""
+
+import os
+import sys
+from pathlib import Path
+
+import pytest
+
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+from rosdds import run_scenario  # noqa: E402
+
+ROOT = Path(__file__).resolve().parents[2]
+BINARY = os.environ.get("SPEED_ADVISOR_BIN", str(ROOT / "target" / "release" / "speed-advisor"))
+T0_S = 1000.0
+
+
+@pytest.fixture(scope="module")
+def run(tmp_path_factory):
+    assert Path(BINARY).exists(), f"build the node first: {BINARY} is missing"
+    tmp = tmp_path_factory.mktemp("sim_time")
+    log = tmp / "node.log"
+    script = str(Path(__file__).with_name("scenario_sim_time.py"))
+    return run_scenario([script, BINARY, str(log)], log, timeout_s=90)
+
+
+def test_advice_is_stamped_with_the_simulated_clock(run):
+    advised = [a for a in run["advisories"] if a["bump_id"] == 1]
+    assert any(a["status"] == "OPTIMAL" for a in advised), run["node_log"][-2000:]
+    # Taken while the clock held at T0: every stamp is T0 exactly, not the system clock.
+    held = [a for a in advised if a["sim"] == T0_S]
+    assert held and all(a["stamp"] == T0_S for a in held), held
+
+
+def test_the_limit_is_stamped_with_the_simulated_clock(run):
+    assert run["limits"], run["node_log"][-2000:]
+    first = run["limits"][0]
+    assert first["distance"] == 10.0 and first["stamp"] == T0_S, first
+
+
+def test_a_held_clock_holds_the_car_and_a_moving_one_moves_it_past(run):
+    # On the wall clock the car would have passed the field 3 s after the last detection;
+    # the simulated clock held for 5 s, then moved 1 s on (5 m: the field still ahead).
+    early = [c for c in run["clears"] if c["sim"] < T0_S + 10.0]
+    assert early == [], (early, run["events"])
+    # Ten simulated seconds on: 50 m driven, the field left behind; cleared, stamped then.
+    assert run["clears"], run["node_log"][-2000:]
+    assert run["clears"][0]["stamp"] == T0_S + 10.0, run["clears"]
+    assert run["node_exit"] == 0, run["node_log"][-2000:]
