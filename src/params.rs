@@ -697,7 +697,7 @@ parameters! {
     "node.warm_start_seeds" => node.warm_start_seeds: usize, Rule::Between(0.0, 10_000.0), "earlier solutions seeded into a new optimisation (points)";
     "node.retarget_tolerance" => node.retarget_tolerance: f64, Rule::Between(0.0, 10.0), "relative change of h, w, d or ramp that re-targets a running optimisation; a new shape or count always does (-)";
     "node.comfortable_deceleration_mps2" => node.comfortable_deceleration_mps2: f64, Rule::Positive, "deceleration above which an advice is reported as uncomfortable (m/s^2)";
-    "node.fallback_speed_mps" => node.fallback_speed_mps: f64, Rule::Positive, "FALLBACK speed when no earlier optimum is known (m/s)";
+    "node.fallback_speed_mps" => node.fallback_speed_mps: f64, Rule::Positive, "FALLBACK speed when no earlier optimum is known; also the most the velocity limit gives an infeasible advice (m/s)";
     "node.fallback_damping_ns_per_m" => node.fallback_damping_ns_per_m: f64, Rule::Positive, "FALLBACK damping when no earlier optimum is known (N s/m)";
     "node.unevenness_amplitude_m" => node.unevenness_amplitude_m: f64, Rule::NonNegative, "road unevenness amplitude A added to every detected field (m)";
     "node.unevenness_wavelength_m" => node.unevenness_wavelength_m: f64, Rule::Positive, "road unevenness wavelength lambda (m)";

@@ -10,6 +10,11 @@
 //! lapse then would let the planner speed up again just before the bump. With several active
 //! fields the lowest advised speed is the limit.
 //!
+//! A limit cannot say `feasible: false`. An advice known to break the comfort, tyre-load or
+//! travel limits (its figures computed, `feasible` false) is the least-violating point of a
+//! field where none meets them, which may be near the speed cap (a step-like bump); the limit
+//! for it is at most the node's conservative speed (`node.fallback_speed_mps`) instead.
+//!
 //! [`Advisor::approaches`]: crate::advisor::Advisor::approaches
 
 use crate::msgs::SpeedAdvisory;
@@ -105,9 +110,10 @@ impl VelocityLimiter {
     }
 
     /// Takes an advisory as published: OPTIMAL, PROVISIONAL and FALLBACK advice with a
-    /// positive finite speed (m/s) sets the field's advised speed (an active limit stays
-    /// active at the new speed); REJECTED and unusable speeds are ignored.
-    pub fn on_advisory(&mut self, advisory: &SpeedAdvisory) {
+    /// positive finite speed (m/s) sets the field's limit (an active limit stays active at
+    /// the new speed); REJECTED and unusable speeds are ignored. The limit is the advised
+    /// speed, or for an advice known to be infeasible at most `infeasible_speed_mps` (m/s).
+    pub fn on_advisory(&mut self, advisory: &SpeedAdvisory, infeasible_speed_mps: f64) {
         let usable = matches!(
             advisory.status,
             SpeedAdvisory::STATUS_OPTIMAL
@@ -118,7 +124,11 @@ impl VelocityLimiter {
         if !usable {
             return;
         }
-        let speed_mps = advisory.speed;
+        let speed_mps = if advisory.metrics_computed && !advisory.feasible {
+            advisory.speed.min(infeasible_speed_mps)
+        } else {
+            advisory.speed
+        };
         let next = match self.fields.get(&advisory.bump_id) {
             Some(FieldLimit::Active { .. }) => FieldLimit::Active { speed_mps },
             _ => FieldLimit::Waiting { speed_mps },
@@ -185,6 +195,10 @@ mod tests {
         }
     }
 
+    /// The infeasible speed for advice built by [`advice`], which has no figures: a limit of
+    /// 0.1 m/s would show the rule applied where it must not be.
+    const NO_FIGURES: f64 = 0.1;
+
     fn at(id: u32, distance_m: f64, ego_speed_mps: f64) -> FieldApproach {
         FieldApproach {
             bump_id: id,
@@ -205,7 +219,7 @@ mod tests {
     #[test]
     fn publishes_when_within_braking_distance_and_clears_when_passed() {
         let mut l = VelocityLimiter::new();
-        l.on_advisory(&advice(1, SpeedAdvisory::STATUS_OPTIMAL, 4.0));
+        l.on_advisory(&advice(1, SpeedAdvisory::STATUS_OPTIMAL, 4.0), NO_FIGURES);
         // Braking distance 21 m, margin 2 m: 30 m and 23.5 m out, nothing yet.
         assert_eq!(l.update(&[at(1, 30.0, 10.0)], 2.0, 2.0), None);
         assert_eq!(l.update(&[at(1, 23.5, 10.0)], 2.0, 2.0), None);
@@ -230,9 +244,12 @@ mod tests {
     #[test]
     fn lowest_active_field_wins_and_a_waiting_one_does_not_count() {
         let mut l = VelocityLimiter::new();
-        l.on_advisory(&advice(1, SpeedAdvisory::STATUS_PROVISIONAL, 5.0));
-        l.on_advisory(&advice(2, SpeedAdvisory::STATUS_FALLBACK, 2.5));
-        l.on_advisory(&advice(3, SpeedAdvisory::STATUS_OPTIMAL, 1.5));
+        l.on_advisory(
+            &advice(1, SpeedAdvisory::STATUS_PROVISIONAL, 5.0),
+            NO_FIGURES,
+        );
+        l.on_advisory(&advice(2, SpeedAdvisory::STATUS_FALLBACK, 2.5), NO_FIGURES);
+        l.on_advisory(&advice(3, SpeedAdvisory::STATUS_OPTIMAL, 1.5), NO_FIGURES);
         // 1 and 2 within reach, 3 far away.
         let near = [at(1, 5.0, 8.0), at(2, 10.0, 8.0), at(3, 500.0, 8.0)];
         assert_eq!(
@@ -257,7 +274,7 @@ mod tests {
             })
         );
         // New advice for an active field applies at once.
-        l.on_advisory(&advice(1, SpeedAdvisory::STATUS_OPTIMAL, 4.5));
+        l.on_advisory(&advice(1, SpeedAdvisory::STATUS_OPTIMAL, 4.5), NO_FIGURES);
         assert_eq!(
             l.update(&later, 2.0, 0.0),
             Some(LimitCommand::Set {
@@ -269,13 +286,16 @@ mod tests {
     #[test]
     fn rejected_and_unusable_advice_and_dropped_tracks() {
         let mut l = VelocityLimiter::new();
-        l.on_advisory(&advice(1, SpeedAdvisory::STATUS_REJECTED, 3.0));
-        l.on_advisory(&advice(2, SpeedAdvisory::STATUS_OPTIMAL, f64::NAN));
-        l.on_advisory(&advice(3, SpeedAdvisory::STATUS_OPTIMAL, 0.0));
+        l.on_advisory(&advice(1, SpeedAdvisory::STATUS_REJECTED, 3.0), NO_FIGURES);
+        l.on_advisory(
+            &advice(2, SpeedAdvisory::STATUS_OPTIMAL, f64::NAN),
+            NO_FIGURES,
+        );
+        l.on_advisory(&advice(3, SpeedAdvisory::STATUS_OPTIMAL, 0.0), NO_FIGURES);
         let all = [at(1, 0.0, 5.0), at(2, 0.0, 5.0), at(3, 0.0, 5.0)];
         assert_eq!(l.update(&all, 2.0, 0.0), None);
         // An advised field whose track is dropped (expired) is forgotten: its limit clears.
-        l.on_advisory(&advice(4, SpeedAdvisory::STATUS_OPTIMAL, 3.0));
+        l.on_advisory(&advice(4, SpeedAdvisory::STATUS_OPTIMAL, 3.0), NO_FIGURES);
         assert_eq!(
             l.update(&[at(4, 0.0, 5.0)], 2.0, 0.0),
             Some(LimitCommand::Set {
@@ -284,7 +304,41 @@ mod tests {
         );
         assert_eq!(l.update(&[], 2.0, 0.0), Some(LimitCommand::Clear));
         // Advice without a tracked approach never publishes.
-        l.on_advisory(&advice(5, SpeedAdvisory::STATUS_OPTIMAL, 3.0));
+        l.on_advisory(&advice(5, SpeedAdvisory::STATUS_OPTIMAL, 3.0), NO_FIGURES);
         assert_eq!(l.update(&[], 2.0, 0.0), None);
+    }
+
+    #[test]
+    fn an_infeasible_advice_is_limited_to_the_conservative_speed() {
+        let computed = |id, speed, feasible| SpeedAdvisory {
+            metrics_computed: true,
+            feasible,
+            ..advice(id, SpeedAdvisory::STATUS_OPTIMAL, speed)
+        };
+        let mut l = VelocityLimiter::new();
+        // A step-like bump: no point meets the limits, the least-violating one is fast.
+        l.on_advisory(&computed(1, 13.9, false), 2.78);
+        assert_eq!(
+            l.update(&[at(1, 5.0, 14.0)], 2.0, 0.0),
+            Some(LimitCommand::Set {
+                max_velocity_mps: 2.78
+            })
+        );
+        // A slower infeasible advice keeps its own speed.
+        l.on_advisory(&computed(1, 1.0, false), 2.78);
+        assert_eq!(
+            l.update(&[at(1, 4.0, 14.0)], 2.0, 0.0),
+            Some(LimitCommand::Set {
+                max_velocity_mps: 1.0
+            })
+        );
+        // A feasible advice (the search found one after all) is the limit as advised.
+        l.on_advisory(&computed(1, 9.4, true), 2.78);
+        assert_eq!(
+            l.update(&[at(1, 3.0, 14.0)], 2.0, 0.0),
+            Some(LimitCommand::Set {
+                max_velocity_mps: 9.4
+            })
+        );
     }
 }

@@ -148,10 +148,12 @@ impl VelocityLimitOutput {
         })
     }
 
-    /// Takes a published advisory (ignored when the output is off).
-    pub fn on_advisory(&mut self, advisory: &SpeedAdvisory) {
+    /// Takes a published advisory (ignored when the output is off); an infeasible one's
+    /// limit is at most `config`'s FALLBACK speed ([`VelocityLimiter::on_advisory`]).
+    pub fn on_advisory(&mut self, advisory: &SpeedAdvisory, config: &NodeConfig) {
         if self.publishers.is_some() {
-            self.limiter.on_advisory(advisory);
+            self.limiter
+                .on_advisory(advisory, config.fallback_speed_mps);
         }
     }
 

@@ -5,37 +5,73 @@
 //! Levels (`--log-level`, as rcl spells them: debug, info, warn, error, fatal): the node's
 //! records are shown from the level given (default info); the DDS stack's from the same
 //! level when one is given, else from warn (its info records are chatter about discovery).
+//! `--log-level NAME:=LEVEL` sets one logger's level, as in rcl: the node's logger is its
+//! name in its namespace with dots (`speed_advisor`, `car.speed_advisor`), and a name
+//! above it (`car`) reaches it too; the DDS stack's loggers are its crates' module paths
+//! with dots (`rustdds`, `ros2_client.node`). A logger's own level wins over the default.
 
 use log::{Level, LevelFilter, Metadata, Record};
 use ros2_client::log::LogLevel;
 use ros2_client::{NodeLoggingHandle, RosoutRaw};
 use std::cell::Cell;
 use std::io::Write as _;
-use std::sync::atomic::{AtomicUsize, Ordering};
-use std::sync::{Mutex, OnceLock};
+use std::sync::{Mutex, OnceLock, RwLock};
 
 /// Target of the node's own records (the crate's module path root).
 pub const NODE_TARGET: &str = "speed_advisor";
 
 /// The levels in force: the node's and everyone else's.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[derive(Clone, Debug, PartialEq, Eq)]
 pub struct Levels {
     /// For records of this crate.
     pub node: LevelFilter,
     /// For records of other crates (the DDS stack).
     pub others: LevelFilter,
+    /// Other loggers' own levels: (`log` target prefix, level); the longest prefix wins.
+    pub named: Vec<(String, LevelFilter)>,
 }
 
-/// The levels of a `--log-level` value (None: not given). An unknown level is an error
-/// naming the accepted ones.
-pub fn levels_of(arg: Option<&str>) -> Result<Levels, String> {
-    let Some(text) = arg else {
-        return Ok(Levels {
-            node: LevelFilter::Info,
-            others: LevelFilter::Warn,
-        });
-    };
-    let level = match text.trim().to_ascii_lowercase().as_str() {
+impl Levels {
+    /// The level for records of `target` (a `log` target: a module path).
+    fn level_for(&self, target: &str) -> LevelFilter {
+        if target.starts_with(NODE_TARGET) {
+            return self.node;
+        }
+        self.named
+            .iter()
+            .filter(|(prefix, _)| {
+                target == prefix
+                    || target
+                        .strip_prefix(prefix.as_str())
+                        .is_some_and(|rest| rest.starts_with("::"))
+            })
+            .max_by_key(|(prefix, _)| prefix.len())
+            .map_or(self.others, |(_, level)| *level)
+    }
+
+    /// The most verbose level any record may have.
+    fn max(&self) -> LevelFilter {
+        self.named
+            .iter()
+            .map(|(_, l)| *l)
+            .fold(self.node.max(self.others), Ord::max)
+    }
+}
+
+/// The rcl logger name of the node `name` in `namespace`: the namespace's tokens and the
+/// name joined by dots (`/car`, `speed_advisor`: `car.speed_advisor`).
+pub fn logger_name(namespace: &str, name: &str) -> String {
+    namespace
+        .split('/')
+        .filter(|t| !t.is_empty())
+        .chain(std::iter::once(name))
+        .collect::<Vec<_>>()
+        .join(".")
+}
+
+/// One `--log-level` value's level. An unknown level is an error naming the accepted ones.
+fn level_of(text: &str) -> Result<LevelFilter, String> {
+    Ok(match text.trim().to_ascii_lowercase().as_str() {
         "debug" => LevelFilter::Debug,
         "info" => LevelFilter::Info,
         "warn" | "warning" => LevelFilter::Warn,
@@ -47,16 +83,40 @@ pub fn levels_of(arg: Option<&str>) -> Result<Levels, String> {
                 "--log-level '{text}': expected debug, info, warn, error or fatal"
             ))
         }
-    };
+    })
+}
+
+/// The levels of the `--log-level` values in order, (logger name or None for the default,
+/// level), for the node whose logger is `node_logger` ([`logger_name`]). Later values win;
+/// a level set for the node's logger (or a name above it) wins over the default.
+pub fn levels_of(args: &[(Option<String>, String)], node_logger: &str) -> Result<Levels, String> {
+    let mut default = None;
+    let mut node = None;
+    let mut named: Vec<(String, LevelFilter)> = Vec::new();
+    for (name, text) in args {
+        let level = level_of(text)?;
+        match name.as_deref() {
+            None => default = Some(level),
+            // The node's logger, or one above it in rcl's dotted hierarchy.
+            Some(n) if n == node_logger || node_logger.starts_with(&format!("{n}.")) => {
+                node = Some(level)
+            }
+            Some(n) => {
+                let prefix = n.replace('.', "::");
+                named.retain(|(p, _)| *p != prefix);
+                named.push((prefix, level));
+            }
+        }
+    }
     Ok(Levels {
-        node: level,
-        others: level,
+        node: node.or(default).unwrap_or(LevelFilter::Info),
+        others: default.unwrap_or(LevelFilter::Warn),
+        named,
     })
 }
 
 struct Sink {
-    node: AtomicUsize,
-    others: AtomicUsize,
+    levels: RwLock<Levels>,
     /// The node's rosout handle and name, while the node exists.
     rosout: Mutex<Option<(NodeLoggingHandle, String)>>,
 }
@@ -69,31 +129,12 @@ thread_local! {
     static IN_ROSOUT: Cell<bool> = const { Cell::new(false) };
 }
 
-fn filter_of(n: usize) -> LevelFilter {
-    [
-        LevelFilter::Off,
-        LevelFilter::Error,
-        LevelFilter::Warn,
-        LevelFilter::Info,
-        LevelFilter::Debug,
-        LevelFilter::Trace,
-    ]
-    .get(n)
-    .copied()
-    .unwrap_or(LevelFilter::Trace)
-}
-
-fn rank(f: LevelFilter) -> usize {
-    f as usize
-}
-
 impl Sink {
     fn level_for(&self, target: &str) -> LevelFilter {
-        if target.starts_with(NODE_TARGET) {
-            filter_of(self.node.load(Ordering::Relaxed))
-        } else {
-            filter_of(self.others.load(Ordering::Relaxed))
-        }
+        self.levels
+            .read()
+            .unwrap_or_else(|p| p.into_inner())
+            .level_for(target)
     }
 }
 
@@ -162,16 +203,15 @@ impl log::Log for Sink {
 
 /// Installs the sink (once per process; later calls only change the levels).
 pub fn install(levels: Levels) {
+    let max = levels.max();
     let sink = SINK.get_or_init(|| Sink {
-        node: AtomicUsize::new(rank(levels.node)),
-        others: AtomicUsize::new(rank(levels.others)),
+        levels: RwLock::new(levels.clone()),
         rosout: Mutex::new(None),
     });
-    sink.node.store(rank(levels.node), Ordering::Relaxed);
-    sink.others.store(rank(levels.others), Ordering::Relaxed);
+    *sink.levels.write().unwrap_or_else(|p| p.into_inner()) = levels;
     // Fails only if another logger is installed already (a test harness): keep that one.
     let _ = log::set_logger(sink);
-    log::set_max_level(levels.node.max(levels.others));
+    log::set_max_level(max);
 }
 
 /// From now on the node's records also go to rosout through `handle`, named `name`.
@@ -192,13 +232,64 @@ pub fn detach_rosout() {
 mod tests {
     use super::*;
 
+    /// The levels of `--log-level` values for the node `/car/speed_advisor`.
+    fn given(args: &[(Option<&str>, &str)]) -> Result<Levels, String> {
+        let args: Vec<(Option<String>, String)> = args
+            .iter()
+            .map(|(n, l)| (n.map(str::to_string), l.to_string()))
+            .collect();
+        levels_of(&args, "car.speed_advisor")
+    }
+
     #[test]
     fn levels_as_rcl_spells_them() {
-        let d = levels_of(None).unwrap();
+        let d = given(&[]).unwrap();
         assert_eq!((d.node, d.others), (LevelFilter::Info, LevelFilter::Warn));
-        assert_eq!(levels_of(Some("DEBUG")).unwrap().others, LevelFilter::Debug);
-        assert_eq!(levels_of(Some("fatal")).unwrap().node, LevelFilter::Error);
-        let e = levels_of(Some("loud")).unwrap_err();
+        assert_eq!(
+            given(&[(None, "DEBUG")]).unwrap().others,
+            LevelFilter::Debug
+        );
+        assert_eq!(given(&[(None, "fatal")]).unwrap().node, LevelFilter::Error);
+        let e = given(&[(None, "loud")]).unwrap_err();
         assert!(e.contains("loud") && e.contains("debug"), "{e}");
+        let e = given(&[(Some("rustdds"), "loud")]).unwrap_err();
+        assert!(e.contains("loud"), "{e}");
+    }
+
+    #[test]
+    fn a_named_level_sets_that_logger_only() {
+        // The node's logger, or a name above it; the default does not override it.
+        for name in ["car.speed_advisor", "car"] {
+            let l = given(&[(Some(name), "debug"), (None, "error")]).unwrap();
+            assert_eq!((l.node, l.others), (LevelFilter::Debug, LevelFilter::Error));
+            assert_eq!(l.level_for("speed_advisor::node"), LevelFilter::Debug);
+        }
+        // Another node's name, or one that only begins like it, is not the node's.
+        for name in ["speed_advisor", "ca", "car.speed"] {
+            let l = given(&[(Some(name), "debug")]).unwrap();
+            assert_eq!(l.node, LevelFilter::Info, "{name}");
+        }
+        // The DDS stack by crate and module, the longest name winning.
+        let l = given(&[
+            (Some("rustdds"), "debug"),
+            (Some("rustdds.discovery"), "error"),
+        ])
+        .unwrap();
+        assert_eq!(l.level_for("rustdds::rtps::writer"), LevelFilter::Debug);
+        assert_eq!(l.level_for("rustdds::discovery::sedp"), LevelFilter::Error);
+        assert_eq!(l.level_for("rustdds_other"), LevelFilter::Warn);
+        assert_eq!(l.level_for("ros2_client::node"), LevelFilter::Warn);
+        assert_eq!(l.level_for("speed_advisor::node"), LevelFilter::Info);
+        assert_eq!(l.max(), LevelFilter::Debug);
+        // A later value for one name replaces the earlier.
+        let l = given(&[(Some("rustdds"), "debug"), (Some("rustdds"), "error")]).unwrap();
+        assert_eq!(l.level_for("rustdds::x"), LevelFilter::Error);
+    }
+
+    #[test]
+    fn logger_names_are_rcls() {
+        assert_eq!(logger_name("/", "speed_advisor"), "speed_advisor");
+        assert_eq!(logger_name("/car", "speed_advisor"), "car.speed_advisor");
+        assert_eq!(logger_name("/a/b/", "n"), "a.b.n");
     }
 }

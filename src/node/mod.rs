@@ -451,12 +451,14 @@ pub async fn run(config: Config, args: RosArgs) -> Result<(), NodeError> {
             "DDS security is not supported (--enclave {enclave}): run without an enclave"
         )));
     }
-    let levels = logging::levels_of(args.log_level.as_deref()).map_err(NodeError::Unsupported)?;
-    logging::install(levels);
+
     let settings = settings_of(&config)?;
     let domain_id = domain_id_from_env(std::env::var("ROS_DOMAIN_ID").ok().as_deref())?;
     let node_name = args.node_name(DEFAULT_NODE_NAME).to_string();
     let namespace = args.namespace.clone().unwrap_or_else(|| "/".to_string());
+    let logger = logging::logger_name(&namespace, &node_name);
+    let levels = logging::levels_of(&args.log_levels, &logger).map_err(NodeError::Unsupported)?;
+    logging::install(levels);
     let name = NodeName::new(&namespace, &node_name).map_err(|e| NodeError::Name {
         name: format!("{namespace}/{node_name}"),
         reason: format!("{e:?}"),
@@ -510,7 +512,7 @@ pub async fn run(config: Config, args: RosArgs) -> Result<(), NodeError> {
     let mut node = context
         .new_node(name, options)
         .map_err(|e| NodeError::Dds(format!("{e:?}")))?;
-    logging::attach_rosout(node.logging_handle(), &node_name);
+    logging::attach_rosout(node.logging_handle(), &logger);
     shared.clock.attach(node.clock());
     let log = Log;
 
@@ -682,7 +684,7 @@ pub async fn run(config: Config, args: RosArgs) -> Result<(), NodeError> {
                     if a.status == SpeedAdvisory::STATUS_FALLBACK {
                         log.log(LogLevel::Warn, &format!("bump {}: FALLBACK: {}", a.bump_id, a.reason));
                     }
-                    velocity_limit.on_advisory(&a);
+                    velocity_limit.on_advisory(&a, &limit_config);
                     send_advisory(&advisory_pub, &mut recorder, &log, shared.clock.stamp(), a).await;
                 }
                 Output::Trace(mut trace) => {
@@ -735,7 +737,7 @@ pub async fn run(config: Config, args: RosArgs) -> Result<(), NodeError> {
                 };
                 for a in fallbacks {
                     log.log(LogLevel::Warn, &format!("bump {}: FALLBACK: {}", a.bump_id, a.reason));
-                    velocity_limit.on_advisory(&a);
+                    velocity_limit.on_advisory(&a, &limit_config);
                     send_advisory(&advisory_pub, &mut recorder, &log, shared.clock.stamp(), a).await;
                 }
                 velocity_limit.update(&approaches, &limit_config, shared.clock.stamp(), &log).await;

@@ -64,8 +64,9 @@ pub struct RosArgs {
     pub node_name: Option<String>,
     /// `__ns:=/NS`.
     pub namespace: Option<String>,
-    /// `--log-level LEVEL` (for this node or all).
-    pub log_level: Option<String>,
+    /// `--log-level [name:=]LEVEL`, in order: (logger name, level as given); no name: the
+    /// default level.
+    pub log_levels: Vec<(Option<String>, String)>,
     /// rosout logging on (default) or off (`--disable-rosout-logs`).
     pub rosout: bool,
     /// `-e`/`--enclave PATH`: refused by the node (no DDS security).
@@ -137,8 +138,10 @@ impl RosArgs {
                     "--log-level" => {
                         let v = value_of(&mut i, a)?;
                         // `name:=LEVEL` sets a logger's level; a bare LEVEL sets the default.
-                        out.log_level =
-                            Some(v.rsplit_once(":=").map(|(_, l)| l.to_string()).unwrap_or(v));
+                        out.log_levels.push(match v.rsplit_once(":=") {
+                            Some((name, level)) => (Some(name.to_string()), level.to_string()),
+                            None => (None, v),
+                        });
                     }
                     "-e" | "--enclave" => out.enclave = Some(value_of(&mut i, a)?),
                     "--disable-rosout-logs" => out.rosout = false,
@@ -291,7 +294,7 @@ mod tests {
             ]
         );
         assert_eq!(a.namespace.as_deref(), Some("/car"));
-        assert_eq!(a.log_level.as_deref(), Some("debug"));
+        assert_eq!(a.log_levels, vec![(None, "debug".to_string())]);
         assert_eq!(a.remap_topic("speed_bump", "/"), "/perception/bumps");
         assert_eq!(a.remap_topic("/speed_bump", "/"), "/perception/bumps");
         assert_eq!(a.remap_topic("speed_advisory", "/"), "speed_advisory");

@@ -1,7 +1,8 @@
 """Autoware velocity-limit output, run inside a private network namespace by
 test_velocity_limit.py: a Cyclone "perception" writer detects one field at 10 Hz, far away
 until the node's advice for it has settled, then approaching (the distance shrinking 0.5 m per
-detection at 5 m/s), then stops detecting so that the dead reckoning carries the car past it.
+detection at 5 m/s), then stops detecting so that the dead reckoning carries the car past it; then a step-like
+block that no speed crosses within the limits, far away and then close.
 A Cyclone reader with Autoware's DDS names takes the VelocityLimit and VelocityLimitClearCommand
 samples. Prints one JSON object with what it saw.
 
@@ -31,6 +32,8 @@ from cyclonedds.util import duration  # noqa: E402
 binary, log_path, mode = sys.argv[1], sys.argv[2], sys.argv[3]
 result = {"advisories": [], "limits": [], "clears": [], "errors": [], "events": {}}
 ROAD = dict(shape=0, height=0.015, width=0.5, spacing=0.5, ramp=0.0, count=3)
+# A step-like block, 10 cm high and 0.3 m long: no point meets the limits.
+BLOCK = dict(shape=2, height=0.10, width=0.3, spacing=0.0, ramp=0.0, count=1)
 EGO_MPS = 5.0
 MARGIN_M = 15.0
 
@@ -76,7 +79,9 @@ def take(distance):
     now = time.monotonic()
     for a in advice.take(100):
         result["advisories"].append({"bump_id": a.bump_id, "status": STATUS.get(a.status, a.status),
-                                     "speed": a.speed, "t": now, "distance": distance})
+                                     "speed": a.speed, "feasible": a.feasible,
+                                     "metrics_computed": a.metrics_computed,
+                                     "t": now, "distance": distance})
     for m in limits.take(100):
         result["limits"].append({"max_velocity": m.max_velocity, "sender": m.sender,
                                  "use_constraints": m.use_constraints,
@@ -87,8 +92,8 @@ def take(distance):
         result["clears"].append({"command": c.command, "sender": c.sender, "t": now, "distance": distance})
 
 
-def detect(distance):
-    writer.write(SpeedBump_(id=1, distance=distance, ego_speed=EGO_MPS, confidence=0.9, **ROAD))
+def detect(distance, bump_id=1, road=ROAD):
+    writer.write(SpeedBump_(id=bump_id, distance=distance, ego_speed=EGO_MPS, confidence=0.9, **road))
 
 
 # 1. Far away until OPTIMAL advice (at most 30 s).
@@ -116,6 +121,21 @@ t_end = time.monotonic() + 4.0
 while time.monotonic() < t_end:
     take(None)
     time.sleep(0.02)
+# 4. The block: far away until OPTIMAL (infeasible), then 5 m out, within its braking
+# distance plus the margin: the limit goes out, for 1 s.
+if mode == "on":
+    result["events"]["block"] = time.monotonic()
+    deadline = time.monotonic() + 30.0
+    while time.monotonic() < deadline and not any(a["bump_id"] == 2 and a["status"] == "OPTIMAL"
+                                                  for a in result["advisories"]):
+        detect(200.0, 2, BLOCK)
+        take(200.0)
+        time.sleep(0.1)
+    detect(5.0, 2, BLOCK)
+    t_end = time.monotonic() + 1.0
+    while time.monotonic() < t_end:
+        take(5.0)
+        time.sleep(0.02)
 
 result["node_exit"] = stop_node(node)
 emit(0)

@@ -16,6 +16,7 @@ BINARY = os.environ.get("SPEED_ADVISOR_BIN", str(ROOT / "target" / "release" / "
 EGO_MPS = 5.0
 MARGIN_M = 15.0
 DECELERATION_MPS2 = 2.0  # node.comfortable_deceleration_mps2's default
+FALLBACK_MPS = 10.0 / 3.6  # node.fallback_speed_mps's default
 
 
 def scenario(tmp_path_factory, mode):
@@ -58,14 +59,32 @@ def test_limit_is_the_advised_speed_sent_within_braking_distance(on):
     assert first["distance"] >= needed - 1.0, (first, needed)
 
 
+def before_the_block(samples, run):
+    return [s for s in samples if s["t"] < run["events"]["block"]]
+
+
 def test_limit_is_cleared_once_the_field_is_passed(on):
-    assert on["clears"], on["node_log"][-2000:]
-    clear = on["clears"][-1]
+    clears = before_the_block(on["clears"], on)
+    assert clears, on["node_log"][-2000:]
+    clear = clears[-1]
     assert clear["command"] is True and clear["sender"] == "speed_advisor"
     # After the last detection (2 m out): the field is left by dead reckoning, not before.
     assert clear["distance"] is None, clear
-    assert clear["t"] > on["limits"][-1]["t"]
+    assert clear["t"] > before_the_block(on["limits"], on)[-1]["t"]
     assert on["node_exit"] == 0, on["node_log"][-2000:]
+
+
+def test_an_infeasible_advice_is_limited_to_the_fallback_speed(on):
+    block = [a for a in on["advisories"] if a["bump_id"] == 2 and a["status"] == "OPTIMAL"]
+    assert block, on["node_log"][-2000:]
+    # No point meets the limits; the least-violating one is well above a crawl.
+    assert block[-1]["metrics_computed"] and not block[-1]["feasible"], block[-1]
+    assert block[-1]["speed"] > 2 * FALLBACK_MPS, block[-1]
+    limits = [m for m in on["limits"] if m["t"] >= on["events"]["block"]]
+    assert limits, on["node_log"][-2000:]
+    # node.fallback_speed_mps's default, 10 km/h, not the advised speed.
+    assert limits[-1]["max_velocity"] == f32(FALLBACK_MPS), (limits, block[-1])
+    assert limits[-1]["distance"] == 5.0, limits
 
 
 def test_nothing_is_published_with_the_topic_empty(off):
