@@ -72,6 +72,11 @@ pub struct ReplayArgs {
     /// With --publish: longest wait for a subscriber before playing (s).
     #[arg(long, default_value_t = 10.0, value_name = "S", requires = "publish")]
     pub wait_for_subscriber: f64,
+    /// With --publish: also publish /clock (rosgraph_msgs/msg/Clock) HZ times a second, as
+    /// `ros2 bag play --clock`: the recorded time, for a node run with use_sim_time:=true
+    /// (HZ 40 if not given).
+    #[arg(long, value_name = "HZ", num_args = 0..=1, default_missing_value = "40", requires = "publish")]
+    pub clock: Option<f64>,
     /// ROS arguments, as for `run`: --ros-args [-p name:=value] [--params-file FILE] [-r from:=to] ...
     #[arg(
         trailing_var_arg = true,
@@ -106,6 +111,7 @@ pub fn run(args: ReplayArgs) -> Result<ExitCode> {
         let options = PlayOptions {
             rate: args.rate,
             wait_for_subscriber_s: args.wait_for_subscriber,
+            clock_hz: args.clock,
             ..PlayOptions::default()
         };
         let runtime = tokio::runtime::Builder::new_multi_thread()
@@ -121,10 +127,26 @@ pub fn run(args: ReplayArgs) -> Result<ExitCode> {
                 report.topic, args.wait_for_subscriber
             );
         }
-        super::print_out(&format!(
+        if let Some(clock) = report.clock.as_ref().filter(|c| !c.matched) {
+            eprintln!(
+                "warning: no subscriber on {} matched (is the node run with use_sim_time:=true?)",
+                clock.topic
+            );
+        }
+        let mut out = format!(
             "published {} SpeedBump messages on {} (domain {}, node {PLAYER_NODE_NAME})\n",
             report.published, report.topic, report.domain_id
-        ))?;
+        );
+        if let Some(clock) = &report.clock {
+            out += &format!(
+                "published {} clock messages on {}, {:.3} s to {:.3} s\n",
+                clock.ticks,
+                clock.topic,
+                clock.first_ns as f64 * 1e-9,
+                clock.last_ns as f64 * 1e-9
+            );
+        }
+        super::print_out(&out)?;
         return Ok(ExitCode::SUCCESS);
     }
 

@@ -2,13 +2,19 @@
 //! does, to drive a live node (`speed-advisor replay FILE --publish`).
 //!
 //! Same DDS names, QoS and domain as the node ([`super::volatile_qos`], [`super::topic_name`],
-//! [`super::context_from_env`]), so a node started with the same ROS arguments hears it.
+//! [`super::context_from_env`]), so a node started with the same ROS arguments hears it. With
+//! a clock rate it also publishes `/clock` as `ros2 bag play --clock` does, for a node with
+//! `use_sim_time`: the recorded time, held at the first message's until playing starts, then
+//! advancing at the playback rate.
 
 use super::ros_args::RosArgs;
 use super::{context_from_env, topic_name, volatile_qos, NodeError};
 use crate::msgs::SpeedBump;
-use ros2_client::{MessageTypeName, NodeName, NodeOptions};
+use ros2_client::builtin_interfaces::Time;
+use ros2_client::rosgraph_msgs::Clock;
+use ros2_client::{MessageTypeName, NodeName, NodeOptions, Publisher, QosProfile};
 use std::time::Duration;
+use tokio::time::Instant;
 
 /// The player's default node name.
 pub const PLAYER_NODE_NAME: &str = "speed_advisor_replay";
@@ -24,6 +30,8 @@ pub struct PlayOptions {
     /// How long to stay on the graph after the last message, so reliable delivery completes
     /// (s, ≥ 0).
     pub linger_s: f64,
+    /// Publish `/clock` this often (Hz, > 0), as `ros2 bag play --clock`; None: no clock.
+    pub clock_hz: Option<f64>,
 }
 
 impl Default for PlayOptions {
@@ -32,6 +40,7 @@ impl Default for PlayOptions {
             rate: 1.0,
             wait_for_subscriber_s: 10.0,
             linger_s: 1.0,
+            clock_hz: None,
         }
     }
 }
@@ -47,6 +56,87 @@ pub struct PlayReport {
     pub matched: bool,
     /// Messages published.
     pub published: usize,
+    /// What went out on `/clock`, if a clock rate was given.
+    pub clock: Option<ClockReport>,
+}
+
+/// What the player published on `/clock`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ClockReport {
+    /// The resolved clock topic, e.g. `/clock`.
+    pub topic: String,
+    /// Clock messages published.
+    pub ticks: usize,
+    /// The first and the last time published (ns since the epoch of the recording).
+    pub first_ns: u64,
+    /// See `first_ns`.
+    pub last_ns: u64,
+    /// Whether a `/clock` subscriber had matched before the first SpeedBump went out.
+    pub matched: bool,
+}
+
+/// Longest wait for a `/clock` subscriber once the detections' subscriber has matched.
+const CLOCK_MATCH_WAIT: Duration = Duration::from_secs(2);
+/// Clock ticks at the held time between the clock's match and the first message.
+const CLOCK_LEAD_TICKS: usize = 3;
+
+/// The `/clock` output: the recorded time `first_ns` until playing starts at `start`, then
+/// advancing at `rate`, published every `period`.
+struct ClockOut {
+    publisher: Publisher<Clock>,
+    topic: String,
+    ticks: usize,
+    last_ns: u64,
+    matched: bool,
+    period: Duration,
+    next: Instant,
+    first_ns: u64,
+    rate: f64,
+    start: Option<Instant>,
+}
+
+impl ClockOut {
+    /// The recorded time at `now` (ns).
+    fn time_ns(&self, now: Instant) -> u64 {
+        let played_ns = self.start.map_or(0.0, |start| {
+            now.saturating_duration_since(start).as_secs_f64() * 1e9 * self.rate
+        });
+        self.first_ns.saturating_add(played_ns as u64)
+    }
+
+    /// Publishes the time if a tick is due at `now`; the next tick one period on (ticks
+    /// missed while busy are skipped, not caught up).
+    fn tick(&mut self, now: Instant) -> Result<(), NodeError> {
+        if now < self.next {
+            return Ok(());
+        }
+        let time_ns = self.time_ns(now);
+        let nanos = i64::try_from(time_ns).unwrap_or(i64::MAX);
+        self.publisher
+            .publish(Clock {
+                clock: Time::from_nanos(nanos),
+            })
+            .map_err(|e| NodeError::Dds(format!("cannot publish /clock: {e:?}")))?;
+        self.next = (self.next + self.period).max(now);
+        self.ticks += 1;
+        self.last_ns = time_ns;
+        Ok(())
+    }
+}
+
+/// Sleeps until `until`, publishing the clock's ticks meanwhile (if there is one).
+async fn sleep_ticking(until: Instant, clock: &mut Option<ClockOut>) -> Result<(), NodeError> {
+    loop {
+        let now = Instant::now();
+        if let Some(c) = clock.as_mut() {
+            c.tick(now)?;
+        }
+        if now >= until {
+            return Ok(());
+        }
+        let wake = clock.as_ref().map_or(until, |c| c.next.min(until));
+        tokio::time::sleep_until(wake).await;
+    }
 }
 
 /// Publishes `bumps` (log time in ns, message) on `input_topic` (the node's
@@ -68,6 +158,11 @@ pub async fn play(
     ] {
         if !(v.is_finite() && v >= 0.0) {
             return Err(bad(what, v));
+        }
+    }
+    if let Some(hz) = options.clock_hz {
+        if !(hz.is_finite() && hz > 0.0 && hz <= 10_000.0) {
+            return Err(bad("clock_hz (must be in (0, 10000])", hz));
         }
     }
     let (context, domain_id) = context_from_env()?;
@@ -92,26 +187,100 @@ pub async fn play(
     let publisher = node
         .create_publisher::<SpeedBump>(&topic, None)
         .map_err(dds)?;
+    let first_ns = bumps.first().map_or(0, |(t, _)| *t);
+    let mut clock = match options.clock_hz {
+        Some(hz) => {
+            // rclcpp's ClockQoS, as the bag player's: best effort, volatile, keep last 1.
+            let qos = QosProfile::subscription_default();
+            let clock_topic = super::topic_name("/clock", args, &namespace)?;
+            let topic = node
+                .create_topic(
+                    &clock_topic,
+                    MessageTypeName::new("rosgraph_msgs", "Clock"),
+                    &qos,
+                )
+                .map_err(dds)?;
+            Some(ClockOut {
+                publisher: node.create_publisher(&topic, Some(qos)).map_err(dds)?,
+                topic: clock_topic.to_string(),
+                ticks: 0,
+                last_ns: first_ns,
+                matched: false,
+                period: Duration::from_secs_f64(1.0 / hz),
+                next: Instant::now(),
+                first_ns,
+                rate: options.rate,
+                start: None,
+            })
+        }
+        None => None,
+    };
     let spinner = node.spinner().map_err(dds)?;
     let spin_task = tokio::spawn(spinner.spin());
 
-    let wait = Duration::from_secs_f64(options.wait_for_subscriber_s);
-    let matched = tokio::time::timeout(wait, publisher.wait_for_subscription(&node))
-        .await
-        .is_ok();
-    let t0 = tokio::time::Instant::now();
-    let first_ns = bumps.first().map_or(0, |(t, _)| *t);
+    let deadline = Instant::now() + Duration::from_secs_f64(options.wait_for_subscriber_s);
+    let matched = {
+        let subscribed = publisher.wait_for_subscription(&node);
+        tokio::pin!(subscribed);
+        loop {
+            // The clock holds at the first message's time while the player waits.
+            let wake = clock.as_ref().map_or(deadline, |c| c.next.min(deadline));
+            tokio::select! {
+                _ = &mut subscribed => break true,
+                _ = tokio::time::sleep_until(wake) => {
+                    if Instant::now() >= deadline {
+                        break false;
+                    }
+                    sleep_ticking(Instant::now(), &mut clock).await?;
+                }
+            }
+        }
+    };
+    if matched && clock.is_some() {
+        // A sim-time node must know the time before its first detection: wait (bounded) for
+        // a /clock subscriber too, then give it the held time for a few more ticks.
+        let until = Instant::now() + CLOCK_MATCH_WAIT;
+        while Instant::now() < until
+            && clock
+                .as_ref()
+                .is_some_and(|c| c.publisher.get_subscription_count(&node) == 0)
+        {
+            sleep_ticking(Instant::now() + Duration::from_millis(5), &mut clock).await?;
+        }
+        if let Some(c) = clock.as_mut() {
+            c.matched = c.publisher.get_subscription_count(&node) > 0;
+        }
+        for _ in 0..CLOCK_LEAD_TICKS {
+            let next = clock.as_ref().map_or_else(Instant::now, |c| c.next);
+            sleep_ticking(next, &mut clock).await?;
+        }
+    }
+    let t0 = Instant::now();
+    if let Some(c) = clock.as_mut() {
+        c.start = Some(t0);
+    }
     let mut published = 0;
     for (log_ns, bump) in bumps {
         let offset_s = log_ns.saturating_sub(first_ns) as f64 * 1e-9 / options.rate;
-        tokio::time::sleep_until(t0 + Duration::from_secs_f64(offset_s)).await;
+        sleep_ticking(t0 + Duration::from_secs_f64(offset_s), &mut clock).await?;
         publisher
             .async_publish(bump.clone())
             .await
             .map_err(|e| NodeError::Dds(format!("cannot publish a SpeedBump: {e:?}")))?;
         published += 1;
     }
-    tokio::time::sleep(Duration::from_secs_f64(options.linger_s)).await;
+    sleep_ticking(
+        Instant::now() + Duration::from_secs_f64(options.linger_s),
+        &mut clock,
+    )
+    .await?;
+    let clock = clock.map(|c| ClockReport {
+        topic: c.topic,
+        ticks: c.ticks,
+        first_ns,
+        last_ns: c.last_ns,
+        matched: c.matched,
+    });
     drop(publisher);
     node.stop_spinner();
     let _ = tokio::time::timeout(Duration::from_secs(2), spin_task).await;
@@ -122,5 +291,6 @@ pub async fn play(
         domain_id,
         matched,
         published,
+        clock,
     })
 }

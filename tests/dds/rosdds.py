@@ -40,6 +40,11 @@ class Header_(IdlStruct, typename="std_msgs::msg::dds_::Header_"):
 
 
 @dataclass
+class Clock_(IdlStruct, typename="rosgraph_msgs::msg::dds_::Clock_"):
+    clock: Time_ = field(default_factory=Time_)
+
+
+@dataclass
 class SpeedBump_(IdlStruct, typename="speed_advisor_msgs::msg::dds_::SpeedBump_"):
     header: Header_ = field(default_factory=Header_)
     id: uint32 = 0

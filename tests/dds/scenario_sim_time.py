@@ -14,26 +14,19 @@ import os
 import signal
 import sys
 import time
-from dataclasses import dataclass, field
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-from rosdds import stop_node, DiscoveryError, wait_for_discovery, CYCLONE_CONFIG, STATUS, SpeedAdvisory_, SpeedBump_, Time_, VelocityLimit_, VelocityLimitClearCommand_, LIMIT_TOPIC, CLEAR_TOPIC, assert_in_private_netns, start_node  # noqa: E402
+from rosdds import stop_node, DiscoveryError, wait_for_discovery, CYCLONE_CONFIG, STATUS, SpeedAdvisory_, SpeedBump_, Time_, Clock_, VelocityLimit_, VelocityLimitClearCommand_, LIMIT_TOPIC, CLEAR_TOPIC, assert_in_private_netns, start_node  # noqa: E402
 
 assert_in_private_netns()
 os.environ["CYCLONEDDS_URI"] = CYCLONE_CONFIG
 
 from cyclonedds.core import Policy, Qos  # noqa: E402
 from cyclonedds.domain import DomainParticipant  # noqa: E402
-from cyclonedds.idl import IdlStruct  # noqa: E402
 from cyclonedds.pub import DataWriter  # noqa: E402
 from cyclonedds.sub import DataReader  # noqa: E402
 from cyclonedds.topic import Topic  # noqa: E402
 from cyclonedds.util import duration  # noqa: E402
-
-
-@dataclass
-class Clock_(IdlStruct, typename="rosgraph_msgs::msg::dds_::Clock_"):
-    clock: Time_ = field(default_factory=Time_)
 
 
 binary, log_path = sys.argv[1], sys.argv[2]
