@@ -20,6 +20,24 @@ use std::sync::{Mutex, OnceLock, RwLock};
 /// Target of the node's own records (the crate's module path root).
 pub const NODE_TARGET: &str = "speed_advisor";
 
+/// DDS-stack records that are routine on a ROS 2 graph, shown at debug level instead:
+/// (`log` target, text in the message). RustDDS warns of every UDP datagram over 1500 bytes,
+/// and discovery announcements carrying ROS 2's type names and QoS are larger at every start;
+/// IP fragments them, on loopback as on a LAN.
+const ROUTINE: &[(&str, &str)] = &[("rustdds::network::udp_sender", ": Message size = ")];
+
+/// The level a record is shown at: its own, or debug for a [`ROUTINE`] one.
+fn shown_level(target: &str, level: Level, message: &str) -> Level {
+    let routine = ROUTINE
+        .iter()
+        .any(|(t, text)| target == *t && message.contains(text));
+    if routine {
+        Level::Debug.max(level)
+    } else {
+        level
+    }
+}
+
 /// The levels in force: the node's and everyone else's.
 #[derive(Clone, Debug, PartialEq, Eq)]
 pub struct Levels {
@@ -147,7 +165,12 @@ impl log::Log for Sink {
         if !self.enabled(record.metadata()) {
             return;
         }
-        let label = match record.level() {
+        let message = record.args().to_string();
+        let level = shown_level(record.target(), record.level(), &message);
+        if level > self.level_for(record.target()) {
+            return;
+        }
+        let label = match level {
             Level::Error => "ERROR",
             Level::Warn => "WARN",
             Level::Info => "INFO",
@@ -155,7 +178,6 @@ impl log::Log for Sink {
             Level::Trace => "TRACE",
         };
         let own = record.target().starts_with(NODE_TARGET);
-        let message = record.args().to_string();
         if IN_ROSOUT.with(Cell::get) {
             // Logged by the DDS stack while publishing a record to rosout: stderr only, and
             // without the lock this thread already holds.
@@ -176,7 +198,7 @@ impl log::Log for Sink {
         if own {
             if let Some((handle, name)) = &*guard {
                 IN_ROSOUT.with(|f| f.set(true));
-                let level = match record.level() {
+                let level = match level {
                     Level::Error => LogLevel::Error,
                     Level::Warn => LogLevel::Warn,
                     Level::Info => LogLevel::Info,
@@ -254,6 +276,21 @@ mod tests {
         assert!(e.contains("loud") && e.contains("debug"), "{e}");
         let e = given(&[(Some("rustdds"), "loud")]).unwrap_err();
         assert!(e.contains("loud"), "{e}");
+    }
+
+    #[test]
+    fn routine_dds_records_are_debug() {
+        let udp = "rustdds::network::udp_sender";
+        let size = "try_send_to_locator: Message size = 2464";
+        assert_eq!(shown_level(udp, Level::Warn, size), Level::Debug);
+        assert_eq!(shown_level(udp, Level::Trace, size), Level::Trace);
+        // Anything else keeps its level: another message, another module, the node.
+        assert_eq!(shown_level(udp, Level::Warn, "send failed"), Level::Warn);
+        assert_eq!(
+            shown_level("rustdds::network::udp_listener", Level::Warn, size),
+            Level::Warn
+        );
+        assert_eq!(shown_level(NODE_TARGET, Level::Error, size), Level::Error);
     }
 
     #[test]

@@ -804,9 +804,10 @@ pub async fn run(config: Config, args: RosArgs) -> Result<(), NodeError> {
     drop(trace_pub);
     drop(velocity_limit);
     logging::detach_rosout();
-    node.stop_spinner();
-    let _ = tokio::time::timeout(Duration::from_secs(2), spin_task).await;
+    // Dropping the node stops its spinner (stop_spinner() first would make the drop's own
+    // stop signal fail on the closed channel, an ERROR record at every shutdown).
     drop(node);
+    let _ = tokio::time::timeout(Duration::from_secs(2), spin_task).await;
     drop(context);
     Ok(())
 }

@@ -282,9 +282,10 @@ pub async fn play(
         matched: c.matched,
     });
     drop(publisher);
-    node.stop_spinner();
-    let _ = tokio::time::timeout(Duration::from_secs(2), spin_task).await;
+    // Dropping the node stops its spinner (stop_spinner() first would make the drop's own
+    // stop signal fail on the closed channel, an ERROR record at every shutdown).
     drop(node);
+    let _ = tokio::time::timeout(Duration::from_secs(2), spin_task).await;
     drop(context);
     Ok(PlayReport {
         topic: topic_name.to_string(),

@@ -34,6 +34,9 @@ def play(tmp_path, *mode):
     rejected = [a for a in got if a["bump_id"] == 90]
     assert [a["status"] for a in rejected] == ["REJECTED"] and "height" in rejected[0]["reason"], rejected
     assert result["node_exit"] == 0
+    # A clean run and stop log no ERROR, and no WARN for routine fragmented datagrams.
+    for who, text in (("node", result["node_log"]), ("player", player["stderr"])):
+        assert "[ERROR]" not in text and "Message size" not in text, (who, text[-2000:])
     return result
 
 
