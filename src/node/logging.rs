@@ -15,6 +15,7 @@ use ros2_client::log::LogLevel;
 use ros2_client::{NodeLoggingHandle, RosoutRaw};
 use std::cell::Cell;
 use std::io::Write as _;
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Mutex, OnceLock, RwLock};
 
 /// Target of the node's own records (the crate's module path root).
@@ -135,6 +136,8 @@ pub fn levels_of(args: &[(Option<String>, String)], node_logger: &str) -> Result
 
 struct Sink {
     levels: RwLock<Levels>,
+    /// Records go to stderr (`--disable-stdout-logs` clears it; rosout copies go on).
+    console: AtomicBool,
     /// The node's rosout handle and name, while the node exists.
     rosout: Mutex<Option<(NodeLoggingHandle, String)>>,
 }
@@ -181,6 +184,9 @@ impl log::Log for Sink {
         if IN_ROSOUT.with(Cell::get) {
             // Logged by the DDS stack while publishing a record to rosout: stderr only, and
             // without the lock this thread already holds.
+            if !self.console.load(Ordering::Relaxed) {
+                return;
+            }
             let _ = writeln!(
                 std::io::stderr().lock(),
                 "[{label}] [{}]: {message}",
@@ -193,8 +199,10 @@ impl log::Log for Sink {
             (Some((_, name)), true) => name.clone(),
             _ => record.target().to_string(),
         };
-        // One write per line, so that lines of several threads do not interleave.
-        let _ = writeln!(std::io::stderr().lock(), "[{label}] [{name}]: {message}");
+        if self.console.load(Ordering::Relaxed) {
+            // One write per line, so that lines of several threads do not interleave.
+            let _ = writeln!(std::io::stderr().lock(), "[{label}] [{name}]: {message}");
+        }
         if own {
             if let Some((handle, name)) = &*guard {
                 IN_ROSOUT.with(|f| f.set(true));
@@ -223,13 +231,16 @@ impl log::Log for Sink {
     }
 }
 
-/// Installs the sink (once per process; later calls only change the levels).
-pub fn install(levels: Levels) {
+/// Installs the sink (once per process; later calls only change the levels and `console`):
+/// records at their levels go to stderr if `console`, the node's to rosout once attached.
+pub fn install(levels: Levels, console: bool) {
     let max = levels.max();
     let sink = SINK.get_or_init(|| Sink {
         levels: RwLock::new(levels.clone()),
+        console: AtomicBool::new(console),
         rosout: Mutex::new(None),
     });
+    sink.console.store(console, Ordering::Relaxed);
     *sink.levels.write().unwrap_or_else(|p| p.into_inner()) = levels;
     // Fails only if another logger is installed already (a test harness): keep that one.
     let _ = log::set_logger(sink);

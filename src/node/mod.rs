@@ -458,7 +458,7 @@ pub async fn run(config: Config, args: RosArgs) -> Result<(), NodeError> {
     let namespace = args.namespace.clone().unwrap_or_else(|| "/".to_string());
     let logger = logging::logger_name(&namespace, &node_name);
     let levels = logging::levels_of(&args.log_levels, &logger).map_err(NodeError::Unsupported)?;
-    logging::install(levels);
+    logging::install(levels, args.stdout);
     let name = NodeName::new(&namespace, &node_name).map_err(|e| NodeError::Name {
         name: format!("{namespace}/{node_name}"),
         reason: format!("{e:?}"),

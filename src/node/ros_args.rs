@@ -69,6 +69,8 @@ pub struct RosArgs {
     pub log_levels: Vec<(Option<String>, String)>,
     /// rosout logging on (default) or off (`--disable-rosout-logs`).
     pub rosout: bool,
+    /// Records printed on stderr (default) or not (`--disable-stdout-logs`).
+    pub stdout: bool,
     /// `-e`/`--enclave PATH`: refused by the node (no DDS security).
     pub enclave: Option<String>,
 }
@@ -98,6 +100,7 @@ impl RosArgs {
     pub fn parse<S: AsRef<str>>(args: &[S], node_name: &str) -> Result<RosArgs, RosArgsError> {
         let mut out = RosArgs {
             rosout: true,
+            stdout: true,
             ..RosArgs::default()
         };
         // Node-targeted rules are kept with their target and filtered once the final node
@@ -146,10 +149,10 @@ impl RosArgs {
                     "-e" | "--enclave" => out.enclave = Some(value_of(&mut i, a)?),
                     "--disable-rosout-logs" => out.rosout = false,
                     "--enable-rosout-logs" => out.rosout = true,
-                    "--disable-stdout-logs"
-                    | "--enable-stdout-logs"
-                    | "--disable-external-lib-logs"
-                    | "--enable-external-lib-logs" => {}
+                    "--disable-stdout-logs" => out.stdout = false,
+                    "--enable-stdout-logs" => out.stdout = true,
+                    // rcl's external library is its file logger (spdlog); there is none here.
+                    "--disable-external-lib-logs" | "--enable-external-lib-logs" => {}
                     other => return Err(RosArgsError::Unknown(other.to_string())),
                 }
             }
@@ -295,6 +298,22 @@ mod tests {
         );
         assert_eq!(a.namespace.as_deref(), Some("/car"));
         assert_eq!(a.log_levels, vec![(None, "debug".to_string())]);
+        assert!(a.rosout && a.stdout);
+        let quiet = parse(&[
+            "--ros-args",
+            "--disable-stdout-logs",
+            "--disable-rosout-logs",
+        ])
+        .unwrap();
+        assert!(!quiet.rosout && !quiet.stdout);
+        let on = parse(&[
+            "--ros-args",
+            "--disable-stdout-logs",
+            "--enable-stdout-logs",
+            "--enable-external-lib-logs",
+        ])
+        .unwrap();
+        assert!(on.stdout);
         assert_eq!(a.remap_topic("speed_bump", "/"), "/perception/bumps");
         assert_eq!(a.remap_topic("/speed_bump", "/"), "/perception/bumps");
         assert_eq!(a.remap_topic("speed_advisory", "/"), "speed_advisory");

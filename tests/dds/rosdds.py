@@ -45,6 +45,21 @@ class Clock_(IdlStruct, typename="rosgraph_msgs::msg::dds_::Clock_"):
 
 
 @dataclass
+class Log_(IdlStruct, typename="rcl_interfaces::msg::dds_::Log_"):
+    stamp: Time_ = field(default_factory=Time_)
+    level: uint8 = 0
+    name: str = ""
+    msg: str = ""
+    file: str = ""
+    function: str = ""
+    line: uint32 = 0
+
+
+# rcl_interfaces/msg/Log's levels.
+LOG_LEVEL = {10: "DEBUG", 20: "INFO", 30: "WARN", 40: "ERROR", 50: "FATAL"}
+
+
+@dataclass
 class SpeedBump_(IdlStruct, typename="speed_advisor_msgs::msg::dds_::SpeedBump_"):
     header: Header_ = field(default_factory=Header_)
     id: uint32 = 0

@@ -1,0 +1,39 @@
+"""The node's records on /rosout (rcl_interfaces/msg/Log), read with Cyclone DDS inside a
+private network namespace (loopback only): a rejected detection's warning arrives with the
+node's logger name and level, and is printed on stderr too; `--disable-stdout-logs` keeps
+stderr empty while /rosout goes on, as in rcl; a namespaced node's logger name is dotted."""
+
+import os
+import sys
+from pathlib import Path
+
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+from rosdds import run_scenario  # noqa: E402
+
+ROOT = Path(__file__).resolve().parents[2]
+BINARY = os.environ.get("SPEED_ADVISOR_BIN", str(ROOT / "target" / "release" / "speed-advisor"))
+
+
+def rosout(tmp_path, *ros_args):
+    log = tmp_path / "node.log"
+    argv = [str(Path(__file__).with_name("scenario_rosout.py")), BINARY, str(log), *ros_args]
+    result = run_scenario(argv, log, timeout_s=60)
+    assert result["node_exit"] == 0, result["node_log"][-2000:]
+    rejected = [r for r in result["rosout"] if "rejected bump 7" in r["msg"]]
+    assert len(rejected) == 1, result["rosout"]
+    return rejected[0], result["node_log"]
+
+
+def test_a_warning_goes_to_rosout_and_stderr(tmp_path):
+    record, stderr = rosout(tmp_path)
+    assert record["level"] == "WARN" and record["name"] == "speed_advisor", record
+    assert "height" in record["msg"], record
+    # Stamped with the time of the record (system time, as rcl stamps /rosout).
+    assert abs(record["stamp"] - record["t"]) < 5.0, record
+    assert f"[WARN] [speed_advisor]: {record['msg']}" in stderr, stderr[-2000:]
+
+
+def test_disabled_stdout_logs_leave_rosout(tmp_path):
+    record, stderr = rosout(tmp_path, "-r", "__ns:=/car", "--disable-stdout-logs")
+    assert record["level"] == "WARN" and record["name"] == "car.speed_advisor", record
+    assert stderr == "", stderr[-2000:]
