@@ -164,11 +164,13 @@ pub fn recorded_config(
     let mut unknown = Vec::new();
     if let Some(recorded) = contents.parameters() {
         for (name, text) in recorded {
-            if base.get(name).is_none() {
+            if base.get(name).is_none() && name != crate::params::USE_SIM_TIME {
                 unknown.push(name.clone());
                 continue;
             }
-            if name == "simulation.kernel" {
+            // The kernel is chosen per machine; use_sim_time names the clock that stamped
+            // the log, and a replay runs on its own simulated clock.
+            if name == "simulation.kernel" || name == crate::params::USE_SIM_TIME {
                 continue;
             }
             let value = ParamValue::parse(text)?;

@@ -89,6 +89,12 @@ impl Clock {
         let _ = self.ros.set(node);
     }
 
+    /// Whether ROS time is the simulated clock now (the node's `use_sim_time`; false before
+    /// [`Clock::attach`]).
+    pub fn is_simulated(&self) -> bool {
+        self.ros.get().is_some_and(NodeClock::is_simulated)
+    }
+
     /// ROS time now, as a message stamp.
     pub fn stamp(&self) -> Time {
         let nanos = match self.ros.get() {

@@ -21,7 +21,7 @@ pub mod warm;
 pub mod wire;
 
 use crate::advisor::{Advisor, AdvisorSettings, Lane, SettingsError, Stats};
-use crate::bag::{parameters_of, LogTopics};
+use crate::bag::LogTopics;
 use crate::msgs::{self, OptimiserTrace, SpeedAdvisory, SpeedBump, Time, TopicQos};
 use crate::params::{Config, ParamSpec, ParamType, ParamValue, Rule};
 use diagnostics::{advisor_status, DiagnosticArray};
@@ -554,8 +554,12 @@ pub async fn run(config: Config, args: RosArgs) -> Result<(), NodeError> {
         }
     }
     // A log directory that cannot be written is reported and retried, never fatal.
-    let (mut recorder, event) =
-        recorder::Recorder::new(log_options, parameters_of(&config), unix_ns());
+    let mut recorded_sim_time = shared.clock.is_simulated();
+    let (mut recorder, event) = recorder::Recorder::new(
+        log_options,
+        recorder::recorded_parameters(&config, recorded_sim_time),
+        unix_ns(),
+    );
     report(&log, event);
     let input_topic = node
         .create_topic(
@@ -698,8 +702,11 @@ pub async fn run(config: Config, args: RosArgs) -> Result<(), NodeError> {
             },
             _ = tick.tick() => {
                 let v = shared.config_version.load(Ordering::SeqCst);
-                if v != config_version {
+                // use_sim_time is ros2-client's to set (`ros2 param set`): polled here.
+                let sim_time = shared.clock.is_simulated();
+                if v != config_version || sim_time != recorded_sim_time {
                     config_version = v;
+                    recorded_sim_time = sim_time;
                     let config = lock(&shared.config).clone();
                     // A new period applies from now on (the next report at most one new
                     // period away).
@@ -709,7 +716,7 @@ pub async fn run(config: Config, args: RosArgs) -> Result<(), NodeError> {
                         next_diagnostics = next_diagnostics.min(tokio::time::Instant::now() + period);
                     }
                     limit_config = config.node.clone();
-                    let parameters = parameters_of(&config);
+                    let parameters = recorder::recorded_parameters(&config, sim_time);
                     report(&log, recorder.set_parameters(parameters, unix_ns()));
                 }
                 report(&log, recorder.tick(unix_ns()));

@@ -13,8 +13,8 @@
 //! Messages lost with a chunk that could not be written count as lost, not recorded.
 
 use super::diagnostics::{DiagnosticStatus, KeyValue};
-use crate::bag::{cdr, BagError, LogTopics, RunLog, RunLogOptions};
-use crate::params::NodeConfig;
+use crate::bag::{cdr, parameters_of, BagError, LogTopics, RunLog, RunLogOptions};
+use crate::params::{Config, NodeConfig, ParamValue, USE_SIM_TIME};
 use serde::Serialize;
 use std::path::PathBuf;
 use std::sync::atomic::{AtomicU64, Ordering};
@@ -88,6 +88,17 @@ pub fn run_log_options(
         topics,
         ..RunLogOptions::default()
     }))
+}
+
+/// The parameters the run log records: the configuration's, and ROS 2's `use_sim_time` (kept
+/// by ros2-client), so that a reader of the log knows which clock stamped its messages.
+pub fn recorded_parameters(config: &Config, use_sim_time: bool) -> Vec<(String, String)> {
+    let mut parameters = parameters_of(config);
+    parameters.push((
+        USE_SIM_TIME.to_string(),
+        ParamValue::Bool(use_sim_time).to_string(),
+    ));
+    parameters
 }
 
 /// Something the node should say on rosout.
@@ -703,6 +714,22 @@ mod tests {
             dir: dir.to_path_buf(),
             ..RunLogOptions::default()
         }
+    }
+
+    #[test]
+    fn the_log_records_use_sim_time_and_a_replay_takes_it_as_known() {
+        let tmp = tempfile::tempdir().unwrap();
+        let config = Config::default();
+        let parameters = recorded_parameters(&config, true);
+        let (r, _) = Recorder::new(Some(options(tmp.path())), parameters, T0);
+        let files = r.finish().unwrap();
+        let contents = read_bag(files[0].parent().unwrap()).unwrap();
+        let recorded = contents.parameters().unwrap();
+        assert_eq!(recorded.get(USE_SIM_TIME).map(String::as_str), Some("true"));
+        assert_eq!(recorded.len(), config.to_params().len() + 1);
+        let (replayed, unknown) = crate::replay::recorded_config(&contents, &config).unwrap();
+        assert!(unknown.is_empty(), "{unknown:?}");
+        assert_eq!(replayed, config);
     }
 
     #[test]

@@ -48,7 +48,8 @@ node = start_node(binary, [
     "-p", "node.provisional_period_s:=0.0",
     "-p", "node.velocity_limit_margin_m:=15.0",
     "-p", f"node.velocity_limit_topic:={LIMIT_TOPIC}",
-    "-p", "node.log_directory:=",
+    # The run log beside the node's stderr log (the test reads its parameters).
+    "-p", f"node.log_directory:={os.path.join(os.path.dirname(log_path), 'runlog')}",
 ], log_path)
 
 reliable = Policy.Reliability.Reliable(duration(seconds=1))

@@ -6,6 +6,8 @@ import os
 import sys
 from pathlib import Path
 
+from mcap.reader import make_reader
+
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 from rosdds import in_netns  # noqa: E402
 
@@ -55,3 +57,6 @@ def test_without_ros_home_the_log_goes_to_home_dot_ros(tmp_path):
     run = run_node({"HOME": str(tmp_path)}, tmp_path / ".ros" / "speed_advisor")
     text = (run / "metadata.yaml").read_text()
     assert "storage_identifier: mcap" in text and "/diagnostics" in text, text
+    with open(run / f"{run.name}_0.mcap", "rb") as f:
+        metadata = {m.name: m.metadata for m in make_reader(f).iter_metadata()}
+    assert metadata["speed_advisor.parameters"]["use_sim_time"] == "false", metadata

@@ -8,6 +8,7 @@ import sys
 from pathlib import Path
 
 import pytest
+from mcap.reader import make_reader
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 from rosdds import run_scenario  # noqa: E402
@@ -23,7 +24,16 @@ def run(tmp_path_factory):
     tmp = tmp_path_factory.mktemp("sim_time")
     log = tmp / "node.log"
     script = str(Path(__file__).with_name("scenario_sim_time.py"))
-    return run_scenario([script, BINARY, str(log)], log, timeout_s=90)
+    result = run_scenario([script, BINARY, str(log)], log, timeout_s=90)
+    result["run_logs"] = sorted((tmp / "runlog").glob("speed_advisor_*/*.mcap"))
+    return result
+
+
+def test_the_run_log_records_use_sim_time(run):
+    assert len(run["run_logs"]) == 1, run["run_logs"]
+    with open(run["run_logs"][0], "rb") as f:
+        metadata = {m.name: m.metadata for m in make_reader(f).iter_metadata()}
+    assert metadata["speed_advisor.parameters"]["use_sim_time"] == "true", metadata
 
 
 def test_advice_is_stamped_with_the_simulated_clock(run):
