@@ -280,6 +280,8 @@ fn output_into_a_closed_pipe_is_not_an_error() {
 
 #[test]
 fn bad_arguments_get_one_line_naming_them() {
+    let replay =
+        |extra: &[&'static str]| [&["replay", "bags/exit_ramp_half_sine.mcap"][..], extra].concat();
     let evaluate = |extra: &[&'static str]| {
         [
             &["evaluate"][..],
@@ -305,6 +307,14 @@ fn bad_arguments_get_one_line_naming_them() {
         ),
         (vec!["optimize", "--kernel", "sse9"], "--kernel"),
         (evaluate(&["--speed", "5", "--kernel", "avx2"]), "--kernel"),
+        // Refused before any DDS traffic.
+        (replay(&["--publish", "--clock", "0"]), "--clock"),
+        (replay(&["--publish", "--clock", "nan"]), "--clock"),
+        (replay(&["--publish", "--rate", "0"]), "--rate"),
+        (
+            replay(&["--publish", "--wait-for-subscriber", "-1"]),
+            "--wait-for-subscriber",
+        ),
     ] {
         let out = bin().args(&args).output().unwrap();
         assert!(!out.status.success(), "{args:?} succeeded");

@@ -114,6 +114,16 @@ pub fn run(args: ReplayArgs) -> Result<ExitCode> {
             clock_hz: args.clock,
             ..PlayOptions::default()
         };
+        // Checked before any DDS, naming the flag.
+        options.check().map_err(|e| {
+            let flag = match e.field {
+                "rate" => "--rate",
+                "wait_for_subscriber_s" => "--wait-for-subscriber",
+                "clock_hz" => "--clock",
+                other => other,
+            };
+            anyhow::anyhow!("{flag}: must be {}, got {}", e.rule, e.value)
+        })?;
         let runtime = tokio::runtime::Builder::new_multi_thread()
             .enable_all()
             .build()

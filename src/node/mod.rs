@@ -90,6 +90,9 @@ pub enum NodeError {
     /// A ROS argument asks for something this node cannot do.
     #[error("{0}")]
     Unsupported(String),
+    /// A `replay --publish` option is out of range.
+    #[error("invalid play option {0}")]
+    PlayOption(#[from] play::InvalidPlayOption),
     /// A parameter the ROS layer reads (use_sim_time) is invalid.
     #[error(transparent)]
     Params(#[from] crate::params::ParamError),

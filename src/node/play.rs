@@ -34,6 +34,61 @@ pub struct PlayOptions {
     pub clock_hz: Option<f64>,
 }
 
+/// A [`PlayOptions`] field out of its range.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("{field}: must be {rule}, got {value}")]
+pub struct InvalidPlayOption {
+    /// The field's name, e.g. `clock_hz`.
+    pub field: &'static str,
+    /// Its range, e.g. `> 0`.
+    pub rule: &'static str,
+    /// The value given.
+    pub value: f64,
+}
+
+impl PlayOptions {
+    /// Checks every field against its range (NaN is out of every range).
+    pub fn check(&self) -> Result<(), InvalidPlayOption> {
+        let require = |field, value, rule, ok: bool| {
+            ok.then_some(())
+                .ok_or(InvalidPlayOption { field, rule, value })
+        };
+        let positive = |v: f64| v.is_finite() && v > 0.0;
+        let non_negative = |v: f64| v.is_finite() && v >= 0.0;
+        require(
+            "rate",
+            self.rate,
+            "a finite number > 0",
+            positive(self.rate),
+        )?;
+        let wait_s = self.wait_for_subscriber_s;
+        require(
+            "wait_for_subscriber_s",
+            wait_s,
+            "a finite number >= 0 s",
+            non_negative(wait_s),
+        )?;
+        require(
+            "linger_s",
+            self.linger_s,
+            "a finite number >= 0 s",
+            non_negative(self.linger_s),
+        )?;
+        if let Some(hz) = self.clock_hz {
+            require(
+                "clock_hz",
+                hz,
+                "in (0, 10000] Hz",
+                positive(hz) && hz <= MAX_CLOCK_HZ,
+            )?;
+        }
+        Ok(())
+    }
+}
+
+/// The highest `/clock` rate accepted (Hz).
+pub const MAX_CLOCK_HZ: f64 = 10_000.0;
+
 impl Default for PlayOptions {
     fn default() -> Self {
         Self {
@@ -148,23 +203,7 @@ pub async fn play(
     args: &RosArgs,
     options: &PlayOptions,
 ) -> Result<PlayReport, NodeError> {
-    let bad = |what: &str, v: f64| NodeError::Dds(format!("invalid play option {what}: {v}"));
-    if !(options.rate.is_finite() && options.rate > 0.0) {
-        return Err(bad("rate (must be > 0)", options.rate));
-    }
-    for (what, v) in [
-        ("wait_for_subscriber_s", options.wait_for_subscriber_s),
-        ("linger_s", options.linger_s),
-    ] {
-        if !(v.is_finite() && v >= 0.0) {
-            return Err(bad(what, v));
-        }
-    }
-    if let Some(hz) = options.clock_hz {
-        if !(hz.is_finite() && hz > 0.0 && hz <= 10_000.0) {
-            return Err(bad("clock_hz (must be in (0, 10000])", hz));
-        }
-    }
+    options.check()?;
     let (context, domain_id) = context_from_env()?;
     let namespace = args.namespace.clone().unwrap_or_else(|| "/".to_string());
     let node_name = args.node_name(PLAYER_NODE_NAME).to_string();
