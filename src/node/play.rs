@@ -130,7 +130,7 @@ pub struct ClockReport {
     pub matched: bool,
 }
 
-/// Longest wait for a `/clock` subscriber once the detections' subscriber has matched.
+/// Longest wait for the `/clock` subscribers once the detections' subscriber has matched.
 const CLOCK_MATCH_WAIT: Duration = Duration::from_secs(2);
 /// Clock ticks at the held time between the clock's match and the first message.
 const CLOCK_LEAD_TICKS: usize = 3;
@@ -276,13 +276,16 @@ pub async fn play(
         }
     };
     if matched && clock.is_some() {
-        // A sim-time node must know the time before its first detection: wait (bounded) for
-        // a /clock subscriber too, then give it the held time for a few more ticks.
+        // A sim-time node must know the time before its first detection: wait (bounded)
+        // until /clock has as many subscribers as the detections (each sim-time node reads
+        // both; another clock reader must not end the wait for a node not matched yet), then
+        // give them the held time for a few more ticks.
         let until = Instant::now() + CLOCK_MATCH_WAIT;
+        let wanted = publisher.get_subscription_count(&node).max(1);
         while Instant::now() < until
             && clock
                 .as_ref()
-                .is_some_and(|c| c.publisher.get_subscription_count(&node) == 0)
+                .is_some_and(|c| c.publisher.get_subscription_count(&node) < wanted)
         {
             sleep_ticking(Instant::now() + Duration::from_millis(5), &mut clock).await?;
         }
