@@ -36,6 +36,12 @@ impl Time {
         }
     }
 
+    /// The time `ns` (ns) after the epoch, as a log time or [`crate::node::clock::unix_ns`]
+    /// gives it; beyond `i64` (year 2262) it saturates.
+    pub fn from_unix_ns(ns: u64) -> Self {
+        Self::from_nanos(i64::try_from(ns).unwrap_or(i64::MAX))
+    }
+
     /// Seconds since the epoch.
     pub fn as_secs_f64(&self) -> f64 {
         f64::from(self.sec) + f64::from(self.nanosec) * 1e-9

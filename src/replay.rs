@@ -164,13 +164,13 @@ pub fn recorded_config(
     let mut unknown = Vec::new();
     if let Some(recorded) = contents.parameters() {
         for (name, text) in recorded {
-            if base.get(name).is_none() && name != crate::params::USE_SIM_TIME {
-                unknown.push(name.clone());
-                continue;
-            }
             // The kernel is chosen per machine; use_sim_time names the clock that stamped
             // the log, and a replay runs on its own simulated clock.
             if name == "simulation.kernel" || name == crate::params::USE_SIM_TIME {
+                continue;
+            }
+            if base.get(name).is_none() {
+                unknown.push(name.clone());
                 continue;
             }
             let value = ParamValue::parse(text)?;
@@ -184,10 +184,6 @@ pub fn recorded_config(
 
 fn secs_to_ns(seconds: f64) -> u64 {
     (seconds * 1e9).round().clamp(0.0, u64::MAX as f64) as u64
-}
-
-fn stamp_of(log_time_ns: u64) -> Time {
-    Time::from_nanos(i64::try_from(log_time_ns).unwrap_or(i64::MAX))
 }
 
 /// The simulation's state: the advisor, the clock and what it issued.
@@ -209,7 +205,7 @@ impl Sim<'_> {
 
     fn emit(&mut self, advisories: Vec<SpeedAdvisory>, now_ns: u64) {
         for mut advisory in advisories {
-            advisory.header.stamp = stamp_of(now_ns);
+            advisory.header.stamp = Time::from_unix_ns(now_ns);
             self.out.push(TimedAdvisory {
                 log_time_ns: now_ns,
                 time_s: self.seconds(now_ns),
@@ -322,7 +318,7 @@ pub fn replay(
                 let advisories = sim.advisor.complete(result, done_s, options.job_time_s);
                 sim.emit(advisories, clock_ns);
                 for mut trace in sim.advisor.take_traces() {
-                    trace.header.stamp = stamp_of(clock_ns);
+                    trace.header.stamp = Time::from_unix_ns(clock_ns);
                     sim.traces.push((clock_ns, trace));
                 }
             }

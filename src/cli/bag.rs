@@ -13,7 +13,7 @@ use speed_advisor::params::{Config, PARAMETERS};
 use speed_advisor::replay;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
-use std::time::{Duration, SystemTime, UNIX_EPOCH};
+use std::time::Duration;
 
 /// Arguments of `bag`.
 #[derive(Debug, Args)]
@@ -218,12 +218,6 @@ fn bags_of(path: &Path) -> Result<Vec<PathBuf>> {
     Ok(runs)
 }
 
-fn wall_ns() -> u64 {
-    SystemTime::now()
-        .duration_since(UNIX_EPOCH)
-        .map_or(0, |d| d.as_nanos() as u64)
-}
-
 /// Round `i` of the demo, with stamp `t_ns`. tests/mcap/test_mcap_logs.py checks these
 /// values field by field: keep the two in step.
 fn demo_round(
@@ -236,7 +230,7 @@ fn demo_round(
     Option<DiagnosticArray>,
 ) {
     // Exact split of the log time, so that a reader can compare stamp and log time.
-    let stamp = Time::from_nanos(i64::try_from(t_ns).unwrap_or(i64::MAX));
+    let stamp = Time::from_unix_ns(t_ns);
     let header = Header {
         stamp,
         frame_id: "base_link".to_string(),
@@ -336,7 +330,7 @@ fn write_demo(args: &DemoArgs) -> Result<ExitCode> {
         if args.simulated_clock {
             1_700_000_000_000_000_000 + i * 100_000_000
         } else {
-            wall_ns()
+            speed_advisor::node::clock::unix_ns()
         }
     };
     let mut log = RunLog::create(&options, &parameters_of(&Config::default()), clock(0))

@@ -97,11 +97,10 @@ impl Clock {
 
     /// ROS time now, as a message stamp.
     pub fn stamp(&self) -> Time {
-        let nanos = match self.ros.get() {
-            Some(clock) => clock.now().to_nanos(),
-            None => system_ns(),
-        };
-        Time::from_nanos(nanos)
+        match self.ros.get() {
+            Some(clock) => Time::from_nanos(clock.now().to_nanos()),
+            None => Time::from_unix_ns(unix_ns()),
+        }
     }
 
     /// The advisor's time now (s since the node started, on the running clock).
@@ -121,12 +120,13 @@ impl Clock {
     }
 }
 
-/// The system clock (ns since the Unix epoch).
-fn system_ns() -> i64 {
+/// The system clock (ns since the Unix epoch): the run log's log times, and ROS time before
+/// the node exists.
+pub fn unix_ns() -> u64 {
     let since = std::time::SystemTime::now()
         .duration_since(std::time::UNIX_EPOCH)
         .unwrap_or_default();
-    i64::try_from(since.as_nanos()).unwrap_or(i64::MAX)
+    u64::try_from(since.as_nanos()).unwrap_or(u64::MAX)
 }
 
 #[cfg(test)]
@@ -202,7 +202,7 @@ mod tests {
         let b = c.now_s();
         assert!(b - a >= 0.019, "{a} {b}");
         let stamp = c.stamp().as_secs_f64();
-        let system = system_ns() as f64 * 1e-9;
+        let system = unix_ns() as f64 * 1e-9;
         assert!((system - stamp).abs() < 1.0, "{stamp} {system}");
     }
 }

@@ -24,6 +24,7 @@ use crate::advisor::{Advisor, AdvisorSettings, Lane, SettingsError, Stats};
 use crate::bag::LogTopics;
 use crate::msgs::{self, OptimiserTrace, SpeedAdvisory, SpeedBump, Time, TopicQos};
 use crate::params::{Config, ParamSpec, ParamType, ParamValue, Rule};
+use clock::unix_ns;
 use diagnostics::{advisor_status, DiagnosticArray};
 use futures::StreamExt;
 use ros2_client::log::LogLevel;
@@ -175,14 +176,6 @@ impl Log {
         };
         log::log!(target: "speed_advisor::node", level, "{msg}");
     }
-}
-
-/// Wall-clock time for the run log (ns since the Unix epoch).
-fn unix_ns() -> u64 {
-    let since = std::time::SystemTime::now()
-        .duration_since(std::time::UNIX_EPOCH)
-        .unwrap_or_default();
-    u64::try_from(since.as_nanos()).unwrap_or(u64::MAX)
 }
 
 /// Says on rosout what the run log's recorder reports.
