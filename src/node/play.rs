@@ -13,8 +13,11 @@ use crate::msgs::SpeedBump;
 use ros2_client::builtin_interfaces::Time;
 use ros2_client::rosgraph_msgs::Clock;
 use ros2_client::{MessageTypeName, NodeName, NodeOptions, Publisher, QosProfile};
+use std::sync::Arc;
 use std::time::Duration;
-use tokio::time::Instant;
+use tokio::sync::watch;
+use tokio::task::JoinHandle;
+use tokio::time::{Instant, MissedTickBehavior};
 
 /// The player's default node name.
 pub const PLAYER_NODE_NAME: &str = "speed_advisor_replay";
@@ -133,65 +136,59 @@ pub struct ClockReport {
 /// Longest wait for the `/clock` subscribers once the detections' subscriber has matched.
 const CLOCK_MATCH_WAIT: Duration = Duration::from_secs(2);
 /// Clock ticks at the held time between the clock's match and the first message.
-const CLOCK_LEAD_TICKS: usize = 3;
+const CLOCK_LEAD_TICKS: u32 = 3;
 
-/// The `/clock` output: the recorded time `first_ns` until playing starts at `start`, then
-/// advancing at `rate`, published every `period`.
-struct ClockOut {
-    publisher: Publisher<Clock>,
-    topic: String,
-    ticks: usize,
-    last_ns: u64,
-    matched: bool,
+/// What the `/clock` task publishes: the phases in order; dropping the sender stops it.
+#[derive(Clone, Copy, Debug, PartialEq)]
+enum ClockPhase {
+    /// The first message's time, while the player waits.
+    Held,
+    /// The recorded time, advancing at the playback rate from this instant.
+    Playing(Instant),
+}
+
+/// The `/clock` task: publishes every `period` (ticks missed while busy are skipped, not
+/// caught up) the recorded time of `phase`, from `first_ns` at `rate`, until the phase's
+/// sender is dropped. Returns how many it published and the last time (ns).
+async fn publish_clock(
+    publisher: Arc<Publisher<Clock>>,
     period: Duration,
-    next: Instant,
     first_ns: u64,
     rate: f64,
-    start: Option<Instant>,
-}
-
-impl ClockOut {
-    /// The recorded time at `now` (ns).
-    fn time_ns(&self, now: Instant) -> u64 {
-        let played_ns = self.start.map_or(0.0, |start| {
-            now.saturating_duration_since(start).as_secs_f64() * 1e9 * self.rate
-        });
-        self.first_ns.saturating_add(played_ns as u64)
-    }
-
-    /// Publishes the time if a tick is due at `now`; the next tick one period on (ticks
-    /// missed while busy are skipped, not caught up).
-    fn tick(&mut self, now: Instant) -> Result<(), NodeError> {
-        if now < self.next {
-            return Ok(());
+    mut phase: watch::Receiver<ClockPhase>,
+) -> Result<(usize, u64), NodeError> {
+    let mut interval = tokio::time::interval(period);
+    interval.set_missed_tick_behavior(MissedTickBehavior::Skip);
+    let (mut ticks, mut last_ns) = (0, first_ns);
+    loop {
+        tokio::select! {
+            _ = interval.tick() => {}
+            changed = phase.changed() => match changed {
+                Ok(()) => continue,
+                Err(_) => return Ok((ticks, last_ns)),
+            },
         }
-        let time_ns = self.time_ns(now);
-        let nanos = i64::try_from(time_ns).unwrap_or(i64::MAX);
-        self.publisher
+        let played_ns = match *phase.borrow() {
+            ClockPhase::Held => 0.0,
+            ClockPhase::Playing(start) => start.elapsed().as_secs_f64() * 1e9 * rate,
+        };
+        last_ns = first_ns.saturating_add(played_ns as u64);
+        publisher
             .publish(Clock {
-                clock: Time::from_nanos(nanos),
+                clock: Time::from_nanos(i64::try_from(last_ns).unwrap_or(i64::MAX)),
             })
             .map_err(|e| NodeError::Dds(format!("cannot publish /clock: {e:?}")))?;
-        self.next = (self.next + self.period).max(now);
-        self.ticks += 1;
-        self.last_ns = time_ns;
-        Ok(())
+        ticks += 1;
     }
 }
 
-/// Sleeps until `until`, publishing the clock's ticks meanwhile (if there is one).
-async fn sleep_ticking(until: Instant, clock: &mut Option<ClockOut>) -> Result<(), NodeError> {
-    loop {
-        let now = Instant::now();
-        if let Some(c) = clock.as_mut() {
-            c.tick(now)?;
-        }
-        if now >= until {
-            return Ok(());
-        }
-        let wake = clock.as_ref().map_or(until, |c| c.next.min(until));
-        tokio::time::sleep_until(wake).await;
-    }
+/// The running `/clock` output.
+struct ClockOut {
+    publisher: Arc<Publisher<Clock>>,
+    topic: String,
+    period: Duration,
+    phase: watch::Sender<ClockPhase>,
+    task: JoinHandle<Result<(usize, u64), NodeError>>,
 }
 
 /// Publishes `bumps` (log time in ns, message) on `input_topic` (the node's
@@ -227,7 +224,7 @@ pub async fn play(
         .create_publisher::<SpeedBump>(&topic, None)
         .map_err(dds)?;
     let first_ns = bumps.first().map_or(0, |(t, _)| *t);
-    let mut clock = match options.clock_hz {
+    let clock = match options.clock_hz {
         Some(hz) => {
             // rclcpp's ClockQoS, as the bag player's: best effort, volatile, keep last 1.
             let qos = QosProfile::subscription_default();
@@ -239,17 +236,22 @@ pub async fn play(
                     &qos,
                 )
                 .map_err(dds)?;
-            Some(ClockOut {
-                publisher: node.create_publisher(&topic, Some(qos)).map_err(dds)?,
-                topic: clock_topic.to_string(),
-                ticks: 0,
-                last_ns: first_ns,
-                matched: false,
-                period: Duration::from_secs_f64(1.0 / hz),
-                next: Instant::now(),
+            let publisher = Arc::new(node.create_publisher(&topic, Some(qos)).map_err(dds)?);
+            let period = Duration::from_secs_f64(1.0 / hz);
+            let (phase, phase_rx) = watch::channel(ClockPhase::Held);
+            let task = tokio::spawn(publish_clock(
+                Arc::clone(&publisher),
+                period,
                 first_ns,
-                rate: options.rate,
-                start: None,
+                options.rate,
+                phase_rx,
+            ));
+            Some(ClockOut {
+                publisher,
+                topic: clock_topic.to_string(),
+                period,
+                phase,
+                task,
             })
         }
         None => None,
@@ -257,72 +259,61 @@ pub async fn play(
     let spinner = node.spinner().map_err(dds)?;
     let spin_task = tokio::spawn(spinner.spin());
 
-    let deadline = Instant::now() + Duration::from_secs_f64(options.wait_for_subscriber_s);
-    let matched = {
-        let subscribed = publisher.wait_for_subscription(&node);
-        tokio::pin!(subscribed);
-        loop {
-            // The clock holds at the first message's time while the player waits.
-            let wake = clock.as_ref().map_or(deadline, |c| c.next.min(deadline));
-            tokio::select! {
-                _ = &mut subscribed => break true,
-                _ = tokio::time::sleep_until(wake) => {
-                    if Instant::now() >= deadline {
-                        break false;
-                    }
-                    sleep_ticking(Instant::now(), &mut clock).await?;
-                }
+    let wait = Duration::from_secs_f64(options.wait_for_subscriber_s);
+    let matched = tokio::time::timeout(wait, publisher.wait_for_subscription(&node))
+        .await
+        .is_ok();
+    let clock_matched = match &clock {
+        Some(c) if matched => {
+            // A sim-time node must know the time before its first detection: wait (bounded)
+            // until /clock has as many subscribers as the detections (each sim-time node
+            // reads both; another clock reader must not end the wait for a node not matched
+            // yet), then give them the held time for a few more ticks.
+            let until = Instant::now() + CLOCK_MATCH_WAIT;
+            let wanted = publisher.get_subscription_count(&node).max(1);
+            while Instant::now() < until && c.publisher.get_subscription_count(&node) < wanted {
+                tokio::time::sleep(Duration::from_millis(5)).await;
             }
+            let clock_matched = c.publisher.get_subscription_count(&node) > 0;
+            tokio::time::sleep(c.period * CLOCK_LEAD_TICKS).await;
+            clock_matched
         }
+        _ => false,
     };
-    if matched && clock.is_some() {
-        // A sim-time node must know the time before its first detection: wait (bounded)
-        // until /clock has as many subscribers as the detections (each sim-time node reads
-        // both; another clock reader must not end the wait for a node not matched yet), then
-        // give them the held time for a few more ticks.
-        let until = Instant::now() + CLOCK_MATCH_WAIT;
-        let wanted = publisher.get_subscription_count(&node).max(1);
-        while Instant::now() < until
-            && clock
-                .as_ref()
-                .is_some_and(|c| c.publisher.get_subscription_count(&node) < wanted)
-        {
-            sleep_ticking(Instant::now() + Duration::from_millis(5), &mut clock).await?;
-        }
-        if let Some(c) = clock.as_mut() {
-            c.matched = c.publisher.get_subscription_count(&node) > 0;
-        }
-        for _ in 0..CLOCK_LEAD_TICKS {
-            let next = clock.as_ref().map_or_else(Instant::now, |c| c.next);
-            sleep_ticking(next, &mut clock).await?;
-        }
-    }
     let t0 = Instant::now();
-    if let Some(c) = clock.as_mut() {
-        c.start = Some(t0);
+    if let Some(c) = &clock {
+        // The task ends only by an error, which ending the play reports.
+        let _ = c.phase.send(ClockPhase::Playing(t0));
     }
     let mut published = 0;
     for (log_ns, bump) in bumps {
         let offset_s = log_ns.saturating_sub(first_ns) as f64 * 1e-9 / options.rate;
-        sleep_ticking(t0 + Duration::from_secs_f64(offset_s), &mut clock).await?;
+        tokio::time::sleep_until(t0 + Duration::from_secs_f64(offset_s)).await;
         publisher
             .async_publish(bump.clone())
             .await
             .map_err(|e| NodeError::Dds(format!("cannot publish a SpeedBump: {e:?}")))?;
         published += 1;
     }
-    sleep_ticking(
-        Instant::now() + Duration::from_secs_f64(options.linger_s),
-        &mut clock,
-    )
-    .await?;
-    let clock = clock.map(|c| ClockReport {
-        topic: c.topic,
-        ticks: c.ticks,
-        first_ns,
-        last_ns: c.last_ns,
-        matched: c.matched,
-    });
+    tokio::time::sleep(Duration::from_secs_f64(options.linger_s)).await;
+    let clock = match clock {
+        Some(ClockOut {
+            phase, task, topic, ..
+        }) => {
+            drop(phase);
+            let (ticks, last_ns) = task
+                .await
+                .map_err(|e| NodeError::Dds(format!("the /clock task failed: {e}")))??;
+            Some(ClockReport {
+                topic,
+                ticks,
+                first_ns,
+                last_ns,
+                matched: clock_matched,
+            })
+        }
+        None => None,
+    };
     drop(publisher);
     // Dropping the node stops its spinner (stop_spinner() first would make the drop's own
     // stop signal fail on the closed channel, an ERROR record at every shutdown).
