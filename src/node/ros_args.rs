@@ -271,6 +271,15 @@ mod tests {
         RosArgs::parse(args, "speed_advisor")
     }
 
+    /// A parameters file holding `yaml`, in a directory removed with the guard.
+    fn params_file(yaml: &str) -> (tempfile::TempDir, String) {
+        let dir = tempfile::tempdir().unwrap();
+        let file = dir.path().join("p.yaml");
+        std::fs::write(&file, yaml).unwrap();
+        let path = file.to_str().unwrap().to_string();
+        (dir, path)
+    }
+
     #[test]
     fn params_remaps_and_sections() {
         let a = parse(&[
@@ -391,16 +400,11 @@ mod tests {
 
     #[test]
     fn a_params_file_section_for_the_namespaced_node_is_read() {
-        let dir = std::env::temp_dir().join(format!("ros_args_ns_test_{}", std::process::id()));
-        std::fs::create_dir_all(&dir).unwrap();
-        let file = dir.join("p.yaml");
-        std::fs::write(
-            &file,
+        let (_dir, path) = params_file(
             "/car/speed_advisor:\n  ros__parameters:\n    node:\n      max_count: 11\n\
              /bus/speed_advisor:\n  ros__parameters:\n    node:\n      max_count: 13\n",
-        )
-        .unwrap();
-        let f = file.to_str().unwrap();
+        );
+        let f = path.as_str();
         let count = |args: &[&str]| {
             parse(args)
                 .unwrap()
@@ -422,21 +426,15 @@ mod tests {
             count(&["--ros-args", "--params-file", f]),
             Config::default().node.max_count
         );
-        std::fs::remove_dir_all(&dir).ok();
     }
 
     #[test]
     fn use_sim_time_is_read_as_rcl_reads_it_and_left_out_of_the_config() {
-        let dir = std::env::temp_dir().join(format!("ros_args_sim_{}", std::process::id()));
-        std::fs::create_dir_all(&dir).unwrap();
-        let file = dir.join("p.yaml");
         // As launch_ros writes a launch's use_sim_time for every node.
-        std::fs::write(
-            &file,
+        let (_dir, path) = params_file(
             "/**:\n  ros__parameters:\n    use_sim_time: true\n    node:\n      max_count: 11\n",
-        )
-        .unwrap();
-        let f = file.to_str().unwrap();
+        );
+        let f = path.as_str();
         let sim = |args: &[&str]| parse(args).unwrap().use_sim_time("speed_advisor");
         assert!(!sim(&[]).unwrap());
         assert!(sim(&["--ros-args", "-p", "use_sim_time:=true"]).unwrap());
@@ -464,16 +462,12 @@ mod tests {
                 "parameter 'use_sim_time' must be bool, got integer 1"
             );
         }
-        std::fs::remove_dir_all(&dir).ok();
     }
 
     #[test]
     fn later_sources_win_and_files_are_read() {
-        let dir = std::env::temp_dir().join(format!("ros_args_test_{}", std::process::id()));
-        std::fs::create_dir_all(&dir).unwrap();
-        let file = dir.join("p.yaml");
-        std::fs::write(&file, "speed_advisor:\n  ros__parameters:\n    node:\n      max_count: 11\n      max_height_m: 0.2\n").unwrap();
-        let f = file.to_str().unwrap();
+        let (_dir, path) = params_file("speed_advisor:\n  ros__parameters:\n    node:\n      max_count: 11\n      max_height_m: 0.2\n");
+        let f = path.as_str();
         let a = parse(&["--ros-args", "--params-file", f, "-p", "node.max_count:=12"]).unwrap();
         let c = a.apply(&Config::default(), "speed_advisor").unwrap();
         assert_eq!((c.node.max_count, c.node.max_height_m), (12, 0.2));
@@ -485,6 +479,5 @@ mod tests {
                 .max_count,
             11
         );
-        std::fs::remove_dir_all(&dir).ok();
     }
 }
