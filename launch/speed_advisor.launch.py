@@ -1,14 +1,16 @@
 """ROS 2 launch file for the speed-advisor node.
 
-    ros2 launch launch/speed_advisor.launch.py
+    ros2 launch speed_advisor speed_advisor.launch.py      # installed by colcon
+    ros2 launch launch/speed_advisor.launch.py             # from the repository
     ros2 launch launch/speed_advisor.launch.py \
         bump_topic:=/perception/speed_bumps road_speed_limit_mps:=8.33
 
 Arguments (all optional):
-- `executable`: the speed-advisor binary; default target/release/speed-advisor of this
-  repository (build it first with `cargo build --release`). The node is a plain executable,
-  not installed in an ament package, so it is started by path.
-- `params_file`: ROS 2 parameters file; default params/default.yaml.
+- `executable`: the speed-advisor binary. Default: installed by colcon (the package
+  `speed_advisor`, ament/), `<prefix>/lib/speed_advisor/speed-advisor`; run from the
+  repository, its target/release/speed-advisor (build it first with `cargo build --release`).
+- `params_file`: ROS 2 parameters file; default params/default.yaml (installed:
+  `<prefix>/share/speed_advisor/params/default.yaml`).
 - `bump_topic`, `advisory_topic`: remaps of the SpeedBump input (`/speed_bump`) and the
   SpeedAdvisory output (`/speed_advisory`).
 - `road_speed_limit_mps`: `node.road_speed_limit_mps` (m/s), over the file's value when given;
@@ -28,8 +30,22 @@ from launch.actions import DeclareLaunchArgument, OpaqueFunction
 from launch.substitutions import LaunchConfiguration
 from launch_ros.actions import Node
 
-# The repository root: this file is launch/speed_advisor.launch.py.
-REPO = Path(__file__).resolve().parents[1]
+
+def default_paths(launch_file):
+    """The binary and the parameters file that go with `launch_file` (a path): installed by
+    colcon, `<prefix>/share/speed_advisor/launch/` (ament/CMakeLists.txt), or in the
+    repository, `launch/`.
+
+    Not resolved: under `colcon build --symlink-install` the installed file is a link into
+    the repository, and the installed binary and parameters are the ones to use."""
+    share = launch_file.parent.parent
+    if share.name == "speed_advisor" and share.parent.name == "share":
+        prefix = share.parent.parent
+        return prefix / "lib" / "speed_advisor" / "speed-advisor", share / "params" / "default.yaml"
+    return share / "target" / "release" / "speed-advisor", share / "params" / "default.yaml"
+
+
+EXECUTABLE, PARAMS_FILE = default_paths(Path(__file__).absolute())
 
 
 def node_parameters(params_file, road_speed_limit_mps, use_sim_time=""):
@@ -61,7 +77,7 @@ def launch_node(context):
 
     return [
         Node(
-            # No package: the node is started by path (launch_ros runs `executable` as given).
+            # By path (launch_ros runs `executable` as given), installed or not.
             executable=value("executable"),
             name="speed_advisor",
             # `run` is the node's subcommand; launch_ros appends --ros-args and what follows.
@@ -85,12 +101,12 @@ def generate_launch_description():
     args = [
         DeclareLaunchArgument(
             "executable",
-            default_value=str(REPO / "target" / "release" / "speed-advisor"),
+            default_value=str(EXECUTABLE),
             description="path of the speed-advisor binary",
         ),
         DeclareLaunchArgument(
             "params_file",
-            default_value=str(REPO / "params" / "default.yaml"),
+            default_value=str(PARAMS_FILE),
             description="ROS 2 parameters file (section speed_advisor: ros__parameters:)",
         ),
         DeclareLaunchArgument(

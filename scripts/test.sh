@@ -22,7 +22,7 @@ python3 -c 'import venv, ensurepip' 2>/dev/null || need+=(python3-venv)
 # The ROS 2 build toolchain for tests/ros2/ and Fast DDS for tests/dds/ (Debian 12 packages).
 for pkg in cmake g++ ament-cmake rosidl-core python3-rosidl rosidl-generator-c-cpp rosidl-tools \
     librosidl-runtime-c-cpp-dev librosidl-typesupport-introspection-c-cpp-dev colcon \
-    python3-colcon-core python3-colcon-cmake python3-colcon-ros \
+    python3-colcon-core python3-colcon-cmake python3-colcon-ros python3-ament-index \
     libfastrtps-dev libfastcdr-dev; do
   [ "$(dpkg-query -W -f='${Status}' "$pkg" 2>/dev/null)" = "install ok installed" ] || need+=("$pkg")
 done

@@ -88,6 +88,24 @@ def test_launch_file_declares_what_its_docs_use(launch_file):
     assert Path(declared["params_file"]).is_file()
 
 
+def test_defaults_are_the_installed_files_once_installed(launch_file, tmp_path):
+    # Where ament/CMakeLists.txt installs the launch file, the binary and the parameters
+    # (tests/ros2/build_check.sh loads the installed copy and checks these files exist).
+    prefix = tmp_path / "install"
+    installed = prefix / "share" / "speed_advisor" / "launch" / "speed_advisor.launch.py"
+    executable, params = launch_file.default_paths(installed)
+    assert executable == prefix / "lib" / "speed_advisor" / "speed-advisor"
+    assert params == prefix / "share" / "speed_advisor" / "params" / "default.yaml"
+    # Run from the repository: its release build and its parameters file.
+    executable, params = launch_file.default_paths(LAUNCH)
+    assert executable == ROOT / "target" / "release" / "speed-advisor"
+    assert params == ROOT / "params" / "default.yaml"
+    # Anywhere else named launch/ is a checkout of the repository.
+    checkout = tmp_path / "speed_advisor"
+    executable, _ = launch_file.default_paths(checkout / "launch" / "speed_advisor.launch.py")
+    assert executable == checkout / "target" / "release" / "speed-advisor"
+
+
 def test_the_node_is_started_as_docs_ros2_md_says(launch_file):
     declared, node = launch(launch_file)
     assert node["name"] == "speed_advisor"

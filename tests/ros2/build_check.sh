@@ -1,14 +1,21 @@
 #!/usr/bin/env bash
-# Builds the interface package speed_advisor_msgs (msg/) with the real ROS 2 toolchain
-# (Debian 12's ament_cmake, rosidl, colcon) and checks what it generates:
-#   1. colcon builds the stand-ins under tests/ros2/standins/ (builtin_interfaces, std_msgs,
-#      rosidl_default_generators, rosidl_default_runtime: not in Debian) and msg/ in a
-#      temporary workspace, then (after step 2) the C++ consumer tests/ros2/check_msgs/;
+# Builds the repository's two ROS 2 packages with the real ROS 2 toolchain (Debian 12's
+# ament_cmake, rosidl, colcon) as a user would, the repository linked into a workspace's src/,
+# and checks what they install:
+#   1. colcon finds exactly the packages speed_advisor_msgs (msg/) and speed_advisor (ament/)
+#      in the repository (tests/ holds a COLCON_IGNORE), and builds the stand-ins under
+#      tests/ros2/standins/ (builtin_interfaces, std_msgs, rosidl_default_generators,
+#      rosidl_default_runtime: not in Debian) and speed_advisor_msgs;
 #   2. the C and C++ headers of every message in msg/ exist and compile (-fsyntax-only);
 #   3. `rosidl translate` parses every .msg;
-#   4. the consumer's members, from the C++ introspection type support, are the fields of
-#      each .msg file, in order;
-#   5. the consumer fills a SpeedBump and prints it with to_yaml: the output is checked.
+#   4. the C++ consumer tests/ros2/check_msgs/ sees the members, from the C++ introspection
+#      type support, as the fields of each .msg file, in order;
+#   5. it fills a SpeedBump and prints it with to_yaml: the output is checked;
+#   6. colcon builds speed_advisor (cargo build: nothing to compile after scripts/test.sh's
+#      build): its version is the crate's, the installed binary is cargo's, the ament index
+#      finds the node where `ros2 run speed_advisor speed_advisor` looks, the installed
+#      launch file's defaults are the installed binary and parameters, and the node started
+#      that way (in a private network namespace) comes up and stops cleanly on SIGTERM.
 # Exits non-zero with a message on the first failure.
 #   usage: tests/ros2/build_check.sh [WORKSPACE]   (default: a temporary directory, removed)
 set -euo pipefail
@@ -24,7 +31,7 @@ unset PYTHONPATH PYTHONHOME VIRTUAL_ENV
 fail() { echo "build_check: FAILED: $*" >&2; exit 1; }
 step() { echo "build_check: $*"; }
 
-for tool in colcon rosidl cmake gcc g++; do
+for tool in colcon rosidl cmake gcc g++ cargo unshare ip; do
   command -v "$tool" >/dev/null || fail "$tool not found (scripts/test.sh installs the ROS 2 build packages)"
 done
 
@@ -52,7 +59,8 @@ fields() {
 }
 
 cp -r "$here/standins/." "$ws/src/"
-cp -r "$root/msg" "$ws/src/$package"
+# The repository itself, as a user clones it into a workspace.
+ln -s "$root" "$ws/src/speed-advisor"
 cp -r "$here/check_msgs" "$ws/src/check_msgs"
 {
   echo "// Written by tests/ros2/build_check.sh: one print_members call per message of msg/."
@@ -79,8 +87,13 @@ build() {
     fail "colcon build $* (full log: $ws/colcon.log)"
   fi
 }
+step "colcon finds the repository's packages: speed_advisor_msgs and speed_advisor"
+found=$(colcon --log-base /dev/null list --names-only --base-paths "$root" | sort | tr '\n' ' ')
+[ "$found" = "speed_advisor speed_advisor_msgs " ] ||
+  fail "colcon list in $root: '$found' (is tests/COLCON_IGNORE there?)"
+
 step "colcon build: stand-ins and $package (${#messages[@]} messages: ${messages[*]}) in $ws"
-build --packages-skip speed_advisor_msgs_check
+build --packages-skip speed_advisor_msgs_check speed_advisor
 install="$ws/install"
 include="$install/include/$package/$package/msg"
 
@@ -157,5 +170,55 @@ done <<<"$want"
 keys=$(awk -F: '/^[a-z_0-9]+:/ { printf " %s", $1 }' <<<"$yaml")
 [ "$keys" = "$(fields "$root/msg/SpeedBump.msg")" ] ||
   fail "to_yaml keys '$keys' are not the SpeedBump fields '$(fields "$root/msg/SpeedBump.msg")'"
+
+step "colcon build: the node package speed_advisor (ament/, cargo build --release)"
+build --packages-select speed_advisor
+lib="$install/lib/speed_advisor"
+share="$install/share/speed_advisor"
+binary="${CARGO_TARGET_DIR:-$root/target}/release/speed-advisor"
+cmp -s "$lib/speed-advisor" "$binary" || fail "$lib/speed-advisor is not cargo's $binary"
+version=$(sed -n 's:.*<version>\(.*\)</version>.*:\1:p' "$share/package.xml")
+[ "$("$lib/speed-advisor" --version)" = "speed-advisor $version" ] ||
+  fail "package.xml version $version is not the crate's ($("$lib/speed-advisor" --version))"
+
+step "the ament index finds the node as ros2 run does, and the launch file's defaults"
+# ros2 run PACKAGE EXECUTABLE runs <get_package_prefix(PACKAGE)>/lib/PACKAGE/EXECUTABLE.
+node=$(AMENT_PREFIX_PATH="$install" python3 -c '
+import os
+from ament_index_python.packages import get_package_prefix
+print(os.path.join(get_package_prefix("speed_advisor"), "lib", "speed_advisor", "speed_advisor"))
+') || fail "ament_index_python: no package speed_advisor in $install"
+[ -x "$node" ] || fail "$node: not an executable"
+# The installed launch file, loaded as `ros2 launch speed_advisor speed_advisor.launch.py`
+# finds it (launch and launch_ros, not in Debian, stood in for: only its defaults are read).
+defaults=$(AMENT_PREFIX_PATH="$install" python3 -c '
+import importlib.util, os, sys, types
+from ament_index_python.packages import get_package_share_directory
+for name in ("launch", "launch.actions", "launch.substitutions", "launch_ros", "launch_ros.actions"):
+    module = types.ModuleType(name)
+    module.__getattr__ = lambda attribute: object
+    sys.modules[name] = module
+path = os.path.join(get_package_share_directory("speed_advisor"), "launch", "speed_advisor.launch.py")
+spec = importlib.util.spec_from_file_location("speed_advisor_launch", path)
+launch = importlib.util.module_from_spec(spec)
+spec.loader.exec_module(launch)
+print(launch.EXECUTABLE)
+print(launch.PARAMS_FILE)
+') || fail "the installed launch file does not load"
+[ "$defaults" = "$lib/speed-advisor
+$share/params/default.yaml" ] || fail "the installed launch file's defaults are not the installed files:
+$defaults"
+
+step "the installed node starts, is ready, and stops on SIGTERM (private network namespace)"
+# Only loopback exists in the namespace; the node writes no run log (empty log directory).
+out=$(NODE="$node" PARAMS="$share/params/default.yaml" unshare -n sh -c '
+  ip link set lo up && ip link set lo multicast on && ip route add 224.0.0.0/4 dev lo &&
+  exec timeout --preserve-status -s TERM 3 "$NODE" --ros-args --params-file "$PARAMS" \
+    -p node.log_directory:=' 2>&1) || fail "the node exited with status $?:
+$out"
+grep -q "ready on domain" <<<"$out" || fail "the node never said it was ready:
+$out"
+grep -q "SIGTERM: shutting down" <<<"$out" || fail "the node did not stop on SIGTERM:
+$out"
 
 step "passed"
