@@ -145,6 +145,7 @@ class ParameterValue_(IdlStruct, typename="rcl_interfaces::msg::dds_::ParameterV
 
 
 # rcl_interfaces ParameterType values.
+PARAMETER_BOOL = 1
 PARAMETER_DOUBLE = 3
 PARAMETER_STRING = 4
 
@@ -341,6 +342,23 @@ def wait_for_discovery(node: subprocess.Popen, writers=(), readers=(), timeout_s
             raise DiscoveryError(f"node exited early with {node.returncode}")
         time.sleep(0.05)
     raise DiscoveryError(f"DDS discovery failed: {what} did not match within {timeout_s:g} s")
+
+
+def call_service(writer, reader, request, client_id: int, seq: int, timeout_s: float = 5.0):
+    """Sends `request` (a request of the rmw_cyclonedds form: `guid`, `seq`, then the ROS
+    fields) with the header (client_id, seq) and waits, bounded in time, for the reply that
+    echoes it. Returns (that reply or None, the headers of the other replies taken meanwhile)."""
+    request.guid, request.seq = client_id, seq
+    writer.write(request)
+    others = []
+    until = time.monotonic() + timeout_s
+    while time.monotonic() < until:
+        for r in reader.take(10):
+            if r.guid == client_id and r.seq == seq:
+                return r, others
+            others.append({"guid": r.guid, "seq": r.seq})
+        time.sleep(0.01)
+    return None, others
 
 
 def start_node(binary: str, ros_args: list[str], log_path: str) -> subprocess.Popen:

@@ -19,7 +19,7 @@ import sys
 import time
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-from rosdds import (stop_node, DiscoveryError, wait_for_discovery, CYCLONE_CONFIG, PARAMETER_DOUBLE, PARAMETER_STRING, STATUS,  # noqa: E402
+from rosdds import (call_service, stop_node, DiscoveryError, wait_for_discovery, CYCLONE_CONFIG, PARAMETER_DOUBLE, PARAMETER_STRING, STATUS,  # noqa: E402
                     DescribeParametersReplyCyclone_, DescribeParametersRequestCyclone_, GetParametersReplyCyclone_, GetParametersRequestCyclone_, Parameter_,
                     ParameterEvent_, ParameterValue_, SetParametersReplyCyclone_,
                     SetParametersRequestCyclone_, SpeedAdvisory_, SpeedBump_,
@@ -110,21 +110,9 @@ def call(kind, writer, reader, request, timeout_s=5.0):
     """Sends one request with the next sequence number; the reply echoing its header, or None."""
     global seq
     seq += 1
-    request.guid, request.seq = CLIENT_ID, seq
-    writer.write(request)
-    entry = {"kind": kind, "seq": seq, "reply": None, "other_replies": []}
+    reply, others = call_service(writer, reader, request, CLIENT_ID, seq, timeout_s)
+    entry = {"kind": kind, "seq": seq, "reply": reply, "other_replies": others}
     result["calls"].append(entry)
-    until = time.monotonic() + timeout_s
-    while time.monotonic() < until:
-        for r in reader.take(10):
-            if r.guid == CLIENT_ID and r.seq == seq:
-                entry["reply"] = r
-            else:
-                entry["other_replies"].append({"guid": r.guid, "seq": r.seq})
-        if entry["reply"] is not None:
-            break
-        time.sleep(0.01)
-    reply = entry["reply"]
     if kind.startswith("get") and reply is not None:
         entry["reply"] = [value_of(v) for v in reply.values]
     elif kind.startswith("set") and reply is not None:

@@ -4,7 +4,10 @@ with `use_sim_time:=true` and the velocity-limit output on; a Cyclone writer pub
 last 1), held at 1000 s, then moved on. A Cyclone "perception" writer detects one field far
 away until the advice has settled, then once 10 m ahead, and then no more: the node must
 dead-reckon the car on the simulated clock (standing still while it holds, past the field once
-it has moved on) and stamp every message with it. Prints one JSON object with what it saw.
+it has moved on) and stamp every message with it. Then a Cyclone client sets `use_sim_time`
+to false at run time (the set_parameters service, rmw_cyclonedds's form), as `ros2 param set`
+does, while /clock goes on: a second field's advice must carry the system clock's stamps.
+Prints one JSON object with what it saw.
 
     usage: scenario_sim_time.py NODE_BINARY LOG_PATH
 Every wait is bounded; the node is stopped with SIGTERM at the end."""
@@ -16,7 +19,10 @@ import sys
 import time
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-from rosdds import stop_node, DiscoveryError, wait_for_discovery, CYCLONE_CONFIG, STATUS, SpeedAdvisory_, SpeedBump_, Time_, Clock_, VelocityLimit_, VelocityLimitClearCommand_, LIMIT_TOPIC, CLEAR_TOPIC, assert_in_private_netns, start_node  # noqa: E402
+from rosdds import (call_service, stop_node, DiscoveryError, wait_for_discovery, CYCLONE_CONFIG, STATUS,  # noqa: E402
+                    SpeedAdvisory_, SpeedBump_, Time_, Clock_, VelocityLimit_, VelocityLimitClearCommand_,
+                    LIMIT_TOPIC, CLEAR_TOPIC, PARAMETER_BOOL, Parameter_, ParameterValue_,
+                    SetParametersReplyCyclone_, SetParametersRequestCyclone_, assert_in_private_netns, start_node)
 
 assert_in_private_netns()
 os.environ["CYCLONEDDS_URI"] = CYCLONE_CONFIG
@@ -63,10 +69,15 @@ writer = DataWriter(dp, Topic(dp, "rt/speed_bump", SpeedBump_),
 advice = DataReader(dp, Topic(dp, "rt/speed_advisory", SpeedAdvisory_), qos=latched)
 limits = DataReader(dp, Topic(dp, "rt" + LIMIT_TOPIC, VelocityLimit_), qos=latched)
 clears = DataReader(dp, Topic(dp, "rt" + CLEAR_TOPIC, VelocityLimitClearCommand_), qos=latched)
+volatile = Qos(reliable, Policy.Durability.Volatile, Policy.History.KeepLast(10))
+set_w = DataWriter(dp, Topic(dp, "rq/speed_advisor/set_parametersRequest", SetParametersRequestCyclone_),
+                   qos=volatile)
+set_r = DataReader(dp, Topic(dp, "rr/speed_advisor/set_parametersReply", SetParametersReplyCyclone_),
+                   qos=volatile)
 
 try:
     # The clock writer matches only a reader of rosgraph_msgs/msg/Clock.
-    wait_for_discovery(node, [writer, clock_writer], [advice, limits, clears])
+    wait_for_discovery(node, [writer, clock_writer, set_w], [advice, limits, clears, set_r])
 except DiscoveryError as e:
     result["errors"].append(str(e))
     node.send_signal(signal.SIGTERM)
@@ -89,7 +100,7 @@ def tick(seconds, distance):
         now = time.monotonic()
         for a in advice.take(100):
             result["advisories"].append({"bump_id": a.bump_id, "status": STATUS.get(a.status, a.status),
-                                         "stamp": stamp_s(a.header.stamp), "sim": sim_s,
+                                         "stamp": stamp_s(a.header.stamp), "sim": sim_s, "wall": time.time(),
                                          "distance_to_bump": a.distance_to_bump, "distance": distance})
         for m in limits.take(100):
             result["limits"].append({"stamp": stamp_s(m.stamp), "sim": sim_s, "t": now, "distance": distance})
@@ -100,8 +111,8 @@ def tick(seconds, distance):
         time.sleep(0.01)
 
 
-def detect(distance):
-    writer.write(SpeedBump_(id=1, distance=distance, ego_speed=EGO_MPS, confidence=0.9, **ROAD))
+def detect(distance, bump_id=1):
+    writer.write(SpeedBump_(id=bump_id, distance=distance, ego_speed=EGO_MPS, confidence=0.9, **ROAD))
 
 
 # 1. The clock at T0 before anything else, then detections 200 m out until OPTIMAL (30 s).
@@ -125,6 +136,19 @@ tick(1.0, None)
 result["events"]["one_second"] = time.monotonic()
 sim_s = T0_S + 10.0
 tick(2.0, None)
+# 4. use_sim_time off at run time; /clock goes on at T0 + 10 s, as a bag player's would.
+switch = SetParametersRequestCyclone_(parameters=[Parameter_(
+    name="use_sim_time", value=ParameterValue_(type=PARAMETER_BOOL, bool_value=False))])
+reply, _ = call_service(set_w, set_r, switch, client_id=0x5151, seq=1)
+result["switch"] = None if reply is None else [{"successful": r.successful, "reason": r.reason}
+                                               for r in reply.results]
+result["events"]["switched"] = time.time()
+# A second field, detected until its advice is OPTIMAL (30 s at most).
+deadline = time.monotonic() + 30.0
+while time.monotonic() < deadline and not any(
+        a["bump_id"] == 2 and a["status"] == "OPTIMAL" for a in result["advisories"]):
+    detect(200.0, bump_id=2)
+    tick(0.1, 200.0)
 
 result["node_exit"] = stop_node(node)
 emit(0)

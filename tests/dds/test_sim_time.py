@@ -1,7 +1,8 @@
 """`use_sim_time` over real DDS against Cyclone, in a private network namespace: the node
 takes the simulated clock of `/clock` (`rosgraph_msgs/msg/Clock`, as `ros2 bag play --clock`
 publishes it), stamps every message with it, and dead-reckons the car on it: a held clock
-holds the car, a clock moved on moves it past the field."""
+holds the car, a clock moved on moves it past the field; `use_sim_time` set to false at run
+time brings back the system clock, while /clock goes on."""
 
 import os
 import sys
@@ -29,11 +30,14 @@ def run(tmp_path_factory):
     return result
 
 
-def test_the_run_log_records_use_sim_time(run):
+def test_the_run_log_records_use_sim_time_and_its_switch(run):
     assert len(run["run_logs"]) == 1, run["run_logs"]
     with open(run["run_logs"][0], "rb") as f:
-        metadata = {m.name: m.metadata for m in make_reader(f).iter_metadata()}
-    assert metadata["speed_advisor.parameters"]["use_sim_time"] == "true", metadata
+        recorded = [m.metadata["use_sim_time"] for m in make_reader(f).iter_metadata()
+                    if m.name == "speed_advisor.parameters"]
+    # Started with it on, then a further record when it was switched off (readers take the
+    # last).
+    assert recorded[0] == "true" and recorded[-1] == "false", recorded
 
 
 def test_advice_is_stamped_with_the_simulated_clock(run):
@@ -59,3 +63,13 @@ def test_a_held_clock_holds_the_car_and_a_moving_one_moves_it_past(run):
     assert run["clears"], run["node_log"][-2000:]
     assert run["clears"][0]["stamp"] == T0_S + 10.0, run["clears"]
     assert run["node_exit"] == 0, run["node_log"][-2000:]
+
+
+def test_use_sim_time_switched_off_at_run_time_stamps_with_the_system_clock(run):
+    assert run["switch"] == [{"successful": True, "reason": ""}], run["switch"]
+    second = [a for a in run["advisories"] if a["bump_id"] == 2]
+    assert any(a["status"] == "OPTIMAL" for a in second), run["node_log"][-2000:]
+    # /clock still said T0 + 10 s; every stamp is the system clock's at the time it came.
+    switched = run["events"]["switched"]
+    for a in second:
+        assert switched - 1.0 <= a["stamp"] <= a["wall"] + 1.0, (a, switched)
