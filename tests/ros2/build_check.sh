@@ -12,10 +12,11 @@
 #      type support, as the fields of each .msg file, in order;
 #   5. it fills a SpeedBump and prints it with to_yaml: the output is checked;
 #   6. colcon builds speed_advisor (cargo build: nothing to compile after scripts/test.sh's
-#      build): its version is the crate's, the installed binary is cargo's, the ament index
-#      finds the node where `ros2 run speed_advisor speed_advisor` looks, the installed
-#      launch file's defaults are the installed binary and parameters, and the node started
-#      that way (in a private network namespace) comes up and stops cleanly on SIGTERM.
+#      build), once installed by copy and once with --symlink-install: its version is the
+#      crate's, the installed binary is cargo's, the ament index finds the node where
+#      `ros2 run speed_advisor speed_advisor` looks, the installed launch file's defaults are
+#      the installed binary and parameters, and the node started that way (in a private
+#      network namespace) comes up and stops cleanly on SIGTERM.
 # Exits non-zero with a message on the first failure.
 #   usage: tests/ros2/build_check.sh [WORKSPACE]   (default: a temporary directory, removed)
 set -euo pipefail
@@ -171,27 +172,30 @@ keys=$(awk -F: '/^[a-z_0-9]+:/ { printf " %s", $1 }' <<<"$yaml")
 [ "$keys" = "$(fields "$root/msg/SpeedBump.msg")" ] ||
   fail "to_yaml keys '$keys' are not the SpeedBump fields '$(fields "$root/msg/SpeedBump.msg")'"
 
-step "colcon build: the node package speed_advisor (ament/, cargo build --release)"
-build --packages-select speed_advisor
-lib="$install/lib/speed_advisor"
-share="$install/share/speed_advisor"
-binary="${CARGO_TARGET_DIR:-$root/target}/release/speed-advisor"
-cmp -s "$lib/speed-advisor" "$binary" || fail "$lib/speed-advisor is not cargo's $binary"
-version=$(sed -n 's:.*<version>\(.*\)</version>.*:\1:p' "$share/package.xml")
-[ "$("$lib/speed-advisor" --version)" = "speed-advisor $version" ] ||
-  fail "package.xml version $version is not the crate's ($("$lib/speed-advisor" --version))"
+# check_node INSTALL: the node package as installed under INSTALL.
+check_node() {
+  local install=$1
+  local lib="$install/lib/speed_advisor" share="$install/share/speed_advisor"
+  local binary="${CARGO_TARGET_DIR:-$root/target}/release/speed-advisor"
+  cmp -s "$lib/speed-advisor" "$binary" || fail "$lib/speed-advisor is not cargo's $binary"
+  local version
+  version=$(sed -n 's:.*<version>\(.*\)</version>.*:\1:p' "$share/package.xml")
+  [ "$("$lib/speed-advisor" --version)" = "speed-advisor $version" ] ||
+    fail "package.xml version $version is not the crate's ($("$lib/speed-advisor" --version))"
 
-step "the ament index finds the node as ros2 run does, and the launch file's defaults"
-# ros2 run PACKAGE EXECUTABLE runs <get_package_prefix(PACKAGE)>/lib/PACKAGE/EXECUTABLE.
-node=$(AMENT_PREFIX_PATH="$install" python3 -c '
+  step "  the ament index finds the node as ros2 run does, and the launch file's defaults"
+  # ros2 run PACKAGE EXECUTABLE runs <get_package_prefix(PACKAGE)>/lib/PACKAGE/EXECUTABLE.
+  local node
+  node=$(AMENT_PREFIX_PATH="$install" python3 -c '
 import os
 from ament_index_python.packages import get_package_prefix
 print(os.path.join(get_package_prefix("speed_advisor"), "lib", "speed_advisor", "speed_advisor"))
 ') || fail "ament_index_python: no package speed_advisor in $install"
-[ -x "$node" ] || fail "$node: not an executable"
-# The installed launch file, loaded as `ros2 launch speed_advisor speed_advisor.launch.py`
-# finds it (launch and launch_ros, not in Debian, stood in for: only its defaults are read).
-defaults=$(AMENT_PREFIX_PATH="$install" python3 -c '
+  [ -x "$node" ] || fail "$node: not an executable"
+  # The installed launch file, loaded as `ros2 launch speed_advisor speed_advisor.launch.py`
+  # finds it (launch and launch_ros, not in Debian, stood in for: only its defaults are read).
+  local defaults
+  defaults=$(AMENT_PREFIX_PATH="$install" python3 -c '
 import importlib.util, os, sys, types
 from ament_index_python.packages import get_package_share_directory
 for name in ("launch", "launch.actions", "launch.substitutions", "launch_ros", "launch_ros.actions"):
@@ -205,20 +209,34 @@ spec.loader.exec_module(launch)
 print(launch.EXECUTABLE)
 print(launch.PARAMS_FILE)
 ') || fail "the installed launch file does not load"
-[ "$defaults" = "$lib/speed-advisor
+  [ "$defaults" = "$lib/speed-advisor
 $share/params/default.yaml" ] || fail "the installed launch file's defaults are not the installed files:
 $defaults"
 
-step "the installed node starts, is ready, and stops on SIGTERM (private network namespace)"
-# Only loopback exists in the namespace; the node writes no run log (empty log directory).
-out=$(NODE="$node" PARAMS="$share/params/default.yaml" unshare -n sh -c '
-  ip link set lo up && ip link set lo multicast on && ip route add 224.0.0.0/4 dev lo &&
-  exec timeout --preserve-status -s TERM 3 "$NODE" --ros-args --params-file "$PARAMS" \
-    -p node.log_directory:=' 2>&1) || fail "the node exited with status $?:
+  step "  the installed node starts, is ready, and stops on SIGTERM (private network namespace)"
+  # Only loopback exists in the namespace; the node writes no run log (empty log directory).
+  local out
+  out=$(NODE="$node" PARAMS="$share/params/default.yaml" unshare -n sh -c '
+    ip link set lo up && ip link set lo multicast on && ip route add 224.0.0.0/4 dev lo &&
+    exec timeout --preserve-status -s TERM 3 "$NODE" --ros-args --params-file "$PARAMS" \
+      -p node.log_directory:=' 2>&1) || fail "the node exited with status $?:
 $out"
-grep -q "ready on domain" <<<"$out" || fail "the node never said it was ready:
+  grep -q "ready on domain" <<<"$out" || fail "the node never said it was ready:
 $out"
-grep -q "SIGTERM: shutting down" <<<"$out" || fail "the node did not stop on SIGTERM:
+  grep -q "SIGTERM: shutting down" <<<"$out" || fail "the node did not stop on SIGTERM:
 $out"
+}
+
+step "colcon build: the node package speed_advisor (ament/, cargo build --release)"
+build --packages-select speed_advisor
+check_node "$install"
+# Autoware's build instructions use --symlink-install: everything installed is then a link
+# into the repository or the build folder.
+step "colcon build --symlink-install: the node package and what it depends on, installed apart"
+build --packages-up-to speed_advisor --symlink-install \
+  --build-base "$ws/build-symlink" --install-base "$ws/install-symlink"
+[ -L "$ws/install-symlink/lib/speed_advisor/speed_advisor" ] ||
+  fail "--symlink-install installed no link for the node"
+check_node "$ws/install-symlink"
 
 step "passed"
