@@ -284,6 +284,13 @@ def in_netns(argv: list[str], timeout_s: float, env: dict | None = None) -> subp
     )
 
 
+def emit(result: dict, code: int = 0):
+    """Prints a scenario's result as one JSON line (the last line, which run_scenario reads)
+    and exits with `code`."""
+    print(json.dumps(result))
+    sys.exit(code)
+
+
 def stop_node(node: subprocess.Popen, timeout_s: float = 10.0):
     """Stops the node with SIGTERM; returns its exit code, or (after killing it) a text saying
     that it did not stop within timeout_s."""

@@ -16,8 +16,6 @@ restart: a bump solved, the node killed with SIGKILL, restarted on the same LOG_
   bump must be warm-started from the killed run's log.
 Every wait is bounded; the node is stopped with SIGTERM at the end."""
 
-import json
-import math
 import os
 import random
 import signal
@@ -26,7 +24,7 @@ import time
 from dataclasses import dataclass
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-from rosdds import (DiscoveryError, wait_for_discovery, CYCLONE_CONFIG, STATUS, DiagnosticArray_, Header_, SpeedAdvisory_, SpeedBump_,
+from rosdds import (emit, DiscoveryError, wait_for_discovery, CYCLONE_CONFIG, STATUS, DiagnosticArray_, Header_, SpeedAdvisory_, SpeedBump_,
                     assert_in_private_netns, start_node)
 
 assert_in_private_netns()
@@ -59,10 +57,6 @@ class StringBump_(IdlStruct, typename=TYPE):
     junk: str = ""
 
 
-def emit(code=0):
-    print(json.dumps(result, default=lambda x: None if isinstance(x, float) and math.isnan(x) else x))
-    sys.exit(code)
-
 
 args = ["-p", "node.diagnostics_period_s:=0.5", "-p", f"node.log_directory:={log_dir}",
         "-p", "optimiser.population:=10", "-p", "optimiser.generations:=3", "-p", "node.max_tracks:=128"]
@@ -84,7 +78,7 @@ def wait_match(w, what, timeout_s=15.0):
     except DiscoveryError as e:
         result["errors"].append(str(e))
         node.send_signal(signal.SIGTERM)
-        emit(2)
+        emit(result, 2)
 
 
 def pump(until, stop=lambda: False):
@@ -192,4 +186,4 @@ try:
 except Exception:
     node.kill()
     result["node_exit"] = "did not stop within 15 s of SIGTERM"
-emit(0)
+emit(result, 0)

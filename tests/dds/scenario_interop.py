@@ -6,15 +6,13 @@ SpeedAdvisory and DiagnosticArray samples. Prints one JSON object with what it s
 Every wait is bounded; the node is stopped with SIGTERM at the end (and dies with this
 process in any case)."""
 
-import json
-import math
 import os
 import signal
 import sys
 import time
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-from rosdds import (stop_node, DiscoveryError, wait_for_discovery, CYCLONE_CONFIG, STATUS, DiagnosticArray_, SpeedAdvisory_, SpeedBump_,
+from rosdds import (emit, stop_node, DiscoveryError, wait_for_discovery, CYCLONE_CONFIG, STATUS, DiagnosticArray_, SpeedAdvisory_, SpeedBump_,
                     assert_in_private_netns, start_node)
 
 assert_in_private_netns()
@@ -31,10 +29,6 @@ from cyclonedds.util import duration  # noqa: E402
 binary, log_path, run_log_dir = sys.argv[1], sys.argv[2], sys.argv[3]
 result = {"advisories": [], "late": [], "diagnostics": [], "errors": [], "endpoints": {}}
 
-
-def emit(code=0):
-    print(json.dumps(result, default=lambda x: None if isinstance(x, float) and math.isnan(x) else x))
-    sys.exit(code)
 
 
 def as_dict(a):
@@ -90,7 +84,7 @@ try:
 except DiscoveryError as e:
     result["errors"].append(str(e))
     node.send_signal(signal.SIGTERM)
-    emit(2)
+    emit(result, 2)
 
 
 def pump(until, stop=lambda: False):
@@ -140,4 +134,4 @@ while time.monotonic() < until and not result["late"]:
     time.sleep(0.02)
 
 result["node_exit"] = stop_node(node)
-emit(0)
+emit(result, 0)

@@ -12,14 +12,13 @@ which must be answered. Prints one JSON object with what it saw.
 Every wait is bounded; the node is stopped with SIGTERM at the end (and dies with this
 process in any case)."""
 
-import json
 import os
 import signal
 import sys
 import time
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-from rosdds import (call_service, stop_node, DiscoveryError, wait_for_discovery, CYCLONE_CONFIG, PARAMETER_DOUBLE, PARAMETER_STRING, STATUS,  # noqa: E402
+from rosdds import (emit, call_service, stop_node, DiscoveryError, wait_for_discovery, CYCLONE_CONFIG, PARAMETER_DOUBLE, PARAMETER_STRING, STATUS,  # noqa: E402
                     DescribeParametersReplyCyclone_, DescribeParametersRequestCyclone_, GetParametersReplyCyclone_, GetParametersRequestCyclone_, Parameter_,
                     ParameterEvent_, ParameterValue_, SetParametersReplyCyclone_,
                     SetParametersRequestCyclone_, SpeedAdvisory_, SpeedBump_,
@@ -53,10 +52,6 @@ LATE_CLIENT_ID = 0x0FEDCBA987654321
 LATE_READER_DELAY_S = 0.5
 result = {"calls": [], "events": [], "advisories": [], "errors": []}
 
-
-def emit(code=0):
-    print(json.dumps(result))
-    sys.exit(code)
 
 
 def stop():
@@ -97,7 +92,7 @@ try:
 except DiscoveryError as e:
     result["errors"].append(str(e))
     stop()
-    emit(2)
+    emit(result, 2)
 
 seq = 0
 
@@ -158,7 +153,7 @@ try:
 except DiscoveryError as e:
     result["errors"].append(str(e))
     stop()
-    emit(2)
+    emit(result, 2)
 for s in burst["seqs"]:
     burst_w.write(GetParametersRequestCyclone_(guid=BURST_CLIENT_ID, seq=s, names=[NAME]))
 until = time.monotonic() + 5.0
@@ -182,7 +177,7 @@ try:
 except DiscoveryError as e:
     result["errors"].append(str(e))
     stop()
-    emit(2)
+    emit(result, 2)
 late_w.write(GetParametersRequestCyclone_(guid=LATE_CLIENT_ID, seq=1, names=[NAME]))
 time.sleep(LATE_READER_DELAY_S)
 late_r = DataReader(late_dp, Topic(late_dp, "rr/speed_advisor/get_parametersReply", GetParametersReplyCyclone_),
@@ -218,4 +213,4 @@ while time.monotonic() < until and not any(a["bump_id"] == 1 for a in result["ad
     time.sleep(0.02)
 
 stop()
-emit(0)
+emit(result, 0)

@@ -8,7 +8,6 @@ collects /clock as well. Prints one JSON object with what it saw.
 Every wait is bounded; the node is stopped with SIGTERM at the end (and dies with this
 process in any case)."""
 
-import json
 import os
 import signal
 import subprocess
@@ -16,7 +15,7 @@ import sys
 import time
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-from rosdds import Clock_, stop_node, DiscoveryError, wait_for_discovery, CYCLONE_CONFIG, STATUS, SpeedAdvisory_, assert_in_private_netns, start_node  # noqa: E402
+from rosdds import emit, Clock_, stop_node, DiscoveryError, wait_for_discovery, CYCLONE_CONFIG, STATUS, SpeedAdvisory_, assert_in_private_netns, start_node  # noqa: E402
 
 assert_in_private_netns()
 os.environ["CYCLONEDDS_URI"] = CYCLONE_CONFIG
@@ -31,10 +30,6 @@ binary, bag, log_path = sys.argv[1], sys.argv[2], sys.argv[3]
 with_clock = sys.argv[4:] == ["clock"]
 result = {"advisories": [], "clock_ns": [], "errors": []}
 
-
-def emit(code=0):
-    print(json.dumps(result))
-    sys.exit(code)
 
 
 node = start_node(binary, (["-p", "use_sim_time:=true"] if with_clock else []) + [
@@ -51,7 +46,7 @@ try:
 except DiscoveryError as e:
     result["errors"].append(str(e))
     node.send_signal(signal.SIGTERM)
-    emit(2)
+    emit(result, 2)
 
 player = subprocess.Popen([binary, "replay", bag, "--publish", "--rate", "2", "--wait-for-subscriber", "15"]
                           + (["--clock", "50"] if with_clock else []),
@@ -86,4 +81,4 @@ except subprocess.TimeoutExpired:
     player.kill()
     result["errors"].append("replay --publish did not finish")
 result["node_exit"] = stop_node(node)
-emit(0)
+emit(result, 0)

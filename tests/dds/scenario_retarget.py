@@ -7,7 +7,6 @@ until the node has settled. Prints one JSON object with what it saw.
     usage: scenario_retarget.py NODE_BINARY LOG_PATH GENERATIONS
 Every wait is bounded; the node is stopped with SIGTERM at the end."""
 
-import json
 import os
 import signal
 import sys
@@ -15,7 +14,7 @@ import time
 from dataclasses import dataclass, field
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-from rosdds import stop_node, DiscoveryError, wait_for_discovery, CYCLONE_CONFIG, STATUS, Header_, SpeedAdvisory_, SpeedBump_, assert_in_private_netns, start_node
+from rosdds import emit, stop_node, DiscoveryError, wait_for_discovery, CYCLONE_CONFIG, STATUS, Header_, SpeedAdvisory_, SpeedBump_, assert_in_private_netns, start_node
 
 assert_in_private_netns()
 os.environ["CYCLONEDDS_URI"] = CYCLONE_CONFIG
@@ -52,10 +51,6 @@ result["road_a"] = ROAD_A
 result["road_b"] = ROAD_B
 
 
-def emit(code=0):
-    print(json.dumps(result))
-    sys.exit(code)
-
 
 node = start_node(binary, [
     "-p", f"optimiser.generations:={generations}",
@@ -80,7 +75,7 @@ try:
 except DiscoveryError as e:
     result["errors"].append(str(e))
     node.send_signal(signal.SIGTERM)
-    emit(2)
+    emit(result, 2)
 
 
 def take():
@@ -148,4 +143,4 @@ if not run_until(ROAD_A, time.monotonic() + 40.0, settled):
     result["errors"].append("advice did not settle within 40 s of A again")
 
 result["node_exit"] = stop_node(node)
-emit(0)
+emit(result, 0)

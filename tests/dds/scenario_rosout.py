@@ -6,7 +6,6 @@ rejects with a warning. Prints one JSON object: the /rosout records and the node
     usage: scenario_rosout.py NODE_BINARY LOG_PATH [ROS_ARG ...]
 Every wait is bounded; the node is stopped with SIGTERM at the end."""
 
-import json
 import math
 import os
 import signal
@@ -14,7 +13,7 @@ import sys
 import time
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-from rosdds import stop_node, DiscoveryError, wait_for_discovery, CYCLONE_CONFIG, LOG_LEVEL, Log_, SpeedBump_, assert_in_private_netns, start_node  # noqa: E402
+from rosdds import emit, stop_node, DiscoveryError, wait_for_discovery, CYCLONE_CONFIG, LOG_LEVEL, Log_, SpeedBump_, assert_in_private_netns, start_node  # noqa: E402
 
 assert_in_private_netns()
 os.environ["CYCLONEDDS_URI"] = CYCLONE_CONFIG
@@ -30,10 +29,6 @@ binary, log_path, ros_args = sys.argv[1], sys.argv[2], sys.argv[3:]
 result = {"rosout": [], "errors": []}
 
 
-def emit(code=0):
-    print(json.dumps(result))
-    sys.exit(code)
-
 
 node = start_node(binary, ["-p", "node.log_directory:=", *ros_args], log_path)
 reliable = Policy.Reliability.Reliable(duration(seconds=1))
@@ -48,7 +43,7 @@ try:
 except DiscoveryError as e:
     result["errors"].append(str(e))
     node.send_signal(signal.SIGTERM)
-    emit(2)
+    emit(result, 2)
 
 writer.write(SpeedBump_(id=7, shape=0, height=math.nan, width=0.5, spacing=0.5, count=1, distance=80.0, ego_speed=10.0, confidence=0.9))
 deadline = time.monotonic() + 10.0
@@ -61,4 +56,4 @@ while time.monotonic() < deadline and not any("rejected bump 7" in r["msg"] for 
 if not any("rejected bump 7" in r["msg"] for r in result["rosout"]):
     result["errors"].append("no /rosout record of the rejection within 10 s")
 result["node_exit"] = stop_node(node)
-emit(0)
+emit(result, 0)

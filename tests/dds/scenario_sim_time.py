@@ -12,14 +12,13 @@ Prints one JSON object with what it saw.
     usage: scenario_sim_time.py NODE_BINARY LOG_PATH
 Every wait is bounded; the node is stopped with SIGTERM at the end."""
 
-import json
 import os
 import signal
 import sys
 import time
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-from rosdds import (call_service, stop_node, DiscoveryError, wait_for_discovery, CYCLONE_CONFIG, STATUS,  # noqa: E402
+from rosdds import (emit, call_service, stop_node, DiscoveryError, wait_for_discovery, CYCLONE_CONFIG, STATUS,  # noqa: E402
                     SpeedAdvisory_, SpeedBump_, Time_, Clock_, VelocityLimit_, VelocityLimitClearCommand_,
                     LIMIT_TOPIC, CLEAR_TOPIC, PARAMETER_BOOL, Parameter_, ParameterValue_,
                     SetParametersReplyCyclone_, SetParametersRequestCyclone_, assert_in_private_netns, start_node)
@@ -41,10 +40,6 @@ ROAD = dict(shape=0, height=0.015, width=0.5, spacing=0.5, ramp=0.0, count=3)
 EGO_MPS = 5.0
 T0_S = 1000
 
-
-def emit(code=0):
-    print(json.dumps(result))
-    sys.exit(code)
 
 
 node = start_node(binary, [
@@ -81,7 +76,7 @@ try:
 except DiscoveryError as e:
     result["errors"].append(str(e))
     node.send_signal(signal.SIGTERM)
-    emit(2)
+    emit(result, 2)
 
 sim_s = float(T0_S)
 
@@ -151,4 +146,4 @@ while time.monotonic() < deadline and not any(
     tick(0.1, 200.0)
 
 result["node_exit"] = stop_node(node)
-emit(0)
+emit(result, 0)

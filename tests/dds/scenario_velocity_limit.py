@@ -9,14 +9,13 @@ samples. Prints one JSON object with what it saw.
     usage: scenario_velocity_limit.py NODE_BINARY LOG_PATH on|off
 Every wait is bounded; the node is stopped with SIGTERM at the end."""
 
-import json
 import os
 import signal
 import sys
 import time
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-from rosdds import stop_node, DiscoveryError, wait_for_discovery, CYCLONE_CONFIG, STATUS, SpeedAdvisory_, SpeedBump_, VelocityLimit_, VelocityLimitClearCommand_, LIMIT_TOPIC, CLEAR_TOPIC, assert_in_private_netns, start_node  # noqa: E402
+from rosdds import emit, stop_node, DiscoveryError, wait_for_discovery, CYCLONE_CONFIG, STATUS, SpeedAdvisory_, SpeedBump_, VelocityLimit_, VelocityLimitClearCommand_, LIMIT_TOPIC, CLEAR_TOPIC, assert_in_private_netns, start_node  # noqa: E402
 
 assert_in_private_netns()
 os.environ["CYCLONEDDS_URI"] = CYCLONE_CONFIG
@@ -37,10 +36,6 @@ BLOCK = dict(shape=2, height=0.10, width=0.3, spacing=0.0, ramp=0.0, count=1)
 EGO_MPS = 5.0
 MARGIN_M = 15.0
 
-
-def emit(code=0):
-    print(json.dumps(result))
-    sys.exit(code)
 
 
 args = [
@@ -70,7 +65,7 @@ try:
 except DiscoveryError as e:
     result["errors"].append(str(e))
     node.send_signal(signal.SIGTERM)
-    emit(2)
+    emit(result, 2)
 # Off: give the node's (absent) writers time to be discovered before watching.
 result["limit_writers"] = limits.get_subscription_matched_status().current_count
 
@@ -138,4 +133,4 @@ if mode == "on":
         time.sleep(0.02)
 
 result["node_exit"] = stop_node(node)
-emit(0)
+emit(result, 0)
