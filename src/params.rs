@@ -708,7 +708,7 @@ parameters! {
     "node.max_distance_m" => node.max_distance_m: f64, Rule::Positive, "farthest plausible distance to a bump field (m)";
     "node.track_expiry_s" => node.track_expiry_s: f64, Rule::Positive, "time after a bump id's last detection when its state is dropped (s)";
     "node.max_tracks" => node.max_tracks: usize, Rule::Between(1.0, 100_000.0), "most bump ids tracked at once (the oldest is dropped first)";
-    "node.diagnostics_period_s" => node.diagnostics_period_s: f64, Rule::Between(0.01, 3600.0), "period of the diagnostics messages (s)";
+    "node.diagnostics_period_s" => node.diagnostics_period_s: f64, Rule::Between(0.01, 3600.0), "period of the diagnostics messages (s; on the simulated clock under use_sim_time)";
     "node.refinement_nice" => node.refinement_nice: u32, Rule::Between(0.0, 19.0), "nice steps below the node's priority that the refinement's threads run at (Linux), so that the first advice and the rest of the stack go first; 0 = the same; read at start-up";
     "node.log_directory" => node.log_directory: String, Rule::Any, "directory of the run logs, one bag directory per run; a leading $ROS_HOME (default ~/.ros) or ~ is expanded at start-up; empty = none";
     "node.log_max_file_size_bytes" => node.log_max_file_size_bytes: u64, Rule::Between(0.0, 1e15), "a run-log file is rotated before it passes this size; 0 = no limit (bytes)";

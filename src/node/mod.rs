@@ -644,8 +644,10 @@ pub async fn run(config: Config, args: RosArgs) -> Result<(), NodeError> {
     let mut detections = Box::pin(subscription.async_stream());
     let mut tick = tokio::time::interval(Duration::from_millis(10));
     tick.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Skip);
-    let mut diagnostics_period = Duration::from_secs_f64(config.node.diagnostics_period_s);
-    let mut next_diagnostics = tokio::time::Instant::now() + diagnostics_period;
+    // On the advisor's clock, as diagnostic_updater's timer is on the node's: under
+    // `use_sim_time` a paused bag sends none, one played at twice the rate twice as many.
+    let mut diagnostics_period_s = config.node.diagnostics_period_s;
+    let mut next_diagnostics_s = shared.now_s() + diagnostics_period_s;
     let mut previous_stats = Stats::default();
     log.log(
         LogLevel::Info,
@@ -697,6 +699,7 @@ pub async fn run(config: Config, args: RosArgs) -> Result<(), NodeError> {
                 }
             },
             _ = tick.tick() => {
+                let now_s = shared.now_s();
                 let v = shared.config_version.load(Ordering::SeqCst);
                 // use_sim_time is ros2-client's to set (`ros2 param set`): polled here.
                 let sim_time = shared.clock.is_simulated();
@@ -706,23 +709,22 @@ pub async fn run(config: Config, args: RosArgs) -> Result<(), NodeError> {
                     let config = lock(&shared.config).clone();
                     // A new period applies from now on (the next report at most one new
                     // period away).
-                    let period = Duration::from_secs_f64(config.node.diagnostics_period_s);
-                    if period != diagnostics_period {
-                        diagnostics_period = period;
-                        next_diagnostics = next_diagnostics.min(tokio::time::Instant::now() + period);
+                    let period_s = config.node.diagnostics_period_s;
+                    if period_s != diagnostics_period_s {
+                        diagnostics_period_s = period_s;
+                        next_diagnostics_s = next_diagnostics_s.min(now_s + period_s);
                     }
                     limit_config = config.node.clone();
                     let parameters = recorder::recorded_parameters(&config, sim_time);
                     report(&log, recorder.set_parameters(parameters, unix_ns()));
                 }
                 report(&log, recorder.tick(unix_ns()));
-                let now_s = shared.now_s();
                 let (fallbacks, diag, approaches) = {
                     let mut advisor = lock(&shared.advisor);
                     advisor.expire(now_s);
                     let approaches = advisor.approaches(now_s);
                     let fallbacks = advisor.overdue(now_s);
-                    let diag = if tokio::time::Instant::now() >= next_diagnostics {
+                    let diag = if now_s >= next_diagnostics_s {
                         let stats = advisor.stats().clone();
                         let status = advisor_status(
                             &stats,
@@ -749,11 +751,11 @@ pub async fn run(config: Config, args: RosArgs) -> Result<(), NodeError> {
                         key: "dropped_traces".to_string(),
                         value: shared.dropped_outputs.load(Ordering::Relaxed).to_string(),
                     });
-                    next_diagnostics += diagnostics_period;
-                    // After a stall, no burst of catch-up reports.
-                    let now = tokio::time::Instant::now();
-                    if next_diagnostics <= now {
-                        next_diagnostics = now + diagnostics_period;
+                    next_diagnostics_s += diagnostics_period_s;
+                    // After a stall (or a simulated clock moved far on), no burst of
+                    // catch-up reports.
+                    if next_diagnostics_s <= now_s {
+                        next_diagnostics_s = now_s + diagnostics_period_s;
                     }
                     let mut array = DiagnosticArray { status: vec![status, recorder.status()], ..DiagnosticArray::default() };
                     array.header.stamp = shared.clock.stamp();

@@ -4,7 +4,7 @@ with `use_sim_time:=true` and the velocity-limit output on; a Cyclone writer pub
 last 1), held at 1000 s, then moved on. A Cyclone "perception" writer detects one field far
 away until the advice has settled, then once 10 m ahead, and then no more: the node must
 dead-reckon the car on the simulated clock (standing still while it holds, past the field once
-it has moved on) and stamp every message with it. Then a Cyclone client sets `use_sim_time`
+it has moved on), stamp every message with it and time its diagnostics on it. Then a Cyclone client sets `use_sim_time`
 to false at run time (the set_parameters service, rmw_cyclonedds's form), as `ros2 param set`
 does, while /clock goes on: a second field's advice must carry the system clock's stamps.
 Prints one JSON object with what it saw.
@@ -19,7 +19,8 @@ import time
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 from rosdds import (emit, call_service, stop_node, DiscoveryError, wait_for_discovery, CYCLONE_CONFIG, STATUS,  # noqa: E402
-                    SpeedAdvisory_, SpeedBump_, Time_, Clock_, VelocityLimit_, VelocityLimitClearCommand_,
+                    DiagnosticArray_, SpeedAdvisory_, SpeedBump_, Time_, Clock_, VelocityLimit_,
+                    VelocityLimitClearCommand_,
                     LIMIT_TOPIC, CLEAR_TOPIC, PARAMETER_BOOL, Parameter_, ParameterValue_,
                     SetParametersReplyCyclone_, SetParametersRequestCyclone_, assert_in_private_netns, start_node)
 
@@ -35,7 +36,7 @@ from cyclonedds.util import duration  # noqa: E402
 
 
 binary, log_path = sys.argv[1], sys.argv[2]
-result = {"advisories": [], "limits": [], "clears": [], "errors": [], "events": {}}
+result = {"advisories": [], "limits": [], "clears": [], "diagnostics": [], "errors": [], "events": {}}
 ROAD = dict(shape=0, height=0.015, width=0.5, spacing=0.5, ramp=0.0, count=3)
 EGO_MPS = 5.0
 T0_S = 1000
@@ -65,6 +66,8 @@ advice = DataReader(dp, Topic(dp, "rt/speed_advisory", SpeedAdvisory_), qos=latc
 limits = DataReader(dp, Topic(dp, "rt" + LIMIT_TOPIC, VelocityLimit_), qos=latched)
 clears = DataReader(dp, Topic(dp, "rt" + CLEAR_TOPIC, VelocityLimitClearCommand_), qos=latched)
 volatile = Qos(reliable, Policy.Durability.Volatile, Policy.History.KeepLast(10))
+diagnostics = DataReader(dp, Topic(dp, "rt/diagnostics", DiagnosticArray_),
+                         qos=Qos(reliable, Policy.Durability.Volatile, Policy.History.KeepLast(100)))
 set_w = DataWriter(dp, Topic(dp, "rq/speed_advisor/set_parametersRequest", SetParametersRequestCyclone_),
                    qos=volatile)
 set_r = DataReader(dp, Topic(dp, "rr/speed_advisor/set_parametersReply", SetParametersReplyCyclone_),
@@ -72,7 +75,7 @@ set_r = DataReader(dp, Topic(dp, "rr/speed_advisor/set_parametersReply", SetPara
 
 try:
     # The clock writer matches only a reader of rosgraph_msgs/msg/Clock.
-    wait_for_discovery(node, [writer, clock_writer, set_w], [advice, limits, clears, set_r])
+    wait_for_discovery(node, [writer, clock_writer, set_w], [advice, limits, clears, set_r, diagnostics])
 except DiscoveryError as e:
     result["errors"].append(str(e))
     node.send_signal(signal.SIGTERM)
@@ -99,6 +102,8 @@ def tick(seconds, distance):
                                          "distance_to_bump": a.distance_to_bump, "distance": distance})
         for m in limits.take(100):
             result["limits"].append({"stamp": stamp_s(m.stamp), "sim": sim_s, "t": now, "distance": distance})
+        for d in diagnostics.take(100):
+            result["diagnostics"].append({"stamp": stamp_s(d.header.stamp), "sim": sim_s, "wall": time.time()})
         for c in clears.take(100):
             result["clears"].append({"stamp": stamp_s(c.stamp), "sim": sim_s, "t": now, "distance": distance})
         if now >= t_end:
@@ -144,6 +149,8 @@ while time.monotonic() < deadline and not any(
         a["bump_id"] == 2 and a["status"] == "OPTIMAL" for a in result["advisories"]):
     detect(200.0, bump_id=2)
     tick(0.1, 200.0)
+# Two seconds more on the system clock (its diagnostics).
+tick(2.5, None)
 
 result["node_exit"] = stop_node(node)
 emit(result, 0)

@@ -2,7 +2,8 @@
 takes the simulated clock of `/clock` (`rosgraph_msgs/msg/Clock`, as `ros2 bag play --clock`
 publishes it), stamps every message with it, and dead-reckons the car on it: a held clock
 holds the car, a clock moved on moves it past the field; `use_sim_time` set to false at run
-time brings back the system clock, while /clock goes on."""
+time brings back the system clock, while /clock goes on. /diagnostics is timed on the same
+clock."""
 
 import os
 import sys
@@ -63,6 +64,17 @@ def test_a_held_clock_holds_the_car_and_a_moving_one_moves_it_past(run):
     assert run["clears"], run["node_log"][-2000:]
     assert run["clears"][0]["stamp"] == T0_S + 10.0, run["clears"]
     assert run["node_exit"] == 0, run["node_log"][-2000:]
+
+
+def test_diagnostics_are_timed_on_the_simulated_clock(run):
+    # The clock held at T0 for the first field's search and 5 s more, then moved 1 s and 9 s
+    # on: one report for each move (node.diagnostics_period_s 1 s; no catch-up burst), none
+    # while it held. On the wall clock there would be one a second, all stamped T0.
+    simulated = [d for d in run["diagnostics"] if d["wall"] < run["events"]["switched"]]
+    assert [d["stamp"] for d in simulated] == [T0_S + 1.0, T0_S + 10.0], simulated
+    # Back on the system clock after the switch: about one a second again.
+    after = [d for d in run["diagnostics"] if d["wall"] > run["events"]["switched"] + 1.5]
+    assert after and all(abs(d["stamp"] - d["wall"]) < 1.5 for d in after), after
 
 
 def test_use_sim_time_switched_off_at_run_time_stamps_with_the_system_clock(run):
