@@ -4,6 +4,7 @@
 #   lib/speed_advisor/speed-advisor        the command line, every subcommand (docs/cli.md)
 #   share/speed_advisor/launch/speed_advisor.launch.py
 #   share/speed_advisor/params/*.yaml
+# and registers the crate's Rust tests for `colcon test` (below).
 # The crate builds into the repository's own target folder (or SPEED_ADVISOR_CARGO_TARGET_DIR),
 # so after `cargo build --release` in the repository colcon has nothing left to compile.
 cmake_minimum_required(VERSION 3.18)
@@ -37,5 +38,18 @@ install(FILES "${SPEED_ADVISOR_REPO}/launch/speed_advisor.launch.py"
 install(DIRECTORY "${SPEED_ADVISOR_REPO}/params/"
   DESTINATION share/${PROJECT_NAME}/params
   FILES_MATCHING PATTERN "*.yaml")
+
+# `colcon test`: the crate's Rust tests, as `cargo test --release --locked` runs them (the whole
+# suite, the DDS and ROS 2 checks included, is scripts/test.sh). Under colcon's build testing
+# default (on), so `colcon build --cmake-args -DBUILD_TESTING=OFF` leaves it out.
+if(BUILD_TESTING)
+  find_package(ament_cmake_test REQUIRED)
+  ament_add_test(cargo_test
+    COMMAND "${CARGO_EXECUTABLE}" test --release --locked
+      --target-dir "${SPEED_ADVISOR_CARGO_TARGET_DIR}"
+    WORKING_DIRECTORY "${SPEED_ADVISOR_REPO}"
+    TIMEOUT 3600
+    GENERATE_RESULT_FOR_RETURN_CODE_ZERO)
+endif()
 
 ament_package()

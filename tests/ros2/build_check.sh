@@ -16,7 +16,8 @@
 #      crate's, the installed binary is cargo's, the ament index finds the node where
 #      `ros2 run speed_advisor speed_advisor` looks, the installed launch file's defaults are
 #      the installed binary and parameters, and the node started that way (in a private
-#      network namespace) comes up and stops cleanly on SIGTERM.
+#      network namespace) comes up and stops cleanly on SIGTERM; with tests configured, the
+#      crate's Rust tests are registered for `colcon test`.
 # Exits non-zero with a message on the first failure.
 #   usage: tests/ros2/build_check.sh [WORKSPACE]   (default: a temporary directory, removed)
 set -euo pipefail
@@ -80,9 +81,11 @@ cp -r "$here/check_msgs" "$ws/src/check_msgs"
 } >"$ws/src/check_msgs/members.hpp"
 
 cd "$ws"
-# colcon build [ARGS]: the workspace's packages into one install tree, log kept on failure.
+# colcon build [ARGS]: the workspace's packages into one install tree, log kept on failure;
+# tests not configured unless BUILD_TESTING=ON is in the environment.
 build() {
-  if ! colcon --log-base "$ws/log" build --merge-install "$@" --cmake-args -DBUILD_TESTING=OFF \
+  if ! colcon --log-base "$ws/log" build --merge-install "$@" \
+      --cmake-args "-DBUILD_TESTING=${BUILD_TESTING:-OFF}" \
       >>"$ws/colcon.log" 2>&1; then
     tail -n 60 "$ws/colcon.log" >&2
     fail "colcon build $* (full log: $ws/colcon.log)"
@@ -233,10 +236,14 @@ check_node "$install"
 # Autoware's build instructions use --symlink-install: everything installed is then a link
 # into the repository or the build folder.
 step "colcon build --symlink-install: the node package and what it depends on, installed apart"
-build --packages-up-to speed_advisor --symlink-install \
+# Tests configured this time (colcon's default): `colcon test` would run the crate's tests.
+BUILD_TESTING=ON build --packages-up-to speed_advisor --symlink-install \
   --build-base "$ws/build-symlink" --install-base "$ws/install-symlink"
 [ -L "$ws/install-symlink/lib/speed_advisor/speed_advisor" ] ||
   fail "--symlink-install installed no link for the node"
 check_node "$ws/install-symlink"
+tests=$(ctest --test-dir "$ws/build-symlink/speed_advisor" -N) || fail "ctest -N in the node's build"
+grep -q "Test #1: cargo_test" <<<"$tests" ||
+  fail "colcon test would not run the crate's tests (ctest -N: $tests)"
 
 step "passed"
