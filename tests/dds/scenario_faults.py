@@ -57,7 +57,6 @@ class StringBump_(IdlStruct, typename=TYPE):
     junk: str = ""
 
 
-
 args = ["-p", "node.diagnostics_period_s:=0.5", "-p", f"node.log_directory:={log_dir}",
         "-p", "optimiser.population:=10", "-p", "optimiser.generations:=3", "-p", "node.max_tracks:=128"]
 node = start_node(binary, args, log_path)

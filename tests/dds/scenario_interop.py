@@ -30,7 +30,6 @@ binary, log_path, run_log_dir = sys.argv[1], sys.argv[2], sys.argv[3]
 result = {"advisories": [], "late": [], "diagnostics": [], "errors": [], "endpoints": {}}
 
 
-
 def as_dict(a):
     return {
         "bump_id": a.bump_id, "status": STATUS.get(a.status, a.status), "speed": a.speed,

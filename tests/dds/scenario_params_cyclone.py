@@ -53,7 +53,6 @@ LATE_READER_DELAY_S = 0.5
 result = {"calls": [], "events": [], "advisories": [], "errors": []}
 
 
-
 def stop():
     result["node_exit"] = stop_node(node)
 

@@ -31,7 +31,6 @@ with_clock = sys.argv[4:] == ["clock"]
 result = {"advisories": [], "clock_ns": [], "errors": []}
 
 
-
 node = start_node(binary, (["-p", "use_sim_time:=true"] if with_clock else []) + [
     "-p", "optimiser.population:=16", "-p", "optimiser.generations:=4", "-p", "optimiser.clones:=4",
 ], log_path)

@@ -51,7 +51,6 @@ result["road_a"] = ROAD_A
 result["road_b"] = ROAD_B
 
 
-
 node = start_node(binary, [
     "-p", f"optimiser.generations:={generations}",
     "-p", "optimiser.population:=10",

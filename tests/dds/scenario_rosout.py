@@ -29,7 +29,6 @@ binary, log_path, ros_args = sys.argv[1], sys.argv[2], sys.argv[3:]
 result = {"rosout": [], "errors": []}
 
 
-
 node = start_node(binary, ["-p", "node.log_directory:=", *ros_args], log_path)
 reliable = Policy.Reliability.Reliable(duration(seconds=1))
 dp = DomainParticipant(0)

@@ -42,7 +42,6 @@ EGO_MPS = 5.0
 T0_S = 1000
 
 
-
 node = start_node(binary, [
     "-p", "use_sim_time:=true",
     "-p", "optimiser.generations:=6",

@@ -37,7 +37,6 @@ EGO_MPS = 5.0
 MARGIN_M = 15.0
 
 
-
 args = [
     "-p", "optimiser.generations:=6",
     "-p", "optimiser.population:=10",
