@@ -162,6 +162,14 @@ pub enum ParamError {
         /// What is wrong.
         what: String,
     },
+    /// The parameter file names no section for the node, so would configure nothing.
+    #[error("parameter file {path}: {what}")]
+    NoSection {
+        /// File path.
+        path: String,
+        /// What the file has instead ([`ParamFile::missing_section`]).
+        what: String,
+    },
     /// The file could not be read.
     #[error("cannot read parameter file {path}: {reason}")]
     Io {
@@ -856,10 +864,19 @@ impl Config {
             .collect()
     }
 
-    /// The configuration of a parameter file: defaults overridden by the file's values.
+    /// The configuration of a parameter file: defaults overridden by the values of its
+    /// sections for [`NODE_NAME`]; a file with none is an error, not the defaults (the
+    /// offline commands' `--params-file`).
     pub fn from_file(path: &std::path::Path) -> Result<Config, ParamError> {
+        let file = ParamFile::read(path)?;
+        let Some(set) = file.for_node(NODE_NAME)? else {
+            return Err(ParamError::NoSection {
+                path: path.display().to_string(),
+                what: file.missing_section(NODE_NAME).unwrap_or_default(),
+            });
+        };
         let mut config = Config::default();
-        config.apply(&ParamSet::from_file(path, NODE_NAME)?)?;
+        config.apply(&set)?;
         Ok(config)
     }
 
@@ -929,61 +946,150 @@ impl ParamSet {
             .transpose()
     }
 
-    /// Reads the parameters of `node` from a ROS 2 parameter file's text, each section with
-    /// `ros__parameters:` holding nested maps that flatten to dotted names. `node` is the
-    /// node's name, or its fully qualified name (`/car/speed_advisor`). Read, in file order:
-    /// the sections `NAME:` and `/NAME:` (in any namespace), and every section whose key
-    /// matches the fully qualified name as rcl matches them ([`node_key_matches`]: `/**`,
-    /// `/car/speed_advisor`, `/**/speed_advisor`, `/*/speed_advisor`).
+    /// Reads the parameters of `node` from a ROS 2 parameter file's text: see
+    /// [`ParamFile::for_node`]. No section for `node` gives an empty set.
     pub fn from_yaml_str(text: &str, node: &str) -> Result<ParamSet, ParamError> {
+        Ok(ParamFile::parse(text)?.for_node(node)?.unwrap_or_default())
+    }
+
+    /// Reads the parameters of `node` from a ROS 2 parameter file.
+    pub fn from_file(path: &std::path::Path, node: &str) -> Result<ParamSet, ParamError> {
+        Ok(ParamFile::read(path)?.for_node(node)?.unwrap_or_default())
+    }
+}
+
+/// The key of a node's parameters in a ROS 2 parameter file.
+const PARAMS_KEY: &str = "ros__parameters";
+
+/// A ROS 2 parameter file's node sections, in file order: each node key with its
+/// `ros__parameters` map. As rcl reads a file, namespace keys may nest above a node's key
+/// (`car:` / `speed_advisor:` / `ros__parameters:` is the key `car/speed_advisor`), and a
+/// value anywhere above `ros__parameters` makes the whole file invalid.
+#[derive(Clone, Debug, Default)]
+pub struct ParamFile {
+    sections: Vec<(String, Yaml)>,
+}
+
+impl ParamFile {
+    /// Parses a parameter file's text.
+    pub fn parse(text: &str) -> Result<ParamFile, ParamError> {
         let docs = YamlLoader::load_from_str(text).map_err(|e| ParamError::Syntax {
             what: e.to_string(),
         })?;
-        let mut set = ParamSet::default();
-        let Some(doc) = docs.first() else {
-            return Ok(set);
-        };
-        let Yaml::Hash(top) = doc else {
-            return Err(ParamError::Syntax {
-                what: "top level must be a map of node names".into(),
-            });
-        };
-        let fqn = if node.starts_with('/') {
-            node.to_string()
-        } else {
-            format!("/{node}")
-        };
-        let name = fqn.rsplit('/').next().unwrap_or_default();
-        let slash = format!("/{name}");
-        for (key, section) in top {
+        let mut file = ParamFile::default();
+        match docs.first() {
+            None => {}
+            Some(Yaml::Hash(top)) => file.collect("", top)?,
+            Some(_) => {
+                return Err(ParamError::Syntax {
+                    what: "top level must be a map of node names".into(),
+                })
+            }
+        }
+        Ok(file)
+    }
+
+    /// Reads and parses a parameter file.
+    pub fn read(path: &std::path::Path) -> Result<ParamFile, ParamError> {
+        let text = std::fs::read_to_string(path).map_err(|e| ParamError::Io {
+            path: path.display().to_string(),
+            reason: e.to_string(),
+        })?;
+        Self::parse(&text)
+    }
+
+    /// Adds the sections under the namespace key `prefix` ("" at the top level).
+    fn collect(&mut self, prefix: &str, map: &yaml_rust2::yaml::Hash) -> Result<(), ParamError> {
+        for (key, value) in map {
             let Some(key) = key.as_str() else {
                 return Err(ParamError::Syntax {
                     what: "node names must be strings".into(),
                 });
             };
-            if key != name && key != slash && !node_key_matches(key, &fqn) {
+            if key == PARAMS_KEY {
+                if prefix.is_empty() {
+                    return Err(ParamError::Syntax {
+                        what: format!("{PARAMS_KEY} must be under a node name"),
+                    });
+                }
+                if !matches!(value, Yaml::Hash(_)) {
+                    return Err(ParamError::Syntax {
+                        what: format!("section '{prefix}' has no {PARAMS_KEY} map"),
+                    });
+                }
+                self.sections.push((prefix.to_string(), value.clone()));
                 continue;
             }
-            let params = section
-                .as_hash()
-                .and_then(|h| h.get(&Yaml::String("ros__parameters".into())));
-            let Some(params) = params else {
+            let path = if prefix.is_empty() {
+                key.to_string()
+            } else {
+                format!("{prefix}/{key}")
+            };
+            let Yaml::Hash(inner) = value else {
                 return Err(ParamError::Syntax {
-                    what: format!("section '{key}' has no ros__parameters map"),
+                    what: format!("'{path}' holds a value before any {PARAMS_KEY}"),
                 });
             };
-            flatten("", params, &mut set.values)?;
+            self.collect(&path, inner)?;
         }
-        Ok(set)
+        Ok(())
     }
 
-    /// Reads the parameters of `node` from a ROS 2 parameter file.
-    pub fn from_file(path: &std::path::Path, node: &str) -> Result<ParamSet, ParamError> {
-        let text = std::fs::read_to_string(path).map_err(|e| ParamError::Io {
-            path: path.display().to_string(),
-            reason: e.to_string(),
-        })?;
-        Self::from_yaml_str(&text, node)
+    /// The node keys, in file order (nested keys joined with `/`).
+    pub fn keys(&self) -> impl Iterator<Item = &str> {
+        self.sections.iter().map(|(key, _)| key.as_str())
+    }
+
+    /// What the file says to `node` when it names no section for it (so gives it nothing,
+    /// as in rcl): "no section for the node /NAME (its node keys: ...)"; `None` if a section
+    /// names it. A misspelt or wrong-namespace key is otherwise silent.
+    pub fn missing_section(&self, node: &str) -> Option<String> {
+        if !matches!(self.for_node(node), Ok(None)) {
+            return None;
+        }
+        let keys: Vec<&str> = self.keys().collect();
+        let keys = if keys.is_empty() {
+            "none".to_string()
+        } else {
+            keys.join(", ")
+        };
+        Some(format!(
+            "no section for the node {} (its node keys: {keys})",
+            fully_qualified(node)
+        ))
+    }
+
+    /// The parameters of `node`, nested maps flattened to dotted names; `None` if no section
+    /// names it. `node` is the node's name, or its fully qualified name
+    /// (`/car/speed_advisor`). Read, in file order, later values over earlier ones: the
+    /// sections `NAME:` and `/NAME:` (in any namespace), and every section whose key matches
+    /// the fully qualified name as rcl matches them ([`node_key_matches`]: `/**`,
+    /// `/car/speed_advisor`, `/**/speed_advisor`, `/*/speed_advisor`).
+    pub fn for_node(&self, node: &str) -> Result<Option<ParamSet>, ParamError> {
+        let fqn = fully_qualified(node);
+        let name = fqn.rsplit('/').next().unwrap_or_default();
+        let slash = format!("/{name}");
+        let mut found = None;
+        for (key, params) in &self.sections {
+            if key != name && *key != slash && !node_key_matches(key, &fqn) {
+                continue;
+            }
+            flatten(
+                "",
+                params,
+                &mut found.get_or_insert_with(ParamSet::default).values,
+            )?;
+        }
+        Ok(found)
+    }
+}
+
+/// `node` as a fully qualified name: a bare name is in the root namespace.
+fn fully_qualified(node: &str) -> String {
+    if node.starts_with('/') {
+        node.to_string()
+    } else {
+        format!("/{node}")
     }
 }
 
@@ -1187,6 +1293,68 @@ mod tests {
             dt(&text, "/car/speed_advisor"),
             Some(ParamValue::Double(0.00025))
         );
+    }
+
+    #[test]
+    fn namespace_keys_nest_above_the_node_key_as_in_rcl() {
+        let text = "car:\n  speed_advisor:\n    ros__parameters:\n      simulation:\n        dt_s: 0.0005\n\
+                    \x20 other:\n    ros__parameters:\n      x: 1\n\
+                    /**:\n  speed_advisor:\n    ros__parameters:\n      simulation:\n        settle_s: 3.0\n";
+        let file = ParamFile::parse(text).unwrap();
+        assert_eq!(
+            file.keys().collect::<Vec<_>>(),
+            ["car/speed_advisor", "car/other", "/**/speed_advisor"]
+        );
+        let set = file.for_node("/car/speed_advisor").unwrap().unwrap();
+        assert_eq!(set.values.len(), 2, "{set:?}");
+        assert_eq!(set.values["simulation.dt_s"], ParamValue::Double(0.0005));
+        assert_eq!(set.values["simulation.settle_s"], ParamValue::Double(3.0));
+        // Another namespace: only the wildcard section.
+        let set = file.for_node("/bus/speed_advisor").unwrap().unwrap();
+        assert_eq!(
+            set.values.keys().collect::<Vec<_>>(),
+            ["simulation.settle_s"]
+        );
+        assert!(file.missing_section("/car/speed_advisor").is_none());
+        assert!(file.for_node("/car/else").unwrap().is_none());
+        assert_eq!(
+            file.missing_section("/car/else").unwrap(),
+            "no section for the node /car/else (its node keys: car/speed_advisor, car/other, \
+             /**/speed_advisor)"
+        );
+        assert_eq!(
+            ParamFile::parse("")
+                .unwrap()
+                .missing_section("speed_advisor")
+                .unwrap(),
+            "no section for the node /speed_advisor (its node keys: none)"
+        );
+    }
+
+    #[test]
+    fn a_value_above_ros_parameters_invalidates_the_file_as_in_rcl() {
+        for (text, what) in [
+            (
+                "other:\n  speed: 3\nspeed_advisor:\n  ros__parameters: {}\n",
+                "'other/speed' holds a value before any ros__parameters",
+            ),
+            ("speed_advisor: 3\n", "'speed_advisor' holds a value"),
+            (
+                "ros__parameters:\n  x: 1\n",
+                "ros__parameters must be under a node name",
+            ),
+            (
+                "car:\n  speed_advisor:\n    ros__parameters: 3\n",
+                "section 'car/speed_advisor' has no ros__parameters map",
+            ),
+            ("[1, 2]\n", "top level must be a map"),
+        ] {
+            let e = ParamSet::from_yaml_str(text, NODE_NAME).unwrap_err();
+            assert!(
+                matches!(&e, ParamError::Syntax { what: w } if w.starts_with(what)),
+                "{text:?}: {e}"
+            );
+        }
     }
 
     #[test]

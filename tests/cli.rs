@@ -194,6 +194,61 @@ fn params_prints_the_bundled_default_file() {
 }
 
 #[test]
+fn an_offline_params_file_must_have_a_section_for_the_node() {
+    let tmp = tempfile::tempdir().unwrap();
+    let file = tmp.path().join("p.yaml");
+    let evaluate = |yaml: &str| {
+        std::fs::write(&file, yaml).unwrap();
+        bin()
+            .args([
+                "evaluate",
+                "--shape",
+                "trapezoid",
+                "--count",
+                "1",
+                "--horizon",
+                "3",
+            ])
+            .args([
+                "--speed-kmh",
+                "20",
+                "--damping-front",
+                "1000",
+                "--damping-rear",
+                "1000",
+            ])
+            .arg("--params-file")
+            .arg(&file)
+            .output()
+            .unwrap()
+    };
+    // A misspelt node key would otherwise give the defaults, silently.
+    let out = evaluate("speed_adviser:\n  ros__parameters:\n    simulation:\n      dt_s: 0.002\n");
+    assert!(!out.status.success());
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        stderr.contains(&format!(
+            "parameter file {}: no section for the node /speed_advisor (its node keys: speed_adviser)",
+            file.display()
+        )),
+        "{stderr}"
+    );
+    // The node's name or the wildcard: read. (The offline commands are the node in the root
+    // namespace, so `car:` / `speed_advisor:` is not theirs.)
+    for yaml in [
+        "speed_advisor:\n  ros__parameters:\n    simulation:\n      dt_s: 0.002\n",
+        "/**:\n  ros__parameters:\n    simulation:\n      dt_s: 0.002\n",
+    ] {
+        let out = evaluate(yaml);
+        assert!(
+            out.status.success(),
+            "{yaml}: {}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+    }
+}
+
+#[test]
 fn the_batch_kernel_changes_only_the_speed() {
     use speed_advisor::model::batch::{Kernel, KernelChoice};
     use speed_advisor::params::{Config, ParamValue};
@@ -830,6 +885,36 @@ fn bag_info_params_prints_the_recorded_parameters_as_a_parameter_file() {
     assert!(!out.status.success());
     assert!(out.stdout.is_empty());
     assert!(String::from_utf8_lossy(&out.stderr).contains("empty.mcap"));
+}
+
+#[test]
+fn replay_warns_of_a_params_file_without_a_section_for_the_node() {
+    let bag = Path::new(env!("CARGO_MANIFEST_DIR")).join("bags/exit_ramp_half_sine.mcap");
+    let tmp = tempfile::tempdir().unwrap();
+    let file = tmp.path().join("p.yaml");
+    std::fs::write(
+        &file,
+        "speed_adviser:\n  ros__parameters:\n    optimiser:\n      seed: 7\n",
+    )
+    .unwrap();
+    for args in [
+        vec!["--params-file".into(), file.clone().into_os_string()],
+        vec![
+            "--ros-args".into(),
+            "--params-file".into(),
+            file.clone().into_os_string(),
+        ],
+    ] {
+        let out = succeeded(bin().arg("replay").arg(&bag).args(&args));
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        assert!(
+            stderr.contains(&format!(
+                "{}: no section for the node /speed_advisor (its node keys: speed_adviser)",
+                file.display()
+            )),
+            "{args:?}: {stderr}"
+        );
+    }
 }
 
 #[test]

@@ -7,7 +7,7 @@ use speed_advisor::bag::read_bag;
 use speed_advisor::msgs::SpeedAdvisory;
 use speed_advisor::node::play::{self, PlayOptions, PLAYER_NODE_NAME};
 use speed_advisor::node::{self, ros_args::RosArgs, DEFAULT_NODE_NAME};
-use speed_advisor::params::{Config, ParamSet};
+use speed_advisor::params::{Config, ParamFile};
 use speed_advisor::replay::{self, ReplayOptions};
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -246,7 +246,11 @@ fn config_of(
     }
     if let Some(path) = &args.params_file {
         let recorded = config.clone();
-        let set = ParamSet::from_file(path, node_name)?;
+        let file = ParamFile::read(path)?;
+        if let Some(missing) = file.missing_section(node_name) {
+            eprintln!("warning: --params-file {}: {missing}", path.display());
+        }
+        let set = file.for_node(node_name)?.unwrap_or_default();
         config.apply(&set)?;
         // Say what the file changes, so that a replay never silently departs from the run.
         let changed: Vec<(&String, String, String)> = set
@@ -270,6 +274,9 @@ fn config_of(
                 path.display()
             );
         }
+    }
+    for warning in ros.param_files_without_section(node_name) {
+        eprintln!("warning: {warning}");
     }
     Ok(ros.apply(&config, node_name)?)
 }

@@ -509,6 +509,9 @@ pub async fn run(config: Config, args: RosArgs) -> Result<(), NodeError> {
         .new_node(name, options)
         .map_err(|e| NodeError::Dds(format!("{e:?}")))?;
     logging::attach_rosout(node.logging_handle(), &logger);
+    for warning in args.param_files_without_section(&node_name) {
+        log::warn!("{warning}");
+    }
     shared.clock.attach(node.clock());
     let log = Log;
 

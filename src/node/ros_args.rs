@@ -6,7 +6,7 @@
 //! `-e`/`--enclave`, and the rosout/stdout logging switches. Several `--ros-args` sections may
 //! appear; `--` ends one. Anything else inside a section is an error naming it.
 
-use crate::params::{Config, ParamError, ParamSet, ParamValue};
+use crate::params::{Config, ParamError, ParamFile, ParamSet, ParamValue};
 use std::path::PathBuf;
 use thiserror::Error;
 
@@ -222,10 +222,34 @@ impl RosArgs {
         Ok(self.param_set(node_name)?.use_sim_time()?.unwrap_or(false))
     }
 
+    /// One line per `--params-file` that names no section for the node `node_name` (so
+    /// gives it nothing): see [`ParamFile::missing_section`]. Files that cannot be read are
+    /// left to [`RosArgs::apply`]'s error.
+    pub fn param_files_without_section(&self, node_name: &str) -> Vec<String> {
+        let fqn = self.fqn(node_name);
+        self.params
+            .iter()
+            .filter_map(|source| match source {
+                ParamSource::File(path) => {
+                    let missing = ParamFile::read(path).ok()?.missing_section(&fqn)?;
+                    Some(format!(
+                        "parameter file {}: {missing}; none of its values apply",
+                        path.display()
+                    ))
+                }
+                ParamSource::Value(..) => None,
+            })
+            .collect()
+    }
+
+    /// The node's fully qualified name, in the namespace `__ns` gives (root if none).
+    fn fqn(&self, node_name: &str) -> String {
+        resolve_name(node_name, self.namespace.as_deref().unwrap_or("/"))
+    }
+
     /// Every parameter source's values, later ones over earlier ones.
     fn param_set(&self, node_name: &str) -> Result<ParamSet, ParamError> {
-        let namespace = self.namespace.as_deref().unwrap_or("/");
-        let fqn = resolve_name(node_name, namespace);
+        let fqn = self.fqn(node_name);
         let mut set = ParamSet::default();
         for source in &self.params {
             match source {
@@ -424,6 +448,44 @@ mod tests {
         // In the root namespace neither section names the node.
         assert_eq!(
             count(&["--ros-args", "--params-file", f]),
+            Config::default().node.max_count
+        );
+    }
+
+    #[test]
+    fn a_params_file_without_a_section_for_the_node_is_named() {
+        let (_dir, path) = params_file(
+            "car:\n  speed_advisor:\n    ros__parameters:\n      node:\n        max_count: 11\n",
+        );
+        let f = path.as_str();
+        let in_car = parse(&[
+            "--ros-args",
+            "-r",
+            "__ns:=/car",
+            "--params-file",
+            f,
+            "-p",
+            "x:=1",
+        ])
+        .unwrap();
+        assert!(in_car
+            .param_files_without_section("speed_advisor")
+            .is_empty());
+        let renamed = parse(&["--ros-args", "-r", "__ns:=/car", "--params-file", f]).unwrap();
+        assert_eq!(
+            renamed.param_files_without_section("advisor"),
+            [format!(
+                "parameter file {f}: no section for the node /car/advisor (its node keys: \
+                 car/speed_advisor); none of its values apply"
+            )]
+        );
+        let root = parse(&["--ros-args", "--params-file", f, "--params-file", f]).unwrap();
+        assert_eq!(root.param_files_without_section("speed_advisor").len(), 2);
+        assert_eq!(
+            root.apply(&Config::default(), "speed_advisor")
+                .unwrap()
+                .node
+                .max_count,
             Config::default().node.max_count
         );
     }

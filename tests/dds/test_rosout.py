@@ -37,3 +37,13 @@ def test_disabled_stdout_logs_leave_rosout(tmp_path):
     record, stderr = rosout(tmp_path, "-r", "__ns:=/car", "--disable-stdout-logs")
     assert record["level"] == "WARN" and record["name"] == "car.speed_advisor", record
     assert stderr == "", stderr[-2000:]
+
+
+def test_a_params_file_without_a_section_for_the_node_is_warned_of(tmp_path):
+    # rcl would apply nothing from it, silently; the node says so and names the file's keys.
+    params = tmp_path / "bus.yaml"
+    params.write_text("bus:\n  speed_advisor:\n    ros__parameters:\n      node:\n        max_count: 3\n")
+    _, stderr = rosout(tmp_path, "-r", "__ns:=/car", "--params-file", str(params))
+    assert (f"[WARN] [car.speed_advisor]: parameter file {params}: no section for the node "
+            "/car/speed_advisor (its node keys: bus/speed_advisor); none of its values apply") in stderr, \
+        stderr[-2000:]
