@@ -49,12 +49,15 @@ fi
 
 say "build"
 cargo build --release --locked --all-targets
+# The node for ROS 2 Humble too (tests/dds/test_graph.py).
+scripts/build_humble.sh
 
 say "rust tests"
 cargo test --release --locked
 
 say "python checks"
 export SPEED_ADVISOR_BIN="$root/target/release/speed-advisor"
+export SPEED_ADVISOR_HUMBLE_BIN="$root/target/release/speed-advisor-humble"
 set +e
 "$venv/bin/python" -m pytest -q -p no:cacheprovider tests "$@"
 rc=$?

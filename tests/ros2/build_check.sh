@@ -17,7 +17,10 @@
 #      `ros2 run speed_advisor speed_advisor` looks, the installed launch file's defaults are
 #      the installed binary and parameters, and the node started that way (in a private
 #      network namespace) comes up and stops cleanly on SIGTERM; with tests configured, the
-#      crate's Rust tests are registered for `colcon test`.
+#      crate's Rust tests are registered for `colcon test`;
+#   7. the ROS 2 distribution (ROS_DISTRO) picks cargo's build: Humble's feature into its own
+#      target folder, Jazzy's by default, an unsupported distribution refused with the reason
+#      (configure step only).
 # Exits non-zero with a message on the first failure.
 #   usage: tests/ros2/build_check.sh [WORKSPACE]   (default: a temporary directory, removed)
 set -euo pipefail
@@ -29,6 +32,9 @@ package=speed_advisor_msgs
 # installed for /usr/bin/python3 only): a pyenv or venv python3 first on PATH breaks it.
 export PATH="/usr/bin:/bin:$PATH"
 unset PYTHONPATH PYTHONHOME VIRTUAL_ENV
+# The default (Jazzy) build is checked; a sourced distribution's ROS_DISTRO would pick another
+# (check 7 sets it where it wants one).
+unset ROS_DISTRO
 
 fail() { echo "build_check: FAILED: $*" >&2; exit 1; }
 step() { echo "build_check: $*"; }
@@ -245,5 +251,21 @@ check_node "$ws/install-symlink"
 tests=$(ctest --test-dir "$ws/build-symlink/speed_advisor" -N) || fail "ctest -N in the node's build"
 grep -q "Test #1: cargo_test" <<<"$tests" ||
   fail "colcon test would not run the crate's tests (ctest -N: $tests)"
+
+step "the ROS 2 distribution picks the node's build (configured only): humble, the default, an unknown one"
+# configure DIR [ROS_DISTRO]: cmake's configure step of ament/ alone, as colcon runs it.
+configure() {
+  ROS_DISTRO=${2:-} cmake -S "$root/ament" -B "$1" >"$1.log" 2>&1
+}
+cargo_rule() { cat "$1/CMakeFiles/speed_advisor_cargo.dir/build.make"; }
+target=${CARGO_TARGET_DIR:-$root/target}
+configure "$ws/configure-humble" humble || fail "configure for humble: $(tail -n 20 "$ws/configure-humble.log")"
+grep -qF -- "build --release --locked --no-default-features --features humble --target-dir $target/humble" \
+  <(cargo_rule "$ws/configure-humble") || fail "ROS_DISTRO=humble does not build cargo's humble feature into $target/humble"
+configure "$ws/configure-default" || fail "configure without ROS_DISTRO: $(tail -n 20 "$ws/configure-default.log")"
+grep -qF -- "build --release --locked --target-dir $target" <(cargo_rule "$ws/configure-default") ||
+  fail "without ROS_DISTRO the build is not cargo's default one"
+if configure "$ws/configure-foxy" foxy; then fail "ROS_DISTRO=foxy configured"; fi
+grep -qF "'foxy' is not supported" "$ws/configure-foxy.log" || fail "no reason for refusing foxy: $(tail -n 20 "$ws/configure-foxy.log")"
 
 step "passed"
