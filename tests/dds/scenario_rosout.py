@@ -1,5 +1,6 @@
 """Rosout scenario, run inside a private network namespace by test_rosout.py: the node runs
-with the ROS arguments given; a Cyclone DDS reader of /rosout (rcl_interfaces/msg/Log) and a
+with the ROS arguments given; a Cyclone DDS reader of /rosout (rcl_interfaces/msg/Log, transient
+local; with ROSOUT_JOIN_AFTER_S, made that long after a first one) and a
 Cyclone "perception" writer that sends one invalid detection (id 7, NaN height), which the node
 rejects with a warning. Prints one JSON object: the /rosout records and the node's stderr.
 
@@ -26,13 +27,24 @@ from cyclonedds.topic import Topic  # noqa: E402
 from cyclonedds.util import duration  # noqa: E402
 
 binary, log_path, ros_args = sys.argv[1], sys.argv[2], sys.argv[3:]
+join_after_s = float(os.environ.get("ROSOUT_JOIN_AFTER_S", "0"))
 result = {"rosout": [], "errors": []}
 
 
 node = start_node(binary, ["-p", "node.log_directory:=", *ros_args], log_path)
 reliable = Policy.Reliability.Reliable(duration(seconds=1))
 dp = DomainParticipant(0)
-rosout = DataReader(dp, Topic(dp, "rt/rosout", Log_), qos=Qos(reliable, Policy.Durability.Volatile, Policy.History.KeepLast(100)))
+# Transient local, as rqt_console and `ros2 topic echo /rosout` read it.
+rosout_qos = Qos(reliable, Policy.Durability.TransientLocal, Policy.History.KeepLast(1000))
+rosout_topic = Topic(dp, "rt/rosout", Log_)
+if join_after_s > 0:
+    # A reader there from the start (a recorder: it acknowledges the records, so the node's
+    # writer may drop all but its history depth at its next cleaning, every 6 s in RustDDS),
+    # and the one read here joining later, as a console opened after the launch does. rcl's
+    # writer keeps 1000 records for 10 s for such a late reader.
+    recorder = DataReader(dp, rosout_topic, qos=rosout_qos)
+    time.sleep(join_after_s)
+rosout = DataReader(dp, rosout_topic, qos=rosout_qos)
 # The node's input topic is relative: in its namespace, if one is remapped.
 namespace = next((a.split(":=", 1)[1] for a in ros_args if a.startswith("__ns:=")), "")
 writer = DataWriter(dp, Topic(dp, f"rt{namespace}/speed_bump", SpeedBump_),
