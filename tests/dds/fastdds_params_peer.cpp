@@ -1,8 +1,8 @@
 // Parameter services the rmw_fastrtps way, from eProsima Fast DDS (the DDS under ROS 2's
 // default RMW), run by test_param_services.py inside a private network namespace:
 //   fastdds_params_peer NAME START_VALUE NEW_VALUE
-// gets parameter NAME (a double), sets it to NEW_VALUE, then to -1 and to a string, and gets
-// it again; then publishes a SpeedBump on /speed_bump and reads the advice for it on
+// gets parameter NAME (a double), sets it to NEW_VALUE, then to -1 and to a string, gets it
+// again, and describes it with three others and an unknown name; then publishes a SpeedBump on /speed_bump and reads the advice for it on
 // /speed_advisory. As rmw_fastrtps does, a request has no payload header and carries the
 // related-sample-identity inline QoS naming the client's reply reader; a reply belongs to
 // the request whose writer GUID (or reply reader GUID) and sequence number its
@@ -358,6 +358,57 @@ std::string set_reply(const std::vector<uint8_t> & bytes)
   return o + "]";
 }
 
+std::vector<uint8_t> describe_request(const std::vector<std::string> & names)
+{
+  CdrOut out;
+  out.u32(static_cast<uint32_t>(names.size()));
+  for (const auto & name : names) {
+    out.str(name);
+  }
+  return out.take();
+}
+
+// rcl_interfaces/ParameterDescriptor sequence as JSON, the fields by their .msg names; the
+// ranges as [[from, to, step]].
+std::string describe_reply(const std::vector<uint8_t> & bytes)
+{
+  CdrIn in(bytes);
+  const uint32_t n = in.u32();
+  std::ostringstream o;
+  o.precision(17);
+  o << "[";
+  for (uint32_t i = 0; i < n; ++i) {
+    const std::string name = in.str();
+    const uint8_t type = in.u8();
+    const std::string description = in.str();
+    const std::string constraints = in.str();
+    const bool read_only = in.u8() != 0;
+    const bool dynamic_typing = in.u8() != 0;
+    o << (i ? ", " : "") << "{\"name\": " << json_string(name) << ", \"type\": " << int(type) <<
+      ", \"description\": " << json_string(description) << ", \"additional_constraints\": " <<
+      json_string(constraints) << ", \"read_only\": " << (read_only ? "true" : "false") <<
+      ", \"dynamic_typing\": " << (dynamic_typing ? "true" : "false") << ", \"floating_point_range\": [";
+    const uint32_t floats = in.u32();
+    for (uint32_t k = 0; k < floats; ++k) {
+      const double from = in.f64();
+      const double to = in.f64();
+      const double step = in.f64();
+      o << (k ? ", " : "") << "[" << from << ", " << to << ", " << step << "]";
+    }
+    o << "], \"integer_range\": [";
+    const uint32_t ints = in.u32();
+    for (uint32_t k = 0; k < ints; ++k) {
+      const int64_t from = in.i64();
+      const int64_t to = in.i64();
+      const uint64_t step = static_cast<uint64_t>(in.i64());
+      o << (k ? ", " : "") << "[" << from << ", " << to << ", " << step << "]";
+    }
+    o << "]}";
+  }
+  o << "]";
+  return o.str();
+}
+
 // A SpeedBump (std_msgs/Header stamp zero, frame "base_link") of a field of COUNT bumps.
 std::vector<uint8_t> speed_bump(uint32_t id, uint32_t count)
 {
@@ -411,28 +462,32 @@ int main(int argc, char ** argv)
     Peer peer;
     Service get = peer.service("get_parameters", "GetParameters");
     Service set = peer.service("set_parameters", "SetParameters");
+    Service describe = peer.service("describe_parameters", "DescribeParameters");
     const auto until = std::chrono::steady_clock::now() + std::chrono::seconds(15);
-    while (!(peer.matched(get) && peer.matched(set))) {
+    while (!(peer.matched(get) && peer.matched(set) && peer.matched(describe))) {
       if (std::chrono::steady_clock::now() > until) {
         std::cout << "{\"errors\": [\"no match with the node's parameter services within 15 s\"]}\n";
         return 1;
       }
       std::this_thread::sleep_for(std::chrono::milliseconds(50));
     }
-    struct Call {const char * kind; Service * s; std::vector<uint8_t> request; bool is_get;};
+    using Decode = std::string (*)(const std::vector<uint8_t> &);
+    struct Call {const char * kind; Service * s; std::vector<uint8_t> request; Decode decode;};
     std::vector<Call> calls = {
-      {"get_before", &get, get_request(name), true},
-      {"set_valid", &set, set_request(name, PARAMETER_DOUBLE, new_value, ""), false},
-      {"set_negative", &set, set_request(name, PARAMETER_DOUBLE, -1.0, ""), false},
-      {"set_string", &set, set_request(name, PARAMETER_STRING, 0.0, "fast"), false},
-      {"get_after", &get, get_request(name), true},
+      {"get_before", &get, get_request(name), get_reply},
+      {"set_valid", &set, set_request(name, PARAMETER_DOUBLE, new_value, ""), set_reply},
+      {"set_negative", &set, set_request(name, PARAMETER_DOUBLE, -1.0, ""), set_reply},
+      {"set_string", &set, set_request(name, PARAMETER_STRING, 0.0, "fast"), set_reply},
+      {"get_after", &get, get_request(name), get_reply},
+      // The parameters test_param_services.py describes the rmw_cyclonedds way too.
+      {"describe", &describe, describe_request({name, "node.first_advice_budget_s",
+        "node.warm_start_cache_size", "node.input_topic", "no.such_parameter"}), describe_reply},
     };
     std::string out = "{\"errors\": [], \"calls\": [";
     for (size_t i = 0; i < calls.size(); ++i) {
       std::string mismatch;
       const auto reply = peer.call(*calls[i].s, calls[i].request, mismatch);
-      const std::string decoded = reply.empty() ? "null" :
-        (calls[i].is_get ? get_reply(reply) : set_reply(reply));
+      const std::string decoded = reply.empty() ? "null" : calls[i].decode(reply);
       out += std::string(i ? ", " : "") + "{\"kind\": \"" + calls[i].kind + "\", \"reply\": " +
         decoded + ", \"other_replies\": " + (mismatch.empty() ? "[]" : "[" + json_string(mismatch) + "]") + "}";
     }

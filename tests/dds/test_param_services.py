@@ -9,7 +9,7 @@ private network namespace (loopback only; vendor/ros2-client/PATCH.md):
   (fastdds_params_peer.cpp, scenario_params_fastdds.py); it also sends a field on
   /speed_bump and reads its advice on /speed_advisory (UDP only).
 Each gets a parameter, sets it to a valid value, to a negative one and to a string (both
-refused with the reason), and gets it again. A second rmw_cyclonedds client creates its
+refused with the reason), gets it again, and describes it and others. A second rmw_cyclonedds client creates its
 response reader only after its request is out, and still gets the response; a third writes 32
 requests back to back and gets every reply."""
 
@@ -131,9 +131,10 @@ def parameter_table():
     return rows
 
 
-def test_describe_gives_each_parameters_description_range_and_read_only(runs):
-    # `ros2 param describe`, the rmw_cyclonedds way: what the parameters page says of each.
-    described = {d["name"]: d for d in reply(runs("rmw_cyclonedds"), "describe")}
+@pytest.mark.parametrize("form", FORMS)
+def test_describe_gives_each_parameters_description_range_and_read_only(runs, form):
+    # `ros2 param describe`, in both forms: what the parameters page says of each.
+    described = {d["name"]: d for d in reply(runs(form), "describe")}
     table = parameter_table()
     types = {"double": 3, "integer": 2, "string": 4}
     for name in (NAME, "node.first_advice_budget_s", "node.warm_start_cache_size", "node.input_topic"):
