@@ -22,9 +22,9 @@ BINARIES = {
     "humble": (os.environ.get("SPEED_ADVISOR_HUMBLE_BIN",
                               str(ROOT / "target" / "release" / "speed-advisor-humble")), 24),
 }
-# Endpoints of the participant that are not the node's: the graph's own topic, and the /clock
-# reader, which ros2-client's spinner creates for the context (vendor/ros2-client/src/node.rs).
-NOT_THE_NODES = {"ros_discovery_info", "rt/clock"}
+# Endpoints of the participant that are not the node's: the graph's own topic (every other one,
+# the /clock reader included, is the node's: vendor/ros2-client/PATCH.md, change 6).
+NOT_THE_NODES = {"ros_discovery_info"}
 
 
 @pytest.fixture(scope="module")
@@ -74,7 +74,7 @@ def test_the_node_and_all_its_endpoints_are_in_the_graph(graph, distro):
         unknown = sorted(gids - set(announced))
         assert not unknown, f"{key} that DDS discovery never announced: {unknown}"
     topics = set(endpoints("publications").values()) | set(endpoints("subscriptions").values())
-    for topic in ("rt/car/speed_advisory", "rt/car/speed_bump", "rt/diagnostics", "rt/rosout",
+    for topic in ("rt/car/speed_advisory", "rt/car/speed_bump", "rt/diagnostics", "rt/rosout", "rt/clock",
                   "rq/car/speed_advisor/get_parametersRequest", "rr/car/speed_advisor/set_parametersReply"):
         assert topic in topics, sorted(topics)
 
