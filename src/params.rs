@@ -1044,7 +1044,7 @@ impl ParamFile {
     /// as in rcl): "no section for the node /NAME (its node keys: ...)"; `None` if a section
     /// names it. A misspelt or wrong-namespace key is otherwise silent.
     pub fn missing_section(&self, node: &str) -> Option<String> {
-        if !matches!(self.for_node(node), Ok(None)) {
+        if self.sections_for(node).next().is_some() {
             return None;
         }
         let keys: Vec<&str> = self.keys().collect();
@@ -1066,14 +1066,8 @@ impl ParamFile {
     /// the fully qualified name as rcl matches them ([`node_key_matches`]: `/**`,
     /// `/car/speed_advisor`, `/**/speed_advisor`, `/*/speed_advisor`).
     pub fn for_node(&self, node: &str) -> Result<Option<ParamSet>, ParamError> {
-        let fqn = fully_qualified(node);
-        let name = fqn.rsplit('/').next().unwrap_or_default();
-        let slash = format!("/{name}");
         let mut found = None;
-        for (key, params) in &self.sections {
-            if key != name && *key != slash && !node_key_matches(key, &fqn) {
-                continue;
-            }
+        for params in self.sections_for(node) {
             flatten(
                 "",
                 params,
@@ -1081,6 +1075,18 @@ impl ParamFile {
             )?;
         }
         Ok(found)
+    }
+
+    /// The `ros__parameters` maps of the sections that name `node` ([`ParamFile::for_node`]),
+    /// in file order.
+    fn sections_for<'a>(&'a self, node: &str) -> impl Iterator<Item = &'a Yaml> + 'a {
+        let fqn = fully_qualified(node);
+        let name = fqn.rsplit('/').next().unwrap_or_default().to_string();
+        let slash = format!("/{name}");
+        self.sections
+            .iter()
+            .filter(move |(key, _)| *key == name || *key == slash || node_key_matches(key, &fqn))
+            .map(|(_, params)| params)
     }
 }
 

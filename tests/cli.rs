@@ -193,6 +193,15 @@ fn params_prints_the_bundled_default_file() {
     );
 }
 
+/// What the node's, replay's and the offline commands' messages say of the parameter file
+/// `file` whose only node key is `speed_adviser` (misspelt).
+fn no_section_in(file: &Path) -> String {
+    format!(
+        "{}: no section for the node /speed_advisor (its node keys: speed_adviser)",
+        file.display()
+    )
+}
+
 #[test]
 fn an_offline_params_file_must_have_a_section_for_the_node() {
     let tmp = tempfile::tempdir().unwrap();
@@ -227,10 +236,7 @@ fn an_offline_params_file_must_have_a_section_for_the_node() {
     assert!(!out.status.success());
     let stderr = String::from_utf8_lossy(&out.stderr);
     assert!(
-        stderr.contains(&format!(
-            "parameter file {}: no section for the node /speed_advisor (its node keys: speed_adviser)",
-            file.display()
-        )),
+        stderr.contains(&format!("parameter file {}", no_section_in(&file))),
         "{stderr}"
     );
     // The node's name or the wildcard: read. (The offline commands are the node in the root
@@ -907,13 +913,7 @@ fn replay_warns_of_a_params_file_without_a_section_for_the_node() {
     ] {
         let out = succeeded(bin().arg("replay").arg(&bag).args(&args));
         let stderr = String::from_utf8_lossy(&out.stderr);
-        assert!(
-            stderr.contains(&format!(
-                "{}: no section for the node /speed_advisor (its node keys: speed_adviser)",
-                file.display()
-            )),
-            "{args:?}: {stderr}"
-        );
+        assert!(stderr.contains(&no_section_in(&file)), "{args:?}: {stderr}");
     }
 }
 

@@ -3,8 +3,8 @@ the ROS arguments given; a Cyclone DDS reader of ros_discovery_info
 (rmw_dds_common/msg/ParticipantEntitiesInfo, the topic `ros2 node list` and `ros2 node info`
 read, with the Gid of the distribution given: 16 bytes from Iron on, 24 in Humble) and
 Cyclone's built-in readers of the DDS publications and subscriptions. Prints one JSON object:
-each ParticipantEntitiesInfo that names the node, with the node's participant's publications
-and subscriptions (GUID, topic) as DDS discovery announced them.
+the last ParticipantEntitiesInfo of each participant it could decode, and every publication
+and subscription (GUID, participant, topic) as DDS discovery announced them.
 
     usage: scenario_graph.py NODE_BINARY LOG_PATH GID_BYTES [ROS_ARG ...]
 Every wait is bounded; the node is stopped with SIGTERM at the end."""
@@ -74,12 +74,10 @@ while time.monotonic() < deadline:
     if node.poll() is not None:
         result["errors"].append(f"node exited early with {node.returncode}")
         break
-    for s in pubs.take(100):
-        seen_pubs[s.key.hex] = {"guid": s.key.hex, "participant": s.participant_key.hex, "topic": s.topic_name,
-                                "type": s.type_name}
-    for s in subs.take(100):
-        seen_subs[s.key.hex] = {"guid": s.key.hex, "participant": s.participant_key.hex, "topic": s.topic_name,
-                                "type": s.type_name}
+    for seen, reader in ((seen_pubs, pubs), (seen_subs, subs)):
+        for s in reader.take(100):
+            seen[s.key.hex] = {"guid": s.key.hex, "participant": s.participant_key.hex, "topic": s.topic_name,
+                               "type": s.type_name}
     for info in info_reader.take(10):
         if isinstance(info, ParticipantEntitiesInfo_):
             infos[hex_of(info.gid)] = {
