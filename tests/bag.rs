@@ -2,7 +2,8 @@
 //! crash survival and recovery.
 
 use speed_advisor::bag::diagnostics::{DiagnosticArray, DiagnosticStatus, KeyValue};
-use speed_advisor::bag::schema::{self, DELIMITER, TOPICS};
+use speed_advisor::bag::metadata::offered_qos_profiles;
+use speed_advisor::bag::schema::{self, Channel, DELIMITER};
 use speed_advisor::bag::{
     cdr, info, parameters_of, read_log, recover, BagError, RunLog, RunLogOptions,
     PARAMETERS_METADATA, ROSBAG2_METADATA,
@@ -242,7 +243,8 @@ fn schema_text_is_rosbag2_layout() {
     ] {
         assert_eq!(diag.matches(&format!("MSG: {dep}\n")).count(), 1, "{dep}");
     }
-    for (_, ty) in TOPICS {
+    for channel in Channel::ALL {
+        let ty = channel.type_name();
         assert!(schema::definition(ty).is_some(), "{ty}");
     }
 }
@@ -287,12 +289,17 @@ fn round_trip_keeps_every_field() {
         diags
     );
     // Schemas and channels as rosbag2 writes them.
-    for (topic, ty) in TOPICS {
+    for kind in Channel::ALL {
+        let (topic, ty) = (kind.default_topic(), kind.type_name());
         let channel = contents.channel(topic).unwrap_or_else(|| panic!("{topic}"));
         assert_eq!(channel.message_encoding, "cdr");
-        assert!(channel.metadata.contains_key("offered_qos_profiles"));
+        assert_eq!(
+            channel.metadata.get("offered_qos_profiles"),
+            Some(&offered_qos_profiles(kind.qos())),
+            "{topic}"
+        );
         let schema = contents.schema_of(channel).unwrap();
-        assert_eq!(schema.name, *ty);
+        assert_eq!(schema.name, ty);
         assert_eq!(schema.encoding, "ros2msg");
         assert_eq!(schema.data, schema::definition(ty).unwrap().into_bytes());
     }
@@ -458,7 +465,7 @@ fn rotation_by_size() {
             contents.parameters().is_some(),
             "every file has the parameters"
         );
-        assert_eq!(contents.schemas.len(), TOPICS.len());
+        assert_eq!(contents.schemas.len(), Channel::ALL.len());
         // The limit holds for the data; the summary repeats the schemas (a few kB).
         let data_bytes: u64 = contents
             .messages

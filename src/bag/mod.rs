@@ -47,6 +47,7 @@ pub use info::{info, BagInfo};
 pub use metadata::{bag_files, reindex, BagMetadata, METADATA_FILE};
 pub use reader::{read_bag, read_log, LogContents, RecordedMessage};
 pub use recover::{default_output, recover, recover_bag, RecoverReport};
+pub use schema::Channel;
 pub use writer::{parameters_of, LogTopics, RunLog, RunLogOptions};
 
 use std::path::PathBuf;

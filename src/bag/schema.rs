@@ -6,7 +6,7 @@
 //! `ros2 bag play` with type-description checks) parse messages from this text alone, so it
 //! must be complete.
 
-use crate::msgs::{OptimiserTrace, SpeedAdvisory, SpeedBump};
+use crate::msgs::{OptimiserTrace, SpeedAdvisory, SpeedBump, TopicQos, ADVISORY_QOS, VOLATILE_QOS};
 
 /// Topic of every SpeedBump received.
 pub const TOPIC_SPEED_BUMP: &str = "/speed_bump";
@@ -20,14 +20,59 @@ pub const TOPIC_TRACE: &str = "/speed_advisor/trace";
 /// The type name of the diagnostics topic.
 pub const DIAGNOSTIC_ARRAY: &str = "diagnostic_msgs/msg/DiagnosticArray";
 
-/// The default topics of a run log and their types, in channel-id order (see
-/// [`crate::bag::LogTopics`]).
-pub const TOPICS: &[(&str, &str)] = &[
-    (TOPIC_SPEED_BUMP, SpeedBump::TYPE_NAME),
-    (TOPIC_SPEED_ADVISORY, SpeedAdvisory::TYPE_NAME),
-    (TOPIC_DIAGNOSTICS, DIAGNOSTIC_ARRAY),
-    (TOPIC_TRACE, OptimiserTrace::TYPE_NAME),
-];
+/// One of the node's four topics, which are also the four channels of its run logs: the one
+/// table of each topic's default name, ROS type and QoS, so that the node's DDS endpoints,
+/// the QoS a run log records as offered, and the player all agree.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Channel {
+    /// SpeedBump input.
+    SpeedBump,
+    /// SpeedAdvisory output.
+    SpeedAdvisory,
+    /// DiagnosticArray output.
+    Diagnostics,
+    /// OptimiserTrace output, one message per generation.
+    Trace,
+}
+
+impl Channel {
+    /// Every channel, in channel-id order.
+    pub const ALL: [Channel; 4] = [
+        Channel::SpeedBump,
+        Channel::SpeedAdvisory,
+        Channel::Diagnostics,
+        Channel::Trace,
+    ];
+
+    /// The topic name before any remapping or parameter (see [`crate::bag::LogTopics`]).
+    pub fn default_topic(self) -> &'static str {
+        match self {
+            Channel::SpeedBump => TOPIC_SPEED_BUMP,
+            Channel::SpeedAdvisory => TOPIC_SPEED_ADVISORY,
+            Channel::Diagnostics => TOPIC_DIAGNOSTICS,
+            Channel::Trace => TOPIC_TRACE,
+        }
+    }
+
+    /// The ROS type, `package/msg/Type`.
+    pub fn type_name(self) -> &'static str {
+        match self {
+            Channel::SpeedBump => SpeedBump::TYPE_NAME,
+            Channel::SpeedAdvisory => SpeedAdvisory::TYPE_NAME,
+            Channel::Diagnostics => DIAGNOSTIC_ARRAY,
+            Channel::Trace => OptimiserTrace::TYPE_NAME,
+        }
+    }
+
+    /// The QoS the node writes the topic with, or for its input reads it with, so that a bag
+    /// player offering what the run log records reaches the node.
+    pub fn qos(self) -> TopicQos {
+        match self {
+            Channel::SpeedAdvisory => ADVISORY_QOS,
+            Channel::SpeedBump | Channel::Diagnostics | Channel::Trace => VOLATILE_QOS,
+        }
+    }
+}
 
 const SPEED_BUMP_MSG: &str = include_str!("../../msg/SpeedBump.msg");
 const SPEED_ADVISORY_MSG: &str = include_str!("../../msg/SpeedAdvisory.msg");

@@ -17,11 +17,9 @@
 
 use super::metadata::{offered_qos_profiles, BagMetadata, FileStats, TopicStats};
 use super::retention;
-use super::schema::{
-    self, DIAGNOSTIC_ARRAY, TOPIC_DIAGNOSTICS, TOPIC_SPEED_ADVISORY, TOPIC_SPEED_BUMP, TOPIC_TRACE,
-};
+use super::schema::{self, Channel};
 use super::{cdr, datetime::UtcTime, BagError, PARAMETERS_METADATA, ROSBAG2_METADATA};
-use crate::msgs::{OptimiserTrace, SpeedAdvisory, SpeedBump, TopicQos, ADVISORY_QOS, VOLATILE_QOS};
+use crate::msgs::{OptimiserTrace, SpeedAdvisory, SpeedBump, TopicQos};
 use crate::params::Config;
 use mcap::records::{MessageHeader, Metadata};
 use mcap::{WriteOptions, Writer};
@@ -57,25 +55,26 @@ pub struct LogTopics {
 impl Default for LogTopics {
     fn default() -> Self {
         Self {
-            speed_bump: TOPIC_SPEED_BUMP.to_string(),
-            speed_advisory: TOPIC_SPEED_ADVISORY.to_string(),
-            diagnostics: TOPIC_DIAGNOSTICS.to_string(),
-            trace: TOPIC_TRACE.to_string(),
+            speed_bump: Channel::SpeedBump.default_topic().to_string(),
+            speed_advisory: Channel::SpeedAdvisory.default_topic().to_string(),
+            diagnostics: Channel::Diagnostics.default_topic().to_string(),
+            trace: Channel::Trace.default_topic().to_string(),
         }
     }
 }
 
 impl LogTopics {
-    /// (topic, type name, QoS) of every channel, in channel-id order. The QoS is the one
-    /// the node writes the topic with, or for its input the one it reads it with, so that a
-    /// bag player offering it reaches the node.
+    /// (topic, type name, QoS) of every channel, in channel-id order ([`Channel`]).
     pub fn channels(&self) -> [(&str, &'static str, TopicQos); 4] {
-        [
-            (&self.speed_bump, SpeedBump::TYPE_NAME, VOLATILE_QOS),
-            (&self.speed_advisory, SpeedAdvisory::TYPE_NAME, ADVISORY_QOS),
-            (&self.diagnostics, DIAGNOSTIC_ARRAY, VOLATILE_QOS),
-            (&self.trace, OptimiserTrace::TYPE_NAME, VOLATILE_QOS),
-        ]
+        Channel::ALL.map(|channel| {
+            let topic = match channel {
+                Channel::SpeedBump => &self.speed_bump,
+                Channel::SpeedAdvisory => &self.speed_advisory,
+                Channel::Diagnostics => &self.diagnostics,
+                Channel::Trace => &self.trace,
+            };
+            (topic.as_str(), channel.type_name(), channel.qos())
+        })
     }
 }
 

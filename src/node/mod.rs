@@ -21,7 +21,7 @@ pub mod warm;
 pub mod wire;
 
 use crate::advisor::{Advisor, AdvisorSettings, Lane, SettingsError, Stats};
-use crate::bag::LogTopics;
+use crate::bag::{Channel, LogTopics};
 use crate::msgs::{self, OptimiserTrace, SpeedAdvisory, SpeedBump, Time, TopicQos};
 use crate::params::{Config, ParamSpec, ParamType, ParamValue, Rule};
 use clock::unix_ns;
@@ -31,7 +31,7 @@ use ros2_client::log::LogLevel;
 use ros2_client::parameters::{NumericRange, ParameterDescriptor, ParameterType};
 use ros2_client::qos::{Durability, History, WhenFull};
 use ros2_client::{
-    Context, ContextOptions, MessageTypeName, Name, NodeName, NodeOptions, ParameterValue,
+    Context, ContextOptions, MessageTypeName, Name, Node, NodeName, NodeOptions, ParameterValue,
     QosProfile,
 };
 use ros_args::RosArgs;
@@ -408,15 +408,22 @@ pub fn qos_profile(qos: TopicQos) -> QosProfile {
         .history(History::KeepLast { depth: qos.depth })
 }
 
-/// QoS of the SpeedBump input and of the diagnostics and trace outputs:
-/// [`msgs::VOLATILE_QOS`].
-pub fn volatile_qos() -> QosProfile {
-    qos_profile(msgs::VOLATILE_QOS)
-}
-
-/// QoS of the SpeedAdvisory output: [`msgs::ADVISORY_QOS`].
-pub fn advisory_qos() -> QosProfile {
-    qos_profile(msgs::ADVISORY_QOS)
+/// Creates the DDS topic `name` of one of the interface's channels, with that channel's ROS
+/// type and QoS ([`Channel`]): the one table the run logs' offered QoS also comes from.
+pub fn channel_topic(
+    node: &Node,
+    name: &Name,
+    channel: Channel,
+) -> Result<ros2_client::dds::rustdds::Topic, NodeError> {
+    let type_name = channel.type_name();
+    // `package/msg/Type`, as every entry of the table is.
+    let (package, type_base) = type_name.split_once("/msg/").unwrap_or(("", type_name));
+    node.create_topic(
+        name,
+        MessageTypeName::new(package, type_base),
+        &qos_profile(channel.qos()),
+    )
+    .map_err(|e| NodeError::Dds(format!("cannot create the topic {name}: {e:?}")))
 }
 
 /// The ros2-client context on the domain `ROS_DOMAIN_ID` names (unset = 0).
@@ -515,8 +522,6 @@ pub async fn run(config: Config, args: RosArgs) -> Result<(), NodeError> {
     shared.clock.attach(node.clock());
     let log = Log;
 
-    let volatile_qos = volatile_qos();
-    let advisory_qos = advisory_qos();
     let dds = |e: ros2_client::CreateError| NodeError::Dds(format!("{e:?}"));
     let input_name = topic_name(&config.node.input_topic, &args, &namespace)?;
     let output_name = topic_name(&config.node.output_topic, &args, &namespace)?;
@@ -560,27 +565,9 @@ pub async fn run(config: Config, args: RosArgs) -> Result<(), NodeError> {
         unix_ns(),
     );
     report(&log, event);
-    let input_topic = node
-        .create_topic(
-            &input_name,
-            MessageTypeName::new("speed_advisor_msgs", "SpeedBump"),
-            &volatile_qos,
-        )
-        .map_err(dds)?;
-    let output_topic = node
-        .create_topic(
-            &output_name,
-            MessageTypeName::new("speed_advisor_msgs", "SpeedAdvisory"),
-            &advisory_qos,
-        )
-        .map_err(dds)?;
-    let diagnostics_topic = node
-        .create_topic(
-            &diagnostics_name,
-            MessageTypeName::new("diagnostic_msgs", "DiagnosticArray"),
-            &volatile_qos,
-        )
-        .map_err(dds)?;
+    let input_topic = channel_topic(&node, &input_name, Channel::SpeedBump)?;
+    let output_topic = channel_topic(&node, &output_name, Channel::SpeedAdvisory)?;
+    let diagnostics_topic = channel_topic(&node, &diagnostics_name, Channel::Diagnostics)?;
     let subscription = node
         .create_subscription::<SpeedBump>(&input_topic, None)
         .map_err(dds)?;
@@ -590,13 +577,7 @@ pub async fn run(config: Config, args: RosArgs) -> Result<(), NodeError> {
     let diagnostics_pub = node
         .create_publisher::<DiagnosticArray>(&diagnostics_topic, None)
         .map_err(dds)?;
-    let trace_topic = node
-        .create_topic(
-            &trace_name,
-            MessageTypeName::new("speed_advisor_msgs", "OptimiserTrace"),
-            &volatile_qos,
-        )
-        .map_err(dds)?;
+    let trace_topic = channel_topic(&node, &trace_name, Channel::Trace)?;
     let trace_pub = node
         .create_publisher::<OptimiserTrace>(&trace_topic, None)
         .map_err(dds)?;

@@ -1,14 +1,15 @@
 //! Playing recorded SpeedBump messages onto DDS at their recorded rate, as `ros2 bag play`
 //! does, to drive a live node (`speed-advisor replay FILE --publish`).
 //!
-//! Same DDS names, QoS and domain as the node ([`super::volatile_qos`], [`super::topic_name`],
+//! Same DDS names, QoS and domain as the node ([`super::channel_topic`], [`super::topic_name`],
 //! [`super::context_from_env`]), so a node started with the same ROS arguments hears it. With
 //! a clock rate it also publishes `/clock` as `ros2 bag play --clock` does, for a node with
 //! `use_sim_time`: the recorded time, held at the first message's until playing starts, then
 //! advancing at the playback rate.
 
 use super::ros_args::RosArgs;
-use super::{context_from_env, topic_name, volatile_qos, NodeError};
+use super::{channel_topic, context_from_env, topic_name, NodeError};
+use crate::bag::Channel;
 use crate::msgs::SpeedBump;
 use ros2_client::builtin_interfaces::Time;
 use ros2_client::rosgraph_msgs::Clock;
@@ -213,13 +214,7 @@ pub async fn play(
         .new_node(name, NodeOptions::new().enable_rosout(false))
         .map_err(|e| NodeError::Dds(format!("{e:?}")))?;
     let topic_name = topic_name(input_topic, args, &namespace)?;
-    let topic = node
-        .create_topic(
-            &topic_name,
-            MessageTypeName::new("speed_advisor_msgs", "SpeedBump"),
-            &volatile_qos(),
-        )
-        .map_err(dds)?;
+    let topic = channel_topic(&node, &topic_name, Channel::SpeedBump)?;
     let publisher = node
         .create_publisher::<SpeedBump>(&topic, None)
         .map_err(dds)?;
