@@ -79,6 +79,7 @@ speed_advisor:
       max_field_length_m: 200.0
       max_distance_m: 2000.0
       track_expiry_s: 60.0
+      max_detection_latency_s: 1.0
       max_tracks: 64
       diagnostics_period_s: 1.0
       refinement_nice: 10

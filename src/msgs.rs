@@ -42,6 +42,11 @@ impl Time {
         Self::from_nanos(i64::try_from(ns).unwrap_or(i64::MAX))
     }
 
+    /// Nanoseconds since the epoch, exactly.
+    pub fn as_nanos(&self) -> i64 {
+        i64::from(self.sec) * 1_000_000_000 + i64::from(self.nanosec)
+    }
+
     /// Seconds since the epoch.
     pub fn as_secs_f64(&self) -> f64 {
         f64::from(self.sec) + f64::from(self.nanosec) * 1e-9

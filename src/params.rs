@@ -530,6 +530,11 @@ pub struct NodeConfig {
     pub max_distance_m: f64,
     /// Time after a bump id's last detection when its state is dropped (s).
     pub track_expiry_s: f64,
+    /// Largest perception latency compensated (s): a detection's distance is dead-reckoned
+    /// from its `header.stamp` when the stamp is at most this far from the ROS time of its
+    /// arrival, else (no stamp, or a clock not in step) from its arrival. 0 = always from the
+    /// arrival.
+    pub max_detection_latency_s: f64,
     /// Most bump ids tracked at once (the oldest is dropped first).
     pub max_tracks: usize,
     /// Period of the /diagnostics messages (s).
@@ -592,6 +597,7 @@ impl Default for NodeConfig {
             max_field_length_m: 200.0,
             max_distance_m: 2000.0,
             track_expiry_s: 60.0,
+            max_detection_latency_s: 1.0,
             max_tracks: 64,
             diagnostics_period_s: 1.0,
             refinement_nice: 10,
@@ -715,6 +721,7 @@ parameters! {
     "node.max_field_length_m" => node.max_field_length_m: f64, Rule::Positive, "longest plausible counted bump field, start of the first to end of the last bump (m)";
     "node.max_distance_m" => node.max_distance_m: f64, Rule::Positive, "farthest plausible distance to a bump field (m)";
     "node.track_expiry_s" => node.track_expiry_s: f64, Rule::Positive, "time after a bump id's last detection when its state is dropped (s)";
+    "node.max_detection_latency_s" => node.max_detection_latency_s: f64, Rule::Between(0.0, 60.0), "largest perception latency compensated: a detection's distance counts from its header.stamp when that is at most this far from the ROS time of its arrival, else from its arrival (no stamp, or clocks not in step; counted in diagnostics); 0 = always from the arrival (s)";
     "node.max_tracks" => node.max_tracks: usize, Rule::Between(1.0, 100_000.0), "most bump ids tracked at once (the oldest is dropped first)";
     "node.diagnostics_period_s" => node.diagnostics_period_s: f64, Rule::Between(0.01, 3600.0), "period of the diagnostics messages (s; on the simulated clock under use_sim_time)";
     "node.refinement_nice" => node.refinement_nice: u32, Rule::Between(0.0, 19.0), "nice steps below the node's priority that the refinement's threads run at (Linux), so that the first advice and the rest of the stack go first; 0 = the same; read at start-up";

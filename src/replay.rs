@@ -235,7 +235,11 @@ impl Sim<'_> {
         self.next += 1;
         self.detections.insert(bump.id, Detection::of(bump));
         let now_s = self.seconds(now_ns);
-        if let Some(rejected) = self.advisor.on_detection(bump, now_s) {
+        // The live node reads the stamp against its ROS time, the system clock that gave the
+        // log times (a log recorded under use_sim_time was stamped on the simulated clock:
+        // its detections count from their arrival here).
+        let ros_now = Time::from_unix_ns(now_ns);
+        if let Some(rejected) = self.advisor.on_detection(bump, now_s, ros_now) {
             self.emit(vec![rejected], now_ns);
         }
     }

@@ -5,7 +5,7 @@ use speed_advisor::advisor::{
     required_deceleration_mps2, validate, Advisor, AdvisorSettings, CacheEntry, WarmStartCache,
 };
 use speed_advisor::model::{BumpShape, OperatingPoint, Road};
-use speed_advisor::msgs::{SpeedAdvisory, SpeedBump};
+use speed_advisor::msgs::{SpeedAdvisory, SpeedBump, Time};
 use speed_advisor::optimiser::{Bounds, ImmuneConfig};
 use speed_advisor::params::Config;
 
@@ -187,7 +187,9 @@ fn invalid_detections_are_rejected_naming_the_field() {
     for (field, b) in cases {
         let e = validate(&b, &c.node).expect_err(field);
         assert_eq!(e.field, field, "{e}");
-        let a = advisor.on_detection(&b, 0.0).expect("a REJECTED advisory");
+        let a = advisor
+            .on_detection(&b, 0.0, Time::default())
+            .expect("a REJECTED advisory");
         assert_eq!(a.status, SpeedAdvisory::STATUS_REJECTED);
         assert!(a.reason.contains(field), "{}", a.reason);
         assert_eq!((a.speed, a.bump_id), (0.0, 1));
@@ -206,7 +208,9 @@ fn provisional_then_optimal_within_bounds_and_limit() {
     let c = config();
     let s = settings(&c);
     let mut advisor = Advisor::new(s.clone());
-    assert!(advisor.on_detection(&bump(7), 0.0).is_none());
+    assert!(advisor
+        .on_detection(&bump(7), 0.0, Time::default())
+        .is_none());
     let mut now = 0.0;
     let out = drain(&mut advisor, &mut now, 0.01);
     assert!(out.len() >= 2, "{out:?}");
@@ -223,7 +227,9 @@ fn provisional_then_optimal_within_bounds_and_limit() {
     // Solved: nothing more to do until the estimate moves.
     assert!(!advisor.has_work());
     assert_eq!(advisor.cache().len(), 1);
-    assert!(advisor.on_detection(&bump(7), now).is_none());
+    assert!(advisor
+        .on_detection(&bump(7), now, Time::default())
+        .is_none());
     assert!(!advisor.has_work(), "the same estimate again needs no work");
     assert!(advisor
         .on_detection(
@@ -231,7 +237,8 @@ fn provisional_then_optimal_within_bounds_and_limit() {
                 height: 0.02,
                 ..bump(7)
             },
-            now
+            now,
+            Time::default()
         )
         .is_none());
     let again = drain(&mut advisor, &mut now, 0.01);
@@ -246,7 +253,7 @@ fn speed_limit_below_the_optimum_caps_the_advice() {
     let s = settings(&c);
     assert_eq!(s.bounds.speed_mps.max, 0.5);
     let mut advisor = Advisor::new(s.clone());
-    advisor.on_detection(&bump(1), 0.0);
+    advisor.on_detection(&bump(1), 0.0, Time::default());
     let mut now = 0.0;
     for a in drain(&mut advisor, &mut now, 0.01) {
         assert!(a.speed <= 0.5, "{a:?}");
@@ -264,7 +271,7 @@ fn similar_bump_is_warm_started_from_the_nearest_solution() {
     let c = config();
     let mut advisor = Advisor::new(settings(&c));
     let mut now = 0.0;
-    advisor.on_detection(&bump(1), now);
+    advisor.on_detection(&bump(1), now, Time::default());
     let first = drain(&mut advisor, &mut now, 0.01);
     let solved = first.last().unwrap().clone();
     advisor.on_detection(
@@ -273,6 +280,7 @@ fn similar_bump_is_warm_started_from_the_nearest_solution() {
             ..bump(2)
         },
         now,
+        Time::default(),
     );
     let second = drain(&mut advisor, &mut now, 0.01);
     assert!(second[0].warm_started, "{:?}", second[0]);
@@ -300,6 +308,7 @@ fn similar_bump_is_warm_started_from_the_nearest_solution() {
             ..bump(8)
         },
         now,
+        Time::default(),
     );
     for _ in 0..2 {
         // The preview, then the start (initial population).
@@ -318,6 +327,7 @@ fn similar_bump_is_warm_started_from_the_nearest_solution() {
             ..bump(3)
         },
         now,
+        Time::default(),
     );
     let third = drain(&mut advisor, &mut now, 0.01);
     assert!(!third[0].warm_started);
@@ -364,7 +374,7 @@ fn fallback_when_the_first_budget_passes_then_optimised_advice() {
     let s = settings(&c);
     let budget = c.node.first_advice_budget_s;
     let mut advisor = Advisor::new(s.clone());
-    advisor.on_detection(&bump(5), 0.0);
+    advisor.on_detection(&bump(5), 0.0, Time::default());
     assert!(advisor.overdue(budget * 0.5).is_empty());
     assert_eq!(advisor.next_deadline_s(), Some(budget));
     let fallback = advisor.overdue(budget + 0.01);
@@ -412,7 +422,7 @@ fn state_expires_and_is_bounded() {
     c.node.track_expiry_s = 10.0;
     let mut advisor = Advisor::new(settings(&c));
     for id in 0..10 {
-        advisor.on_detection(&bump(id), f64::from(id));
+        advisor.on_detection(&bump(id), f64::from(id), Time::default());
         assert!(advisor.tracks() <= 3);
     }
     advisor.expire(15.0);
@@ -428,7 +438,7 @@ fn first_advice_lane_takes_only_new_bumps() {
     use speed_advisor::advisor::Lane;
     let c = config();
     let mut advisor = Advisor::new(settings(&c));
-    advisor.on_detection(&bump(1), 0.0);
+    advisor.on_detection(&bump(1), 0.0, Time::default());
     let start = advisor
         .next_job_in(0.0, Lane::FirstAdvice)
         .expect("a new bump's start");
@@ -442,7 +452,7 @@ fn first_advice_lane_takes_only_new_bumps() {
         .next_job_in(0.01, Lane::Any)
         .expect("the refinement step");
     // While bump 1's generation runs, a new bump gets its first advice on the other lane.
-    advisor.on_detection(&bump(2), 0.02);
+    advisor.on_detection(&bump(2), 0.02, Time::default());
     let other = advisor
         .next_job_in(0.02, Lane::FirstAdvice)
         .expect("bump 2's first advice");
@@ -477,4 +487,86 @@ fn only_a_change_that_moves_results_restarts_the_searches() {
     let mut step = c.clone();
     step.simulation.dt_s = 0.0025;
     assert!(search_settings_differ(&before, &settings(&step)));
+}
+
+/// `bump(id)` stamped at ROS time `stamp_s` (s).
+fn stamped(id: u32, stamp_s: f64) -> SpeedBump {
+    let mut b = bump(id);
+    b.header.stamp = Time::from_secs_f64(stamp_s);
+    b
+}
+
+#[test]
+fn the_distance_counts_from_the_detections_stamp() {
+    // 30 m ahead at 10 m/s, measured 0.25 s before it arrived at ROS time 1000 s: the car
+    // is 2.5 m nearer by then. Arrival at advisor time 5 s; first advice 0.01 s later.
+    let c = config();
+    let ros_now = Time::from_secs_f64(1000.0);
+    let first_distance = |b: SpeedBump, max_latency_s: f64| {
+        let mut c = c.clone();
+        c.node.max_detection_latency_s = max_latency_s;
+        let mut advisor = Advisor::new(settings(&c));
+        assert!(advisor.on_detection(&b, 5.0, ros_now).is_none());
+        let mut now = 5.0;
+        let out = drain(&mut advisor, &mut now, 0.01);
+        let stats = advisor.stats();
+        (
+            out[0].distance_to_bump,
+            stats.stamps_unused,
+            stats.last_stamp_unused.clone(),
+        )
+    };
+    let travel_m = |s: f64| 10.0 * s;
+    let (d, unused, _) = first_distance(stamped(1, 999.75), 1.0);
+    assert!((d - (30.0 - travel_m(0.26))).abs() < 1e-9, "{d}");
+    assert_eq!(unused, 0);
+    // A stamp a little after the arrival (clocks slightly out of step): from the arrival.
+    let (d, unused, _) = first_distance(stamped(1, 1000.2), 1.0);
+    assert!((d - (30.0 - travel_m(0.01))).abs() < 1e-9, "{d}");
+    assert_eq!(unused, 0);
+    // No stamp, one too old, one too far ahead, or compensation off: from the arrival; the
+    // first three are counted, with the reason.
+    for (b, max_latency_s, why) in [
+        (bump(1), 1.0, Some("bump 1: header.stamp is not set")),
+        (
+            stamped(1, 998.5),
+            1.0,
+            Some("bump 1: header.stamp is 1.500 s before the arrival"),
+        ),
+        (
+            stamped(1, 1003.0),
+            1.0,
+            Some("bump 1: header.stamp is 3.000 s after the arrival"),
+        ),
+        (stamped(1, 999.75), 0.0, None),
+    ] {
+        let (d, unused, last) = first_distance(b, max_latency_s);
+        assert!((d - (30.0 - travel_m(0.01))).abs() < 1e-9, "{d}");
+        assert_eq!(unused, u64::from(why.is_some()));
+        assert!(last.starts_with(why.unwrap_or("")), "{last}");
+    }
+}
+
+#[test]
+fn a_new_detection_moves_the_dead_reckonings_origin_to_its_stamp() {
+    let c = config();
+    let mut advisor = Advisor::new(settings(&c));
+    let mut now = 0.0;
+    advisor.on_detection(&stamped(1, 100.0), now, Time::from_secs_f64(100.0));
+    drain(&mut advisor, &mut now, 0.01);
+    // 2 s later, 20 m nearer (the same field), measured 0.5 s before it arrived; the
+    // estimate moves (a new height), so it is advised again.
+    let again = SpeedBump {
+        distance: 10.0,
+        height: 0.02,
+        ..stamped(1, 101.5)
+    };
+    advisor.on_detection(&again, 2.0, Time::from_secs_f64(102.0));
+    let mut now = 2.0;
+    let out = drain(&mut advisor, &mut now, 0.01);
+    assert!(
+        (out[0].distance_to_bump - (10.0 - 10.0 * 0.51)).abs() < 1e-9,
+        "{:?}",
+        out[0]
+    );
 }

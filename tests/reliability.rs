@@ -138,7 +138,9 @@ fn every_speed_bump_field_is_checked() {
     for (field, b) in &cases {
         let e = validate(b, &c.node).expect_err(field);
         assert_eq!(e.field, *field, "{e}");
-        let a = advisor.on_detection(b, 0.0).expect("a REJECTED advisory");
+        let a = advisor
+            .on_detection(b, 0.0, Time::default())
+            .expect("a REJECTED advisory");
         assert_eq!(a.status, SpeedAdvisory::STATUS_REJECTED);
         assert!(
             a.reason.contains(field),
@@ -150,7 +152,9 @@ fn every_speed_bump_field_is_checked() {
     }
     assert_eq!(advisor.tracks(), 0, "rejected detections leave no state");
     // The node keeps serving: a valid detection after all of them is taken.
-    assert!(advisor.on_detection(&bump(2), 0.0).is_none());
+    assert!(advisor
+        .on_detection(&bump(2), 0.0, Time::default())
+        .is_none());
     assert_eq!(advisor.tracks(), 1);
     // Every field of the message (save the free-form track id) has at least one rule tried.
     for (_, name) in SpeedBump::FIELDS {
@@ -450,7 +454,7 @@ proptest! {
         let mut out = Vec::new();
         for (b, dt, jobs) in events {
             now += dt;
-            out.extend(advisor.on_detection(&b, now));
+            out.extend(advisor.on_detection(&b, now, Time::default()));
             out.extend(advisor.overdue(now));
             for _ in 0..jobs {
                 let Some(job) = advisor.next_job(now) else { break };
@@ -819,6 +823,7 @@ fn fallback_arrives_within_the_deadline_while_the_optimiser_runs() {
             ..bump(4)
         },
         now(),
+        Time::default(),
     );
     let job = advisor.lock().unwrap().next_job(now()).unwrap();
     let worker = std::thread::spawn(move || job.run());
@@ -866,7 +871,7 @@ fn refinement_over_its_budget_stops_with_a_reason() {
     c.optimiser.generations = 1000;
     c.node.optimisation_budget_s = 0.01;
     let mut advisor = Advisor::new(settings(&c));
-    advisor.on_detection(&bump(5), 0.0);
+    advisor.on_detection(&bump(5), 0.0, Time::default());
     let mut now = 0.0;
     let mut out = Vec::new();
     while let Some(job) = advisor.next_job(now) {
@@ -909,7 +914,7 @@ fn warm_start_cache_survives_a_restart_even_after_kill_9() {
     let mut log = RunLog::create(&options, &parameters_of(&c), T0_NS).unwrap();
     let mut t = T0_NS;
     log.write_bump(&bump(1), t).unwrap();
-    advisor.on_detection(&bump(1), 0.0);
+    advisor.on_detection(&bump(1), 0.0, Time::default());
     let mut now = 0.0;
     let mut last = None;
     while let Some(job) = advisor.next_job(now) {
@@ -967,6 +972,7 @@ fn warm_start_cache_survives_a_restart_even_after_kill_9() {
             ..bump(9)
         },
         0.0,
+        Time::default(),
     );
     let job = restarted.next_job(0.0).unwrap();
     let out = restarted.complete(job.run(), 0.01, 0.01);

@@ -7,7 +7,7 @@
 use proptest::prelude::*;
 use speed_advisor::advisor::{Advisor, AdvisorSettings, Job, Lane, Ticket};
 use speed_advisor::model::{OperatingPoint, Road};
-use speed_advisor::msgs::{SpeedAdvisory, SpeedBump};
+use speed_advisor::msgs::{SpeedAdvisory, SpeedBump, Time};
 use speed_advisor::objective::Objective;
 use speed_advisor::optimiser::{Bounds, ImmuneConfig};
 use speed_advisor::params::{Config, ParamValue};
@@ -198,7 +198,7 @@ impl Driver {
     }
 
     fn detect(&mut self, b: &SpeedBump) -> Result<(), String> {
-        let r = self.advisor.on_detection(b, self.now_s);
+        let r = self.advisor.on_detection(b, self.now_s, Time::default());
         self.publish(r.into_iter().collect())
     }
 
@@ -502,7 +502,7 @@ fn a_diverging_simulation_is_never_published_as_optimised() {
     assert!(refused.contains("RK4"), "{refused}");
     let s = AdvisorSettings::new(&c, Bounds::paper(), immune()).unwrap();
     let mut advisor = Advisor::new(s.clone());
-    advisor.on_detection(&bump(1, 0), 0.0);
+    advisor.on_detection(&bump(1, 0), 0.0, Time::default());
     let mut published = Vec::new();
     for i in 0..50 {
         let Some(job) = advisor.next_job(0.0) else {

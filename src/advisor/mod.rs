@@ -41,12 +41,12 @@ pub use advisory::{
 pub use cache::{field_distance, CacheEntry, WarmStartCache};
 pub use limit::{braking_distance_m, FieldApproach, LimitCommand, VelocityLimiter};
 pub use schedule::{objective_for, Job, JobResult, Lane};
-pub use track::{field_length_m, moved, Advised, Phase, Ticket, Track};
+pub use track::{field_length_m, measured_at_s, moved, Advised, Phase, StampUnused, Ticket, Track};
 pub use validation::{shape_of, validate, Rejection, MAX_EGO_SPEED_MPS, MAX_FRAME_ID_BYTES};
 
 use crate::model::batch::KernelChoice;
 use crate::model::{SimulationConfig, Vehicle, VehicleError};
-use crate::msgs::{Header, OptimiserTrace, SpeedAdvisory, SpeedBump};
+use crate::msgs::{Header, OptimiserTrace, SpeedAdvisory, SpeedBump, Time};
 use crate::objective::ObjectiveConfig;
 use crate::optimiser::{Bounds, ImmuneConfig, OptimiserError, Range};
 use crate::params::{Config, NodeConfig};
@@ -180,6 +180,11 @@ pub struct Stats {
     pub non_finite: u64,
     /// Bump ids dropped (expired or evicted).
     pub dropped_tracks: u64,
+    /// Valid detections whose `header.stamp` could not give the measurement time: counted
+    /// from their arrival instead ([`track::measured_at_s`]).
+    pub stamps_unused: u64,
+    /// Why the last of them was not used.
+    pub last_stamp_unused: String,
     /// CPU wall time spent in jobs (s).
     pub compute_s: f64,
 }
@@ -291,10 +296,17 @@ impl Advisor {
         self.tracks.get(&id).map(|t| &t.road)
     }
 
-    /// Takes one detection at time `now_s` (s). Returns a REJECTED advisory if it is invalid;
-    /// otherwise records it (a new id, or a new estimate of a known one) and returns None:
-    /// the work follows through [`Advisor::next_job`].
-    pub fn on_detection(&mut self, bump: &SpeedBump, now_s: f64) -> Option<SpeedAdvisory> {
+    /// Takes one detection arrived at time `now_s` (s), when the ROS time was `ros_now` (the
+    /// clock its `header.stamp` is read against: the distance was measured at the stamp,
+    /// [`track::measured_at_s`]). Returns a REJECTED advisory if it is invalid; otherwise
+    /// records it (a new id, or a new estimate of a known one) and returns None: the work
+    /// follows through [`Advisor::next_job`].
+    pub fn on_detection(
+        &mut self,
+        bump: &SpeedBump,
+        now_s: f64,
+        ros_now: Time,
+    ) -> Option<SpeedAdvisory> {
         self.stats.detections += 1;
         let road = match validate(bump, &self.settings.node) {
             Ok(road) => road,
@@ -304,6 +316,16 @@ impl Advisor {
                 return Some(rejected_advisory(bump, &rejection));
             }
         };
+        let (measured_s, unused) = measured_at_s(
+            bump,
+            now_s,
+            ros_now,
+            self.settings.node.max_detection_latency_s,
+        );
+        if let Some(why) = unused {
+            self.stats.stamps_unused += 1;
+            self.stats.last_stamp_unused = format!("bump {}: {why}", bump.id);
+        }
         let tolerance = self.settings.node.retarget_tolerance;
         if let Some(track) = self.tracks.get_mut(&bump.id) {
             let changed = moved(&track.road, &road, tolerance);
@@ -311,6 +333,7 @@ impl Advisor {
             let again = matches!(track.phase, Phase::Passed);
             track.bump = bump.clone();
             track.last_seen_s = now_s;
+            track.measured_s = measured_s;
             if changed || again {
                 track.supersede(road, false, now_s);
             }
@@ -338,7 +361,7 @@ impl Advisor {
         let serial = self.next_serial;
         self.next_serial += 1;
         self.tracks
-            .insert(bump.id, Track::new(bump, road, serial, now_s));
+            .insert(bump.id, Track::new(bump, road, serial, now_s, measured_s));
         None
     }
 

@@ -25,7 +25,7 @@
 //! new serial, so that a job still out for the old one is recognised as foreign.
 
 use crate::model::{OperatingPoint, Road};
-use crate::msgs::SpeedBump;
+use crate::msgs::{SpeedBump, Time};
 use crate::objective::Objective;
 use crate::optimiser::ImmuneOptimiser;
 use std::sync::Arc;
@@ -150,8 +150,11 @@ pub struct Track {
     pub epoch: u64,
     /// When first detected (s).
     pub first_seen_s: f64,
-    /// When last detected (s).
+    /// When last detected (s): its arrival.
     pub last_seen_s: f64,
+    /// When the last detection's distance was measured (s, ≤ `last_seen_s`): the origin of
+    /// the dead reckoning ([`measured_at_s`]).
+    pub measured_s: f64,
     /// Where its work stands.
     pub phase: Phase,
     /// What advice it has had.
@@ -196,9 +199,67 @@ pub fn field_length_m(road: &Road) -> f64 {
     }
 }
 
+/// Why a detection's `header.stamp` was not used for its measurement time.
+#[derive(Clone, Debug, PartialEq)]
+pub enum StampUnused {
+    /// The stamp is zero: the publisher did not set it.
+    Unset,
+    /// The stamp is further from the ROS time of the arrival than
+    /// `node.max_detection_latency_s`: positive `age_s` is older, negative is in the future
+    /// (s). A clock not in step with the node's, or a detection held up somewhere.
+    OutOfRange {
+        /// ROS time at arrival minus the stamp (s).
+        age_s: f64,
+    },
+}
+
+impl std::fmt::Display for StampUnused {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            StampUnused::Unset => f.write_str("header.stamp is not set"),
+            StampUnused::OutOfRange { age_s } if *age_s >= 0.0 => write!(
+                f,
+                "header.stamp is {age_s:.3} s before the arrival, more than node.max_detection_latency_s"
+            ),
+            StampUnused::OutOfRange { age_s } => write!(
+                f,
+                "header.stamp is {:.3} s after the arrival, more than node.max_detection_latency_s",
+                -age_s
+            ),
+        }
+    }
+}
+
+/// When `bump`'s distance was measured, on the advisor's clock (s): its arrival `now_s`
+/// less the perception latency, read from its `header.stamp` against `ros_now` (the ROS
+/// time of the arrival, on the clock the stamps come from). A stamp at most
+/// `max_latency_s` before `ros_now` counts from the stamp; one at most that far after it
+/// from the arrival (clocks a little out of step); any other stamp, or none, from the
+/// arrival, with the reason. With `max_latency_s` 0 every detection counts from its arrival.
+pub fn measured_at_s(
+    bump: &SpeedBump,
+    now_s: f64,
+    ros_now: Time,
+    max_latency_s: f64,
+) -> (f64, Option<StampUnused>) {
+    let stamp = bump.header.stamp;
+    if max_latency_s <= 0.0 {
+        return (now_s, None);
+    }
+    if stamp == Time::default() {
+        return (now_s, Some(StampUnused::Unset));
+    }
+    // Each side exact in i64 ns; the difference is a latency, small.
+    let age_s = (ros_now.as_nanos() - stamp.as_nanos()) as f64 * 1e-9;
+    if age_s.abs() > max_latency_s {
+        return (now_s, Some(StampUnused::OutOfRange { age_s }));
+    }
+    (now_s - age_s.max(0.0), None)
+}
+
 impl Track {
-    /// A new track for a first detection at `now_s`.
-    pub fn new(bump: &SpeedBump, road: Road, serial: u64, now_s: f64) -> Self {
+    /// A new track for a first detection arrived at `now_s`, measured at `measured_s`.
+    pub fn new(bump: &SpeedBump, road: Road, serial: u64, now_s: f64, measured_s: f64) -> Self {
         Self {
             bump: bump.clone(),
             road,
@@ -206,6 +267,7 @@ impl Track {
             epoch: 0,
             first_seen_s: now_s,
             last_seen_s: now_s,
+            measured_s,
             phase: Phase::New,
             advised: Advised::Nothing,
             restart_due: false,
@@ -228,14 +290,14 @@ impl Track {
     }
 
     /// The distance from the front axle to the field at `now_s`, dead-reckoned from the last
-    /// detection at the ego speed then (m, ≥ 0).
+    /// detection's measurement at the ego speed then (m, ≥ 0).
     pub fn distance_now_m(&self, now_s: f64) -> f64 {
         (self.bump.distance - self.travelled_m(now_s)).max(0.0)
     }
 
-    /// Distance driven since the last detection, at its ego speed (m).
+    /// Distance driven since the last detection's measurement, at its ego speed (m).
     fn travelled_m(&self, now_s: f64) -> f64 {
-        self.bump.ego_speed * (now_s - self.last_seen_s).max(0.0)
+        self.bump.ego_speed * (now_s - self.measured_s).max(0.0)
     }
 
     /// Whether at `now_s` the dead-reckoned rear axle (`wheelbase_m` behind the front one)

@@ -5,7 +5,8 @@
 pub use crate::bag::diagnostics::{DiagnosticArray, DiagnosticStatus, KeyValue};
 
 /// The node's status from the advisor's counters now and at the previous report: WARN when
-/// deadlines were missed or an optimisation failed since then, OK otherwise. `kernel` is the
+/// deadlines were missed, an optimisation failed or a detection's stamp could not be used
+/// since then, OK otherwise. `kernel` is the
 /// batch kernel the simulations run on.
 pub fn advisor_status(
     now: &crate::advisor::Stats,
@@ -17,6 +18,7 @@ pub fn advisor_status(
     let misses = now.deadline_misses - previous.deadline_misses.min(now.deadline_misses);
     let failures = now.optimiser_failures - previous.optimiser_failures.min(now.optimiser_failures);
     let rejected = now.rejected - previous.rejected.min(now.rejected);
+    let stamps_unused = now.stamps_unused - previous.stamps_unused.min(now.stamps_unused);
     let (level, message) = if failures > 0 {
         (
             DiagnosticStatus::WARN,
@@ -26,6 +28,15 @@ pub fn advisor_status(
         (
             DiagnosticStatus::WARN,
             format!("{misses} first-advice deadline miss(es)"),
+        )
+    } else if stamps_unused > 0 {
+        // The advice's distances then lag the car by the perception latency.
+        (
+            DiagnosticStatus::WARN,
+            format!(
+                "{stamps_unused} detection stamp(s) not used, distances counted from the arrival: {}",
+                now.last_stamp_unused
+            ),
         )
     } else if rejected > 0 {
         (
@@ -62,11 +73,48 @@ pub fn advisor_status(
             kv("tracked_bumps", tracks.to_string()),
             kv("warm_start_cache_entries", cache_entries.to_string()),
             kv("dropped_tracks", now.dropped_tracks.to_string()),
+            kv("stamps_unused", now.stamps_unused.to_string()),
+            kv("last_stamp_unused", now.last_stamp_unused.clone()),
             kv("stale_results", now.stale_results.to_string()),
             kv("passed_fields", now.passed.to_string()),
             kv("non_finite_results", now.non_finite.to_string()),
             kv("compute_time_s", format!("{:.3}", now.compute_s)),
             kv("batch_kernel", kernel.name().to_string()),
         ],
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::advisor::Stats;
+    use crate::model::batch::Kernel;
+
+    #[test]
+    fn an_unused_stamp_since_the_last_report_warns_with_its_reason() {
+        let before = Stats::default();
+        let now = Stats {
+            stamps_unused: 2,
+            last_stamp_unused: "bump 4: header.stamp is not set".to_string(),
+            ..Stats::default()
+        };
+        let status = advisor_status(&now, &before, 1, 0, Kernel::Baseline);
+        assert_eq!(status.level, DiagnosticStatus::WARN);
+        assert_eq!(
+            status.message,
+            "2 detection stamp(s) not used, distances counted from the arrival: bump 4: header.stamp is not set"
+        );
+        let value = |key: &str| {
+            status
+                .values
+                .iter()
+                .find(|kv| kv.key == key)
+                .map(|kv| kv.value.clone())
+        };
+        assert_eq!(value("stamps_unused").as_deref(), Some("2"));
+        // None since: OK again, the count kept.
+        let later = advisor_status(&now, &now, 1, 0, Kernel::Baseline);
+        assert_eq!(later.level, DiagnosticStatus::OK);
+        assert_eq!(later.values, status.values);
     }
 }

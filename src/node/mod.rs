@@ -650,7 +650,9 @@ pub async fn run(config: Config, args: RosArgs) -> Result<(), NodeError> {
                 Some(Ok((bump, _info))) => {
                     let now_ns = unix_ns();
                     report(&log, recorder.record(now_ns, "record a SpeedBump", |l| l.write_bump(&bump, now_ns)));
-                    let rejected = lock(&shared.advisor).on_detection(&bump, shared.now_s());
+                    // The ROS time of the arrival, which the detection's stamp is read against.
+                    let (now_s, ros_now) = (shared.now_s(), shared.clock.stamp());
+                    let rejected = lock(&shared.advisor).on_detection(&bump, now_s, ros_now);
                     match rejected {
                         Some(a) => {
                             log.log(LogLevel::Warn, &format!("rejected bump {}: {}", bump.id, a.reason));

@@ -2,7 +2,8 @@
 with `use_sim_time:=true` and the velocity-limit output on; a Cyclone writer publishes
 `/clock` the way `ros2 bag play --clock` does (`rosgraph_msgs/msg/Clock`, best effort, keep
 last 1), held at 1000 s, then moved on. A Cyclone "perception" writer detects one field far
-away until the advice has settled, then once 10 m ahead, and then no more: the node must
+away until the advice has settled (stamped 0.4 s before the held time: the advice's distance
+makes up the latency), then once 10 m ahead (unstamped), and then no more: the node must
 dead-reckon the car on the simulated clock (standing still while it holds, past the field once
 it has moved on), stamp every message with it and time its diagnostics on it. Then a Cyclone client sets `use_sim_time`
 to false at run time (the set_parameters service, rmw_cyclonedds's form), as `ros2 param set`
@@ -19,7 +20,7 @@ import time
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 from rosdds import (emit, call_service, stop_node, DiscoveryError, wait_for_discovery, CYCLONE_CONFIG, STATUS,  # noqa: E402
-                    DiagnosticArray_, SpeedAdvisory_, SpeedBump_, Time_, Clock_, VelocityLimit_,
+                    DiagnosticArray_, Header_, SpeedAdvisory_, SpeedBump_, Time_, Clock_, VelocityLimit_,
                     VelocityLimitClearCommand_,
                     LIMIT_TOPIC, CLEAR_TOPIC, PARAMETER_BOOL, Parameter_, ParameterValue_,
                     SetParametersReplyCyclone_, SetParametersRequestCyclone_, assert_in_private_netns, start_node)
@@ -40,6 +41,7 @@ result = {"advisories": [], "limits": [], "clears": [], "diagnostics": [], "erro
 ROAD = dict(shape=0, height=0.015, width=0.5, spacing=0.5, ramp=0.0, count=3)
 EGO_MPS = 5.0
 T0_S = 1000
+LATENCY_S = 0.4
 
 
 node = start_node(binary, [
@@ -110,15 +112,22 @@ def tick(seconds, distance):
         time.sleep(0.01)
 
 
-def detect(distance, bump_id=1):
-    writer.write(SpeedBump_(id=bump_id, distance=distance, ego_speed=EGO_MPS, confidence=0.9, **ROAD))
+def detect(distance, bump_id=1, stamp_s=None):
+    """One detection; `stamp_s` (s) its header.stamp, unset if None."""
+    header = Header_()
+    if stamp_s is not None:
+        sec = int(stamp_s)
+        header = Header_(stamp=Time_(sec=sec, nanosec=round((stamp_s - sec) * 1e9)))
+    writer.write(SpeedBump_(header=header, id=bump_id, distance=distance, ego_speed=EGO_MPS, confidence=0.9,
+                            **ROAD))
 
 
-# 1. The clock at T0 before anything else, then detections 200 m out until OPTIMAL (30 s).
+# 1. The clock at T0 before anything else, then detections 200 m out until OPTIMAL (30 s),
+# each measured LATENCY_S before T0 (stamped then): the car had driven on since.
 tick(0.5, None)
 deadline = time.monotonic() + 30.0
 while time.monotonic() < deadline and not any(a["status"] == "OPTIMAL" for a in result["advisories"]):
-    detect(200.0)
+    detect(200.0, stamp_s=T0_S - LATENCY_S)
     tick(0.1, 200.0)
 if not any(a["status"] == "OPTIMAL" for a in result["advisories"]):
     result["errors"].append("no OPTIMAL advice within 30 s")

@@ -49,6 +49,14 @@ def test_advice_is_stamped_with_the_simulated_clock(run):
     assert held and all(a["stamp"] == T0_S for a in held), held
 
 
+def test_the_distance_makes_up_the_detections_latency_on_the_simulated_clock(run):
+    # Detected 200 m ahead at 5 m/s, stamped 0.4 s before the held clock's T0: 2 m driven
+    # since, and none while the clock holds. From the arrival it would read 200 m.
+    held = [a for a in run["advisories"] if a["bump_id"] == 1 and a["sim"] == T0_S and a["distance"] == 200.0]
+    assert held, run["advisories"][:5]
+    assert all(abs(a["distance_to_bump"] - 198.0) < 1e-9 for a in held), held
+
+
 def test_the_limit_is_stamped_with_the_simulated_clock(run):
     assert run["limits"], run["node_log"][-2000:]
     first = run["limits"][0]
