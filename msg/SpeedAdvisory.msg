@@ -67,15 +67,16 @@ float64 max_deflection_m
 # Whether the advice meets every comfort and safety limit (comfort.mtvv_limit_mps2,
 # safety.min_tyre_load_ratio, safety.max_deflection_m), in both modes.
 bool feasible
-# One of LIMITED_BY_*: SPEED_LIMIT (the advice is at the speed cap), COMFORT, TYRE_LOAD or
+# One of LIMITED_BY_*: SPEED_LIMIT (the advice is within 1e-6, relative, of the speed cap), COMFORT, TYRE_LOAD or
 # DEFLECTION (the limit closest to binding 2 % faster), INFEASIBLE (comfort mode: no point meets
 # the limits, the least-violating one is advised, at the speed cap too), PAPER_OBJECTIVE (paper
 # mode: F's optimum), NOT_COMPUTED.
 uint8 limited_by
-# Distance from the front axle to the first bump when the advice was made (m).
+# Distance from the front axle to the first bump when the advice was made (m), dead-reckoned
+# at ego_speed from the last detection's stamp (or its arrival, if the stamp is unusable).
 float64 distance_to_bump
 # Constant deceleration needed to reach speed before the bump from ego_speed (m/s^2;
-# 0 when no braking is needed).
+# 0 when no braking is needed, +inf when braking is needed and no distance is left).
 float64 required_deceleration
 # Optimiser generations and objective evaluations behind this advice.
 uint32 generations

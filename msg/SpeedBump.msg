@@ -5,6 +5,8 @@ uint8 SHAPE_TRAPEZOID=0
 uint8 SHAPE_HALF_SINE=1
 uint8 SHAPE_RECTANGULAR=2
 
+# stamp: when the distance was measured (ROS time), so that the node can make up the
+# perception latency (node.max_detection_latency_s); frame_id is copied into the advice.
 std_msgs/Header header
 # Perception's track id: the same bump field keeps it across detections.
 uint32 id
@@ -22,7 +24,7 @@ float64 ramp
 uint32 count
 # Distance from the front axle to the first bump (m).
 float64 distance
-# Current vehicle speed (m/s).
+# Vehicle speed at the stamp (m/s).
 float64 ego_speed
 # Detection confidence in [0, 1].
 float32 confidence

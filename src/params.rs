@@ -437,6 +437,28 @@ pub struct ParamSpec {
     pub description: &'static str,
 }
 
+impl ParamSpec {
+    /// Whether the node reads it only at start-up ([`STARTUP_ONLY`]).
+    pub fn startup_only(&self) -> bool {
+        STARTUP_ONLY.contains(&self.name)
+    }
+}
+
+/// Parameters the node reads only at start-up (the entities they configure exist from then
+/// on): a change at run time is refused, and they are described as read-only.
+pub const STARTUP_ONLY: &[&str] = &[
+    "node.input_topic",
+    "node.output_topic",
+    "node.diagnostics_topic",
+    "node.log_directory",
+    "node.log_max_file_size_bytes",
+    "node.log_max_file_duration_s",
+    "node.log_retention_bytes",
+    "node.velocity_limit_topic",
+    "node.velocity_limit_clear_topic",
+    "node.refinement_nice",
+];
+
 /// The typed configuration of the whole product: what the parameters set.
 /// Largest accepted product of `simulation.dt_s` and [`Config::stiffest_rate_per_s`]
 /// (dimensionless). Classical RK4 is stable for |λ·dt| up to about 2.8 on both the real and
@@ -498,7 +520,8 @@ pub struct NodeConfig {
     pub road_speed_limit_mps: f64,
     /// Time from a new bump's detection to its first advice (s); past it a FALLBACK is sent.
     pub first_advice_budget_s: f64,
-    /// Wall time one bump field may be refined for in total (s).
+    /// Time (the simulated one under `use_sim_time`) a search may refine one estimate of a
+    /// bump field, from the detection that gave it or the last parameter change (s).
     pub optimisation_budget_s: f64,
     /// Least time between two PROVISIONAL advisories of one bump (s).
     pub provisional_period_s: f64,
@@ -506,7 +529,8 @@ pub struct NodeConfig {
     pub warm_start_cache_size: usize,
     /// Earlier solutions seeded into a new optimisation (points).
     pub warm_start_seeds: usize,
-    /// Relative change of h, w or d between detections that re-targets a running optimisation (-).
+    /// Relative change of h, w, d or ramp between detections that re-targets a running
+    /// optimisation (-); a new shape or count always does.
     pub retarget_tolerance: f64,
     /// Deceleration above which an advice is reported as uncomfortable (m/s^2).
     pub comfortable_deceleration_mps2: f64,
@@ -724,7 +748,7 @@ parameters! {
     "node.max_detection_latency_s" => node.max_detection_latency_s: f64, Rule::Between(0.0, 60.0), "largest perception latency compensated: a detection's distance counts from its header.stamp when that is at most this far from the ROS time of its arrival, else from its arrival (no stamp, or clocks not in step; counted in diagnostics); 0 = always from the arrival (s)";
     "node.max_tracks" => node.max_tracks: usize, Rule::Between(1.0, 100_000.0), "most bump ids tracked at once (the oldest is dropped first)";
     "node.diagnostics_period_s" => node.diagnostics_period_s: f64, Rule::Between(0.01, 3600.0), "period of the diagnostics messages (s; on the simulated clock under use_sim_time)";
-    "node.refinement_nice" => node.refinement_nice: u32, Rule::Between(0.0, 19.0), "nice steps below the node's priority that the refinement's threads run at (Linux), so that the first advice and the rest of the stack go first; 0 = the same; read at start-up";
+    "node.refinement_nice" => node.refinement_nice: u32, Rule::Between(0.0, 19.0), "nice steps below the node's priority that the refinement's threads run at (Linux), so that the first advice and the rest of the stack go first; 0 = the same";
     "node.log_directory" => node.log_directory: String, Rule::Any, "directory of the run logs, one bag directory per run; a leading $ROS_HOME (default ~/.ros) or ~ is expanded at start-up; empty = none";
     "node.log_max_file_size_bytes" => node.log_max_file_size_bytes: u64, Rule::Between(0.0, 1e15), "a run-log file is rotated before it passes this size; 0 = no limit (bytes)";
     "node.log_max_file_duration_s" => node.log_max_file_duration_s: f64, Rule::Between(0.0, 1e9), "a run-log file is rotated when it spans this long; 0 = no limit (s)";
@@ -889,7 +913,7 @@ impl Config {
 
     /// Every parameter as a Markdown table row: name, type, value, rule, description. Values
     /// are rounded for reading (see [`ParamValue::rounded`]); every speed (a name ending in
-    /// `_mps`) also in km/h.
+    /// `_mps`) also in km/h; the rule of a [`STARTUP_ONLY`] one says so.
     pub fn to_markdown(&self) -> String {
         let mut out = String::from(
             "| name | type | default | range | description |\n|---|---|---|---|---|\n",
@@ -902,8 +926,13 @@ impl Config {
                 .and_then(|v| speed_kmh_note(spec.name, v))
                 .map(|note| format!(" ({note})"))
                 .unwrap_or_default();
+            let startup = if spec.startup_only() {
+                "; read at start-up only"
+            } else {
+                ""
+            };
             out += &format!(
-                "| `{}` | {} | `{shown}`{kmh} | {} | {} |\n",
+                "| `{}` | {} | `{shown}`{kmh} | {}{startup} | {} |\n",
                 spec.name, spec.type_name, spec.rule, spec.description
             );
         }

@@ -28,7 +28,8 @@ agree is compared):
   - if either side has optimised advice (OPTIMAL/PROVISIONAL), both have; the final one's
     objective F agrees within --tolerance (relative, %); speed and dampings of both are inside
     the bounds (speed capped at node.road_speed_limit_mps); when the two F agree to 1e-6
-    (the same optimum), wheel_lift is equal.
+    (the same optimum), wheel_lift is equal; when they agree to 1e-9 (the same run), the
+    advised speed and dampings agree to 1e-9 (relative) too.
 FALLBACK advisories, compute times and the final status are not compared. Exit 1 and one
 line per mismatch when they disagree.";
 

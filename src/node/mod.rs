@@ -23,7 +23,7 @@ pub mod wire;
 use crate::advisor::{Advisor, AdvisorSettings, Lane, SettingsError, Stats};
 use crate::bag::{Channel, LogTopics};
 use crate::msgs::{self, OptimiserTrace, SpeedAdvisory, SpeedBump, Time, TopicQos};
-use crate::params::{Config, ParamSpec, ParamType, ParamValue, Rule};
+use crate::params::{Config, ParamSpec, ParamType, ParamValue, Rule, STARTUP_ONLY};
 use clock::unix_ns;
 use diagnostics::{advisor_status, DiagnosticArray};
 use futures::StreamExt;
@@ -47,20 +47,6 @@ pub const OUTPUT_CHANNEL_CAPACITY: usize = 256;
 
 /// The node's default name in the ROS graph.
 pub const DEFAULT_NODE_NAME: &str = crate::params::NODE_NAME;
-
-/// Parameters read only at start-up (the entities they configure exist from then on).
-pub const STARTUP_ONLY: &[&str] = &[
-    "node.input_topic",
-    "node.output_topic",
-    "node.diagnostics_topic",
-    "node.log_directory",
-    "node.log_max_file_size_bytes",
-    "node.log_max_file_duration_s",
-    "node.log_retention_bytes",
-    "node.velocity_limit_topic",
-    "node.velocity_limit_clear_topic",
-    "node.refinement_nice",
-];
 
 /// Why the node cannot start or run.
 #[derive(Debug, Error)]
@@ -379,7 +365,7 @@ pub fn descriptor_of(spec: &ParamSpec) -> ParameterDescriptor {
         }
         _ => NumericRange::NotSpecified,
     };
-    let read_only = STARTUP_ONLY.contains(&spec.name);
+    let read_only = spec.startup_only();
     ParameterDescriptor {
         name: spec.name.to_string(),
         // The store answers with the value's type.
