@@ -27,6 +27,20 @@ pub enum RosArgsError {
         /// The rule given.
         rule: String,
     },
+    /// A rule's node prefix that is not a bare node name, which rcl refuses too (it would
+    /// otherwise be taken for another node's rule and skipped in silence).
+    #[error(
+        "ROS argument '{flag} {rule}': the node prefix '{prefix}' must be a node's bare name \
+         (letters, digits and '_', no namespace), as in 'speed_advisor:name:=value'"
+    )]
+    NodePrefix {
+        /// The flag.
+        flag: String,
+        /// The rule given.
+        rule: String,
+        /// The prefix before the first ':'.
+        prefix: String,
+    },
     /// A parameter or parameter file problem (names the parameter).
     #[error(transparent)]
     Param(#[from] ParamError),
@@ -89,6 +103,20 @@ fn split_rule(flag: &str, rule: &str) -> Result<(Option<String>, String, String)
     };
     if name.is_empty() {
         return Err(bad());
+    }
+    if let Some(prefix) = &node {
+        let mut chars = prefix.chars();
+        let bare = chars
+            .next()
+            .is_some_and(|c| c.is_ascii_alphabetic() || c == '_')
+            && chars.all(|c| c.is_ascii_alphanumeric() || c == '_');
+        if !bare {
+            return Err(RosArgsError::NodePrefix {
+                flag: flag.to_string(),
+                rule: rule.to_string(),
+                prefix: prefix.clone(),
+            });
+        }
     }
     Ok((node, name, value.to_string()))
 }
@@ -407,6 +435,26 @@ mod tests {
             parse(&["--ros-args", "-p", "novalue"]).unwrap_err(),
             RosArgsError::BadRule { .. }
         ));
+        // A namespaced prefix is refused, as rcl refuses it, not skipped as another node's.
+        for (flag, rule, prefix) in [
+            (
+                "-p",
+                "/car/speed_advisor:node.max_count:=3",
+                "/car/speed_advisor",
+            ),
+            ("-r", "car/speed_advisor:speed_bump:=x", "car/speed_advisor"),
+            ("-p", "9lives:node.max_count:=3", "9lives"),
+            ("-p", ":node.max_count:=3", ""),
+        ] {
+            assert_eq!(
+                parse(&["--ros-args", flag, rule]).unwrap_err(),
+                RosArgsError::NodePrefix {
+                    flag: flag.into(),
+                    rule: rule.into(),
+                    prefix: prefix.into()
+                }
+            );
+        }
         assert_eq!(
             parse(&["stray"]).unwrap_err(),
             RosArgsError::Unexpected("stray".into())
