@@ -1,5 +1,6 @@
 """Interop scenario, run inside a private network namespace by test_node_interop.py: a Cyclone
-DDS "perception" writer publishes SpeedBump samples to the node, Cyclone readers take its
+DDS "perception" writer publishes SpeedBump samples to the node (the first unstamped, the
+last stamped 0.8 s before it is sent), Cyclone readers take its
 SpeedAdvisory and DiagnosticArray samples. Prints one JSON object with what it saw.
 
     usage: scenario_interop.py NODE_BINARY LOG_PATH RUN_LOG_DIR
@@ -12,7 +13,8 @@ import sys
 import time
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-from rosdds import (emit, stop_node, DiscoveryError, wait_for_discovery, CYCLONE_CONFIG, STATUS, DiagnosticArray_, SpeedAdvisory_, SpeedBump_,
+from rosdds import (emit, stop_node, DiscoveryError, wait_for_discovery, CYCLONE_CONFIG, STATUS, DiagnosticArray_, Header_,
+                    SpeedAdvisory_, SpeedBump_, Time_,
                     assert_in_private_netns, start_node)
 
 assert_in_private_netns()
@@ -106,6 +108,7 @@ def final(bump_id):
     return any(a["status"] == "OPTIMAL" or "refinement stopped" in a["reason"] for a in of(bump_id))
 
 
+LATENCY_S = 0.8
 field = dict(shape=0, height=0.015, width=0.5, spacing=0.5, ramp=0.0, count=6, distance=40.0, ego_speed=12.0, confidence=0.9)
 result["sent_1"] = time.monotonic()
 writer.write(SpeedBump_(id=1, **field))
@@ -121,8 +124,11 @@ for bump_id, f in bad.items():
     writer.write(SpeedBump_(id=bump_id, **f))
 pump(time.monotonic() + 10.0, lambda: all(of(i) for i in bad))
 
+# Measured LATENCY_S before it is sent, on the system clock the node's ROS time is.
 result["sent_2"] = time.monotonic()
-writer.write(SpeedBump_(id=2, **dict(field, height=0.016)))
+wall = time.time() - LATENCY_S
+stamp = Time_(sec=int(wall), nanosec=int((wall - int(wall)) * 1e9))
+writer.write(SpeedBump_(header=Header_(stamp=stamp), id=2, **dict(field, height=0.016)))
 pump(time.monotonic() + 15.0, lambda: len(of(2)) > 0)
 pump(time.monotonic() + 1.0)
 
@@ -132,5 +138,6 @@ while time.monotonic() < until and not result["late"]:
     result["late"] = [as_dict(s) for s in late.take(50)]
     time.sleep(0.02)
 
+result["latency_s"] = LATENCY_S
 result["node_exit"] = stop_node(node)
 emit(result, 0)

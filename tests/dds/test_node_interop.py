@@ -66,6 +66,24 @@ def test_node_keeps_serving_and_warm_starts(run):
     assert got[0]["warm_started"], f"bump 2 is like bump 1 and should start from its solution: {got[0]}"
 
 
+def test_the_distance_makes_up_the_stamped_latency(run):
+    # Bump 2, 40 m out at 12 m/s, was measured 0.8 s before it was sent: every advice for it
+    # has the car at least 9.6 m nearer, and no nearer than the time since the measurement
+    # (to its receipt here) allows. From the arrival, the first advice (within the 0.5 s
+    # budget) would read more than 34 m.
+    got = advice(run, 2)
+    assert got, "no advisory for bump 2"
+    speed_mps, latency_s = 12.0, run["latency_s"]
+    for a in got:
+        assert a["distance_to_bump"] <= 40.0 - speed_mps * latency_s + 1e-6, a
+        since_s = latency_s + a["t"] - run["sent_2"]
+        assert a["distance_to_bump"] >= 40.0 - speed_mps * since_s - 1e-6, (a, since_s)
+    # Bump 1 had no stamp: counted from its arrival, and said so on /diagnostics.
+    last = [d for d in run["diagnostics"] if d["name"] == "speed_advisor: optimiser"][-1]
+    assert last["values"]["stamps_unused"] == "1", last
+    assert last["values"]["last_stamp_unused"] == "bump 1: header.stamp is not set", last
+
+
 def test_late_joiner_gets_last_advice(run):
     assert run["late"], "a late transient-local reader received nothing"
     last = run["advisories"][-1]
