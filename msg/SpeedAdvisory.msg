@@ -67,7 +67,8 @@ float64 max_deflection_m
 # Whether the advice meets every comfort and safety limit (comfort.mtvv_limit_mps2,
 # safety.min_tyre_load_ratio, safety.max_deflection_m), in both modes.
 bool feasible
-# One of LIMITED_BY_*: SPEED_LIMIT (the advice is within 1e-6, relative, of the speed cap), COMFORT, TYRE_LOAD or
+# One of LIMITED_BY_*: SPEED_LIMIT (the advice is at the speed cap, or within 2 % below it
+# and the crossing at the cap meets the limits too), COMFORT, TYRE_LOAD or
 # DEFLECTION (the limit closest to binding 2 % faster), INFEASIBLE (comfort mode: no point meets
 # the limits, the least-violating one is advised, at the speed cap too), PAPER_OBJECTIVE (paper
 # mode: F's optimum), NOT_COMPUTED.

@@ -201,7 +201,8 @@ impl SpeedAdvisory {
     pub const OBJECTIVE_PAPER: u8 = 1;
     /// `LIMITED_BY_NOT_COMPUTED`: FALLBACK or REJECTED advice.
     pub const LIMITED_BY_NOT_COMPUTED: u8 = 0;
-    /// `LIMITED_BY_SPEED_LIMIT`: at the speed cap.
+    /// `LIMITED_BY_SPEED_LIMIT`: at the speed cap, or within 2 % below it and within every
+    /// limit at the cap.
     pub const LIMITED_BY_SPEED_LIMIT: u8 = 1;
     /// `LIMITED_BY_COMFORT`: the MTVV limit.
     pub const LIMITED_BY_COMFORT: u8 = 2;

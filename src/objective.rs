@@ -147,7 +147,8 @@ impl Default for ObjectiveConfig {
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum LimitedBy {
-    /// The advice is at v_hi: the speed bound or road limit.
+    /// The advice is at v_hi (the speed bound or road limit), or within
+    /// [`LIMIT_PROBE_SPEEDUP`] below it and within every limit at v_hi: only the cap holds it.
     SpeedLimit,
     /// The worst-seat MTVV limit.
     Comfort,
@@ -365,9 +366,9 @@ impl Objective {
         let evaluation = objective.evaluation(*point, metrics?);
         let limit = match objective.config.limit_probe(point, evaluation.feasible) {
             LimitProbe::Decided(limit) => Ok(limit),
-            LimitProbe::Simulate(_) => match probe_metrics {
+            LimitProbe::Simulate(faster) => match probe_metrics {
                 Some(m) => m
-                    .map(|m| objective.config.binding_limit(&m))
+                    .map(|m| objective.config.binding_limit(&faster, &m))
                     .map_err(Into::into),
                 // Not reached: a feasible point's probe is the one simulated above.
                 None => objective.limited_by(&evaluation),
@@ -512,16 +513,17 @@ impl Objective {
     }
 
     /// What stops a faster crossing than `best` (an optimiser's result on this objective):
-    /// `Infeasible` when it breaks a limit (at v_hi too); `SpeedLimit` at v_hi; else the limit
-    /// closest to binding (largest share of its limit used) when the speed is raised by
-    /// [`LIMIT_PROBE_SPEEDUP`] with the same dampers (one more simulation). In paper mode,
+    /// `Infeasible` when it breaks a limit (at v_hi too); `SpeedLimit` at v_hi; else the run
+    /// with the speed raised by [`LIMIT_PROBE_SPEEDUP`], at most to v_hi, with the same
+    /// dampers (one more simulation) decides: `SpeedLimit` if it reached v_hi within every
+    /// limit, else the limit closest to binding there (largest share of its limit used). In paper mode,
     /// feasible or not: `SpeedLimit` at v_hi, else `PaperObjective`.
     pub fn limited_by(&self, best: &Evaluation) -> Result<LimitedBy, ObjectiveError> {
         match self.config.limit_probe(&best.point, best.feasible) {
             LimitProbe::Decided(limit) => Ok(limit),
-            LimitProbe::Simulate(faster) => {
-                Ok(self.config.binding_limit(&self.evaluate(&faster)?.metrics))
-            }
+            LimitProbe::Simulate(faster) => Ok(self
+                .config
+                .binding_limit(&faster, &self.evaluate(&faster)?.metrics)),
         }
     }
 }
@@ -555,9 +557,15 @@ impl ObjectiveConfig {
         })
     }
 
-    /// The second half: of the limits, the one whose largest share is used in the probe's
-    /// run `m`.
-    fn binding_limit(&self, m: &Metrics) -> LimitedBy {
+    /// The second half, from the run `m` of the `probe` point: `SpeedLimit` when the probe is
+    /// at v_hi and meets every limit there (the advice is just below the cap, and only the
+    /// cap stops a faster crossing); else, of the limits, the one whose largest share is used.
+    fn binding_limit(&self, probe: &OperatingPoint, m: &Metrics) -> LimitedBy {
+        if probe.speed_mps >= self.speed_range.high_mps
+            && self.violation(m.comfort.worst_mtvv_mps2, &m.safety) == 0.0
+        {
+            return LimitedBy::SpeedLimit;
+        }
         let l = &self.limits;
         let s = &m.safety;
         let shares = [
@@ -746,6 +754,40 @@ mod tests {
         assert_eq!(
             side_by_side_matches_one_by_one(strict, point(top)),
             (false, LimitedBy::Infeasible)
+        );
+        // Just below v_hi, where the probe reaches it: the cap, if the run at v_hi meets the
+        // limits; else the limit it breaks there (an MTVV limit between the two speeds').
+        let below = top * 0.995;
+        assert_eq!(
+            side_by_side_matches_one_by_one(comfort, point(below)),
+            (true, LimitedBy::SpeedLimit)
+        );
+        // The probe's run decides: at v_hi within every limit, the cap; breaking one there,
+        // or below v_hi, the limit closest to binding.
+        let road = Road {
+            count: 3,
+            ..Road::new(BumpShape::Trapezoid)
+        };
+        let one = Objective::new(Vehicle::default(), road, short(), comfort).unwrap();
+        let at_top = one.evaluate(&point(top)).unwrap().metrics;
+        assert_eq!(
+            comfort.binding_limit(&point(top), &at_top),
+            LimitedBy::SpeedLimit
+        );
+        let tight = ObjectiveConfig {
+            limits: ComfortLimits {
+                mtvv_limit_mps2: 0.9 * at_top.comfort.worst_mtvv_mps2,
+                ..comfort.limits
+            },
+            ..comfort
+        };
+        assert_eq!(
+            tight.binding_limit(&point(top), &at_top),
+            LimitedBy::Comfort
+        );
+        assert_ne!(
+            comfort.binding_limit(&point(top * 0.999), &at_top),
+            LimitedBy::SpeedLimit
         );
         let paper = ObjectiveConfig {
             mode: ObjectiveMode::Paper,
