@@ -755,8 +755,8 @@ mod tests {
             side_by_side_matches_one_by_one(strict, point(top)),
             (false, LimitedBy::Infeasible)
         );
-        // Just below v_hi, where the probe reaches it: the cap, if the run at v_hi meets the
-        // limits; else the limit it breaks there (an MTVV limit between the two speeds').
+        // Just below v_hi, where the probe reaches it: the cap, as the run at v_hi meets the
+        // limits.
         let below = top * 0.995;
         assert_eq!(
             side_by_side_matches_one_by_one(comfort, point(below)),

@@ -15,10 +15,13 @@ pub fn advisor_status(
     cache_entries: usize,
     kernel: crate::model::batch::Kernel,
 ) -> DiagnosticStatus {
-    let misses = now.deadline_misses - previous.deadline_misses.min(now.deadline_misses);
-    let failures = now.optimiser_failures - previous.optimiser_failures.min(now.optimiser_failures);
-    let rejected = now.rejected - previous.rejected.min(now.rejected);
-    let stamps_unused = now.stamps_unused - previous.stamps_unused.min(now.stamps_unused);
+    // How many more since the previous report (0 if the counter went back).
+    let since =
+        |count: fn(&crate::advisor::Stats) -> u64| count(now).saturating_sub(count(previous));
+    let misses = since(|s| s.deadline_misses);
+    let failures = since(|s| s.optimiser_failures);
+    let rejected = since(|s| s.rejected);
+    let stamps_unused = since(|s| s.stamps_unused);
     let (level, message) = if failures > 0 {
         (
             DiagnosticStatus::WARN,

@@ -105,12 +105,8 @@ fn split_rule(flag: &str, rule: &str) -> Result<(Option<String>, String, String)
         return Err(bad());
     }
     if let Some(prefix) = &node {
-        let mut chars = prefix.chars();
-        let bare = chars
-            .next()
-            .is_some_and(|c| c.is_ascii_alphabetic() || c == '_')
-            && chars.all(|c| c.is_ascii_alphanumeric() || c == '_');
-        if !bare {
+        // The node name's own rule, the one the node's name is checked by at start.
+        if ros2_client::NodeName::new("/", prefix).is_err() {
             return Err(RosArgsError::NodePrefix {
                 flag: flag.to_string(),
                 rule: rule.to_string(),
