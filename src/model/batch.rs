@@ -54,10 +54,8 @@ struct BatchForces {
 struct BatchCar<PT: Power, PS: Power> {
     /// The car of lane 0; its dampers are replaced lane by lane.
     car: HalfCar<PT, PS, SmallAngleTrig>,
-    /// Compression damping over rebound damping, ρ.
-    compression_ratio: f64,
+    /// Each lane's rebound damping (N s/m), front and rear; compression damping is ρ times it.
     rebound: (Lanes, Lanes),
-    compression: (Lanes, Lanes),
 }
 
 type BatchState = [Lanes; 8];
@@ -74,9 +72,7 @@ impl<PT: Power, PS: Power> BatchCar<PT, PS> {
         let (front, rear) = (point.damping_front_ns_per_m, point.damping_rear_ns_per_m);
         let mut car = Self {
             car: HalfCar::new(vehicle, front, rear, tyre_powers, spring_powers),
-            compression_ratio: vehicle.params.compression_ratio,
             rebound: ([0.0; LANES], [0.0; LANES]),
-            compression: ([0.0; LANES], [0.0; LANES]),
         };
         for l in 0..LANES {
             car.set_lane(l, point);
@@ -86,12 +82,8 @@ impl<PT: Power, PS: Power> BatchCar<PT, PS> {
 
     /// Lane `l` with the dampers of `point`.
     fn set_lane(&mut self, l: usize, point: &OperatingPoint) {
-        let rho = self.compression_ratio;
-        let (front, rear) = (point.damping_front_ns_per_m, point.damping_rear_ns_per_m);
-        self.rebound.0[l] = front;
-        self.rebound.1[l] = rear;
-        self.compression.0[l] = rho * front;
-        self.compression.1[l] = rho * rear;
+        self.rebound.0[l] = point.damping_front_ns_per_m;
+        self.rebound.1[l] = point.damping_rear_ns_per_m;
     }
 
     /// ẋ = f(x, road) for every lane, the same arithmetic as `HalfCar::derivative`.
@@ -135,12 +127,10 @@ impl<PT: Power, PS: Power> BatchCar<PT, PS> {
 
             let front = Suspension {
                 rebound_damping_ns_per_m: self.rebound.0[l],
-                compression_damping_ns_per_m: self.compression.0[l],
                 ..c.front_suspension
             };
             let rear = Suspension {
                 rebound_damping_ns_per_m: self.rebound.1[l],
-                compression_damping_ns_per_m: self.compression.1[l],
                 ..c.rear_suspension
             };
             let f_f2 = front.force_n(x_f - z_bf, v_f - zdot_bf);

@@ -99,21 +99,26 @@ pub(crate) struct Suspension<P: Power> {
     pub(crate) power: P,
     pub(crate) static_compression_m: f64,
     pub(crate) rebound_damping_ns_per_m: f64,
-    pub(crate) compression_damping_ns_per_m: f64,
+    /// Compression damping over rebound damping, ρ (-).
+    pub(crate) compression_ratio: f64,
 }
 
 impl<P: Power> Suspension<P> {
     /// Force on the body (N, up positive) at compression δ (m) and rate δ̇ (m/s).
     #[inline(always)]
     pub(crate) fn force_n(&self, compression_m: f64, rate_mps: f64) -> f64 {
-        let damping = if rate_mps > 0.0 {
-            self.compression_damping_ns_per_m
+        // The damping is C·ρ in compression and C·1 (exactly C) in rebound: a choice between
+        // two constants. Choosing between two stored dampings instead let the compiler turn
+        // the batch kernels' choice into a gather of addresses, on the step's critical path
+        // (BENCHMARKS.md, session 24).
+        let ratio = if rate_mps > 0.0 {
+            self.compression_ratio
         } else {
-            self.rebound_damping_ns_per_m
+            1.0
         };
         self.spring
             .force_with(self.power, self.static_compression_m + compression_m)
-            + damping * rate_mps
+            + self.rebound_damping_ns_per_m * ratio * rate_mps
     }
 }
 
@@ -184,14 +189,14 @@ impl<PT: Power, PS: Power, T: PitchTrig> HalfCar<PT, PS, T> {
                 power: spring_powers.0,
                 static_compression_m: s.front_spring_m,
                 rebound_damping_ns_per_m: damping_front_ns_per_m,
-                compression_damping_ns_per_m: rho * damping_front_ns_per_m,
+                compression_ratio: rho,
             },
             rear_suspension: Suspension {
                 spring: vehicle.rear_spring,
                 power: spring_powers.1,
                 static_compression_m: s.rear_spring_m,
                 rebound_damping_ns_per_m: damping_rear_ns_per_m,
-                compression_damping_ns_per_m: rho * damping_rear_ns_per_m,
+                compression_ratio: rho,
             },
             front_tyre: Tyre {
                 spring: vehicle.front_tyre,
