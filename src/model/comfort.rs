@@ -526,6 +526,18 @@ impl<const L: usize> ComfortAccumulator<L> {
         self.we_state = we_state;
         let n = self.window;
         let first_pos = self.ring_pos;
+        // Which lanes' windows come round after which sample of the block, found once for
+        // the block (bit l of `due[t]`: the ring position after sample t is lane l's origin)
+        // instead of every lane's origin compared at every sample of every seat.
+        const { assert!(L <= 32, "a block's due lanes are bits of a u32") };
+        let mut due = [0u32; B];
+        for l in 0..L {
+            let mut t = (self.origin[l] + n - (first_pos + 1) % n) % n;
+            while t < block.len() {
+                due[t] |= 1 << l;
+                t += n;
+            }
+        }
         for seat in 0..self.seats.len() {
             let p = self.seats.positions_m[seat];
             let mut wk_state = self.wk_state[seat];
@@ -567,10 +579,12 @@ impl<const L: usize> ComfortAccumulator<L> {
                 // sum's rounding cannot drift: the window's n samples, oldest first, summed
                 // as they came (`fresh_sum`; summing the ring here instead, 1000 dependent
                 // additions, took 9 % of an optimiser run: BENCHMARKS.md, session 15).
-                for l in 0..L {
-                    if self.origin[l] == pos {
-                        window_sum[l] = fresh_sum[l];
-                        fresh_sum[l] = 0.0;
+                if due[t] != 0 {
+                    for l in 0..L {
+                        if due[t] & (1 << l) != 0 {
+                            window_sum[l] = fresh_sum[l];
+                            fresh_sum[l] = 0.0;
+                        }
                     }
                 }
             }
