@@ -908,4 +908,92 @@ mod tests {
             }
         }
     }
+
+    #[test]
+    fn each_lane_window_is_resummed_after_each_n_of_its_samples() {
+        // The rule, from its definition and not from the ring's arithmetic: after every n-th
+        // sample of a lane since its start, its window sum is the n samples' e summed from 0,
+        // oldest first; after any other, the last sum less the sample leaving plus the one
+        // coming in. A re-sum one sample early or late gives the same sums to rounding, so
+        // the check is bit for bit, at the end of blocks of every length, with lanes
+        // restarted at other phases so that their windows come round mid-block.
+        const L: usize = 3;
+        let mut ride = ComfortAccumulator::<L>::new(SeatPositions::default(), 0.1);
+        let n = ride.window;
+        assert_eq!(n, 10);
+        let seats = ride.seats.len();
+        // Per seat and lane: each e since the lane's start, the expected window and fresh sums.
+        let mut history = vec![[Vec::<f64>::new(), Vec::new(), Vec::new()]; seats];
+        let mut expected = vec![[(0.0_f64, 0.0_f64); L]; seats];
+        let mut x = 0.6180_f64;
+        let mut samples = 0_usize;
+        let mut resums = [0_usize; L];
+        for (b, len) in (0..120).map(|b| (b, 1 + b % 8)) {
+            let block: Vec<_> = (0..len)
+                .map(|_| {
+                    x = 3.9 * x * (1.0 - x);
+                    let lanes = [x - 0.4, 0.7 * x * x - 0.2, 0.9 - 1.3 * x];
+                    let s = RideSample {
+                        body_acceleration_mps2: lanes.map(|a| 7.0 * a),
+                        pitch_rad: lanes.map(|a| 0.02 * a),
+                        pitch_rate_radps: lanes.map(|a| 0.5 * a),
+                        pitch_acceleration_radps2: lanes.map(|a| 3.0 * a * a - 1.0),
+                        tyre_load_ratio_front: [1.0; L],
+                        tyre_load_ratio_rear: [1.0; L],
+                        deflection_front_m: [0.0; L],
+                        deflection_rear_m: [0.0; L],
+                    };
+                    let trig = s.pitch_rad.map(small_angle_sin_cos);
+                    (s, trig.map(|t| t.0), trig.map(|t| t.1))
+                })
+                .collect();
+            let first_pos = ride.ring_pos;
+            ride.observe_block::<8>(&block);
+            samples += len;
+            for seat in 0..seats {
+                for t in 0..len {
+                    let e = ride.ring[seat * n + (first_pos + t) % n];
+                    for l in 0..L {
+                        let h = &mut history[seat][l];
+                        h.push(e[l]);
+                        let k = h.len();
+                        let old = if k > n { h[k - 1 - n] } else { 0.0 };
+                        let (window, fresh) = &mut expected[seat][l];
+                        *window = *window - old + e[l];
+                        *fresh += e[l];
+                        if k.is_multiple_of(n) {
+                            *window = h[k - n..].iter().fold(0.0, |sum, e| sum + e);
+                            assert_eq!(window.to_bits(), fresh.to_bits());
+                            *fresh = 0.0;
+                            resums[l] += usize::from(seat == 0);
+                        }
+                    }
+                }
+                for l in 0..L {
+                    let (window, fresh) = expected[seat][l];
+                    let got = (ride.window_sum[seat][l], ride.fresh_sum[seat][l]);
+                    assert_eq!(
+                        (got.0.to_bits(), got.1.to_bits()),
+                        (window.to_bits(), fresh.to_bits()),
+                        "block {b}, {samples} samples, seat {seat}, lane {l}: {got:?}, expected \
+                         {:?}",
+                        (window, fresh)
+                    );
+                }
+            }
+            // Lanes 1 and 2 restarted now and then, at other phases of lane 0's window.
+            for (l, every) in [(1, 23), (2, 37)] {
+                if b % every == every - 1 {
+                    ride.restart_lane(l);
+                    for h in &mut history {
+                        h[l].clear();
+                    }
+                    for e in &mut expected {
+                        e[l] = (0.0, 0.0);
+                    }
+                }
+            }
+        }
+        assert!(resums.iter().all(|&r| r > 30), "{resums:?}");
+    }
 }
