@@ -625,9 +625,10 @@ fn floor_non_negative(x: f64) -> f64 {
 }
 
 /// sin and cos of a phase ω·k·dt at k = 0, 1, 2, ..., for `N` rates ω at once, by rotation
-/// through ω·dt, with an exact `sin_cos` every [`PhaseRotor::RESYNC`] steps so rounding
-/// cannot accumulate (it stays within a few ulp of `sin_cos(ω·k·dt)`, at a fraction of the
-/// cost). `N` = 1 for one run; the batch path has one rate per lane.
+/// through ω·dt, with an exact `sin_cos` every [`PhaseRotor::RESYNC`] steps of each rotor
+/// (counted from its own phase 0) so rounding cannot accumulate: it stays within
+/// 4·RESYNC·ε of `sin_cos(ω·k·dt)` (tested), at a fraction of the cost. `N` = 1 for one run;
+/// the batch path has one rate per lane.
 #[derive(Clone, Copy, Debug)]
 pub struct PhaseRotor<const N: usize = 1> {
     omega_dt: [f64; N],
@@ -636,6 +637,8 @@ pub struct PhaseRotor<const N: usize = 1> {
     k: u64,
     /// The step each rotor's phase 0 fell on (0, or where it was restarted).
     origin: [u64; N],
+    /// The next step at which some rotor is due for its exact re-evaluation.
+    next_resync: u64,
     /// sin of the current phase, per rate.
     pub sin: [f64; N],
     /// cos of the current phase, per rate.
@@ -643,7 +646,7 @@ pub struct PhaseRotor<const N: usize = 1> {
 }
 
 impl<const N: usize> PhaseRotor<N> {
-    /// Steps between exact re-evaluations.
+    /// Steps between a rotor's exact re-evaluations (each a libm `sin_cos`).
     pub const RESYNC: u64 = 64;
 
     /// Rotors at phase 0, advancing ω·dt (rad) per step, for each ω (rad/s).
@@ -655,21 +658,24 @@ impl<const N: usize> PhaseRotor<N> {
             step_cos: omega_dt.map(f64::cos),
             k: 0,
             origin: [0; N],
+            next_resync: Self::RESYNC,
             sin: [0.0; N],
             cos: [1.0; N],
         }
     }
 
     /// Rotor `i` at phase 0 again, from here on computing what rotor 0 of `fresh` (a rotor
-    /// at step 0) does; the others go on. Only at a multiple of [`PhaseRotor::RESYNC`]
-    /// steps, so that its exact re-evaluations fall where `fresh`'s would.
+    /// at step 0) does: its exact re-evaluations fall every [`PhaseRotor::RESYNC`] steps
+    /// from now, where `fresh`'s would. The others go on.
     fn restart_lane<const M: usize>(&mut self, i: usize, fresh: &PhaseRotor<M>) {
-        debug_assert!(self.k.is_multiple_of(Self::RESYNC) && fresh.k == 0);
+        debug_assert!(fresh.k == 0);
         self.omega_dt[i] = fresh.omega_dt[0];
         self.step_sin[i] = fresh.step_sin[0];
         self.step_cos[i] = fresh.step_cos[0];
         self.sin[i] = fresh.sin[0];
         self.cos[i] = fresh.cos[0];
+        // Its first re-evaluation, RESYNC steps from now, needs no new schedule: the one
+        // due next is at most RESYNC steps away, and it reschedules every rotor.
         self.origin[i] = self.k;
     }
 
@@ -677,18 +683,32 @@ impl<const N: usize> PhaseRotor<N> {
     #[inline(always)]
     pub fn advance_all(&mut self) {
         self.k += 1;
-        if self.k.is_multiple_of(Self::RESYNC) {
-            for i in 0..N {
-                let k = self.k - self.origin[i];
+        for i in 0..N {
+            let (s, c) = (self.sin[i], self.cos[i]);
+            self.sin[i] = s * self.step_cos[i] + c * self.step_sin[i];
+            self.cos[i] = c * self.step_cos[i] - s * self.step_sin[i];
+        }
+        if self.k == self.next_resync {
+            self.resync_due();
+        }
+    }
+
+    /// The exact phase of every rotor due at this step (the rotation just computed for it
+    /// discarded), and the step at which the next one is due. Out of line, and called at
+    /// most N times in RESYNC steps: inlined into the batch kernel, the lanes' libm calls
+    /// had cost it about a tenth of its time (BENCHMARKS.md, session 25).
+    #[cold]
+    #[inline(never)]
+    fn resync_due(&mut self) {
+        let mut next = u64::MAX;
+        for i in 0..N {
+            let k = self.k - self.origin[i];
+            if k.is_multiple_of(Self::RESYNC) {
                 (self.sin[i], self.cos[i]) = (self.omega_dt[i] * k as f64).sin_cos();
             }
-        } else {
-            for i in 0..N {
-                let (s, c) = (self.sin[i], self.cos[i]);
-                self.sin[i] = s * self.step_cos[i] + c * self.step_sin[i];
-                self.cos[i] = c * self.step_cos[i] - s * self.step_sin[i];
-            }
+            next = next.min(self.k + Self::RESYNC - k % Self::RESYNC);
         }
+        self.next_resync = next;
     }
 }
 
@@ -886,14 +906,57 @@ mod tests {
 
     #[test]
     fn phase_rotor_tracks_sin_cos() {
-        let mut rotor = PhaseRotor::new(2.0 * PI * 11.1 / 2.0, 0.0005);
-        for k in 1..=10_000u64 {
-            let (s, c) = rotor.advance();
-            let (es, ec) = (2.0 * PI * 11.1 / 2.0 * 0.0005 * k as f64).sin_cos();
-            assert!(
-                (s - es).abs() < 1e-13 && (c - ec).abs() < 1e-13,
-                "k={k}: {s} vs {es}"
+        // Each rotation rounds by an ulp or so, and the step's own sin and cos are off by
+        // half an ulp: between two exact re-evaluations the error grows at most linearly.
+        // Both the last re-evaluation and the reference round their phase ω·dt·k, by up to
+        // half an ulp of it each.
+        let rotations = 4.0 * PhaseRotor::<1>::RESYNC as f64 * f64::EPSILON;
+        for omega_per_s in [2.0 * PI * 11.1 / 2.0, 0.37, 55.0] {
+            let mut rotor = PhaseRotor::new(omega_per_s, 0.0005);
+            for k in 1..=20_000u64 {
+                let (s, c) = rotor.advance();
+                let phase_rad = omega_per_s * 0.0005 * k as f64;
+                let (es, ec) = phase_rad.sin_cos();
+                let bound = rotations + phase_rad * f64::EPSILON;
+                assert!(
+                    (s - es).abs() <= bound && (c - ec).abs() <= bound,
+                    "omega {omega_per_s}, k={k}: {s} vs {es}"
+                );
+                if k.is_multiple_of(PhaseRotor::<1>::RESYNC) {
+                    assert_eq!((s, c), (es, ec), "k={k}: re-evaluated exactly");
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn a_restarted_rotor_computes_what_a_fresh_one_does() {
+        // Restarted at steps that are not multiples of RESYNC: its re-evaluations fall
+        // RESYNC steps from its restart, so it matches a fresh rotor bit for bit, while the
+        // rotor beside it keeps its own schedule.
+        let (dt, omegas) = (0.0005, [3.3, 41.0]);
+        let mut pair = PhaseRotor::for_rates(omegas, dt);
+        let mut alone = PhaseRotor::new(omegas[0], dt);
+        let mut fresh: Option<PhaseRotor> = None;
+        for k in 1..=5_000u64 {
+            if k % 1_300 == 7 {
+                let rotor = PhaseRotor::new(omegas[1], dt);
+                pair.restart_lane(1, &rotor);
+                fresh = Some(rotor);
+            }
+            pair.advance_all();
+            assert_eq!(
+                (pair.sin[0], pair.cos[0]),
+                alone.advance(),
+                "k={k}, rotor 0"
             );
+            if let Some(rotor) = &mut fresh {
+                assert_eq!(
+                    (pair.sin[1], pair.cos[1]),
+                    rotor.advance(),
+                    "k={k}, rotor 1"
+                );
+            }
         }
     }
 
