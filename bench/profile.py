@@ -1,9 +1,11 @@
 """Where a command's CPU time goes, by source file and line: samples the command with
 `perf record` (the software cpu-clock event, which works in guests where the cycle counter
 does not), maps each sample in the command's own executable to a source line with
-`addr2line` (the release profile keeps line tables: `debug = 1`), and prints two markdown
-tables (share of the samples by file and by line). Inlined code counts where it was
-written, so the batch kernel's time splits into the dynamics, the road, the powers and so on.
+`addr2line` (the release profile keeps line tables: `debug = 1`), and prints markdown
+tables: the share of all samples outside the executable, by shared object (libm, libc, the
+kernel), then the share of the executable's samples by file and by line. Inlined code counts
+where it was written, so the batch kernel's time splits into the dynamics, the road, the
+powers and so on.
 
 With `--instructions` it also disassembles the function instance (symbol) that holds the
 most samples and splits its samples by kind of instruction (vector arithmetic, loads and
@@ -55,6 +57,9 @@ with tempfile.TemporaryDirectory() as tmp:
 # addresses fall in it.
 mmap = re.compile(r"PERF_RECORD_MMAP2? .*\[(0x[0-9a-f]+)\((0x[0-9a-f]+)\) @ (0x[0-9a-f]+) .*\]: r-xp (\S+)")
 maps, ips, total = [], collections.Counter(), 0
+# Samples outside the executable, by shared object (libm's sin_cos, libc, the kernel): the
+# tables below split only the executable's own.
+elsewhere = collections.Counter()
 for line in script.splitlines():
     m = mmap.search(line)
     if m:
@@ -64,8 +69,11 @@ for line in script.splitlines():
     parts = line.split()
     if len(parts) >= 2 and parts[1].startswith("("):
         total += 1
-        if os.path.realpath(parts[1].strip("()")) == binary:
+        dso = parts[1].strip("()")
+        if os.path.realpath(dso) == binary:
             ips[int(parts[0], 16)] += 1
+        else:
+            elsewhere[os.path.basename(dso)] += 1
 if not maps or not ips:
     sys.exit(f"no samples in {binary}")
 
@@ -101,6 +109,12 @@ for (n, _), loc in zip(addresses, lines):
 mine = sum(n for n, _ in addresses)
 print(f"{mine} of {total} samples in {os.path.basename(binary)} ({args.seconds:g} s of `{' '.join(command)}`)")
 print()
+if elsewhere:
+    print("| outside the executable | share of all samples |")
+    print("|---|---|")
+    for dso, n in elsewhere.most_common(6):
+        print(f"| {dso} | {100 * n / total:.1f} % |")
+    print()
 print("| source file | share of the executable's samples |")
 print("|---|---|")
 for f, n in by_file.most_common(12):
