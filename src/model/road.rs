@@ -627,8 +627,9 @@ fn floor_non_negative(x: f64) -> f64 {
 /// sin and cos of a phase ω·k·dt at k = 0, 1, 2, ..., for `N` rates ω at once, by rotation
 /// through ω·dt, with an exact `sin_cos` every [`PhaseRotor::RESYNC`] steps of each rotor
 /// (counted from its own phase 0) so rounding cannot accumulate: it stays within
-/// 4·RESYNC·ε of `sin_cos(ω·k·dt)` (tested), at a fraction of the cost. `N` = 1 for one run;
-/// the batch path has one rate per lane.
+/// 4·RESYNC·ε, plus ε times the phase ω·k·dt (rad) that both it and `sin_cos(ω·k·dt)` round,
+/// of `sin_cos(ω·k·dt)` (tested), at a fraction of the cost. `N` = 1 for one run; the batch
+/// path has one rate per lane.
 #[derive(Clone, Copy, Debug)]
 pub struct PhaseRotor<const N: usize = 1> {
     omega_dt: [f64; N],
